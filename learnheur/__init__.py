@@ -1,0 +1,30 @@
+"""learnheur: learned, eps-admissible heuristics for search-based planners.
+
+The layers, in the order data flows through them:
+
+* :mod:`learnheur.domain` and :mod:`learnheur.registry`: the model of a system and its plugins;
+* :mod:`learnheur.search`: the one best-first engine (:func:`astar`);
+* :mod:`learnheur.explore`: backward PHS and its baselines turn problems into labelled samples;
+* :mod:`learnheur.data`: datasets on disk, generated over any ``concurrent.futures.Executor``;
+* :mod:`learnheur.heuristics`: admissible, bounded and learned heuristics.
+
+``import learnheur`` needs only numpy and networkx; torch and ompl are imported by the layers that use them.
+"""
+
+from learnheur.domain import Domain, DomainSpecs, Problem
+from learnheur.registry import list_domains, make, register
+from learnheur.search import SearchResult, astar
+
+__version__ = "0.1.0.dev0"
+
+__all__ = [
+    "Domain",
+    "DomainSpecs",
+    "Problem",
+    "SearchResult",
+    "__version__",
+    "astar",
+    "list_domains",
+    "make",
+    "register",
+]

@@ -1,0 +1,162 @@
+"""The abstract model a planner searches: :class:`Domain`, :class:`Problem` and :class:`DomainSpecs`.
+
+A domain is a *model*, not an environment: every method is a pure function of its arguments. There is
+no hidden current state, so one domain instance serves any number of problems, threads and processes.
+
+OMPL users will recognise the split:
+
+=============================================  ===============================================
+OMPL                                           learnheur
+=============================================  ===============================================
+``StateSpace`` + validity checker + motions    :class:`Domain` (states, successors, costs)
+``ProblemDefinition`` (start, goal)            :class:`Problem` (start, goal, context)
+``OptimizationObjective`` cost heuristic       :meth:`Domain.lower_bound` (``h_adm``)
+``PlannerSpecs``                               :class:`DomainSpecs` (capabilities as data)
+=============================================  ===============================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from abc import ABC, abstractmethod
+from collections.abc import Hashable, Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Domain", "DomainSpecs", "Problem", "State", "Transition"]
+
+#: A state is any value the domain understands; it must be hashable or the domain must define :meth:`Domain.key`.
+State = Any
+#: ``(next_state, cost)`` as yielded by :meth:`Domain.successors` and :meth:`Domain.predecessors`.
+Transition = tuple[State, float]
+
+
+@dataclasses.dataclass(frozen=True)
+class DomainSpecs:
+    """What a domain can do, as data (like OMPL's ``PlannerSpecs``).
+
+    Attributes
+    ----------
+    reversible
+        ``predecessors`` equal ``successors`` (same neighbours, same costs). Search code never relies on
+        it; it only lets tools skip work.
+    consistent_lower_bound
+        :meth:`Domain.lower_bound` is consistent (monotone) in *both* directions:
+        ``h(s, t) <= c(s, s') + h(s', t)`` and ``h(s, t) <= h(s, t') + c(t', t)``. Backward search then
+        closes every node with its exact cost-to-go, so explorers mark CLOSED samples as exact.
+    map_shaped
+        Problems carry a 2-D occupancy context and :meth:`Domain.encode` yields images, so map-shaped
+        (fully convolutional) models apply.
+    state_dim
+        Length of the vector :meth:`Domain.states_to_array` makes of one state.
+    """
+
+    reversible: bool = False
+    consistent_lower_bound: bool = False
+    map_shaped: bool = False
+    state_dim: int = 1
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Problem:
+    """One query: a start, a goal and the scenario's context (OMPL's ``ProblemDefinition`` plus the world).
+
+    Parameters
+    ----------
+    start, goal
+        States of the domain that built the problem.
+    context
+        Named arrays that describe the scenario, e.g. ``{"occupancy": bool array}`` for a grid. Datasets
+        store them once per problem, never once per sample.
+    cache
+        Scratch space a domain may fill with data derived from the context (a padded copy of the map, an
+        adjacency table). Never part of the problem's identity and never saved.
+    """
+
+    start: State
+    goal: State
+    context: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    cache: dict = dataclasses.field(default_factory=dict, repr=False)
+
+    def with_endpoints(self, start: State, goal: State) -> Problem:
+        """The same scenario with another start and goal (the derived cache is shared)."""
+        return Problem(start, goal, self.context, self.cache)
+
+
+class Domain(ABC):
+    """A known model of a system: states, transitions with costs, and an admissible heuristic.
+
+    Subclasses implement :meth:`sample_problem`, :meth:`successors`, :meth:`predecessors` and
+    :meth:`lower_bound`; the rest has working defaults. Run :func:`learnheur.testing.check_domain` on
+    a new domain: it checks every contract stated here.
+
+    Contracts
+    ---------
+    * Costs are finite and strictly positive.
+    * ``t`` is among ``predecessors(p, s)`` with cost ``c`` exactly when ``s`` is among
+      ``successors(p, t)`` with cost ``c`` (predecessors invert successors; they differ from successors
+      when the dynamics are not reversible).
+    * ``lower_bound(p, s, t)`` never exceeds the cost of the cheapest path from ``s`` to ``t``
+      (admissible). A domain that declares ``specs.consistent_lower_bound`` also guarantees consistency.
+    * ``sample_problem(rng)`` is a deterministic function of the generator's state, and the goal of the
+      problem it returns is reachable from its start.
+    """
+
+    #: Capabilities; override in subclasses.
+    specs: DomainSpecs = DomainSpecs()
+    #: Set by :func:`learnheur.make` to the id the domain was made under (``None`` when built by hand).
+    id: str | None = None
+
+    # ------------------------------------------------------------------ required
+    @abstractmethod
+    def sample_problem(self, rng: np.random.Generator) -> Problem:
+        """A new scenario (the paper's ``NewScenario``): start, goal and context, goal reachable."""
+
+    @abstractmethod
+    def successors(self, problem: Problem, state: State) -> Iterable[Transition]:
+        """``(next_state, cost)`` for every transition that leaves ``state``."""
+
+    @abstractmethod
+    def predecessors(self, problem: Problem, state: State) -> Iterable[Transition]:
+        """``(previous_state, cost)`` for every transition that enters ``state`` (inverse dynamics)."""
+
+    @abstractmethod
+    def lower_bound(self, problem: Problem, state: State, target: State) -> float:
+        """Admissible estimate ``h_adm`` of the cheapest cost from ``state`` to ``target``."""
+
+    # ------------------------------------------------------------------ defaults
+    def key(self, state: State) -> Hashable:
+        """A hashable identity for ``state``; the default is the state itself."""
+        return state
+
+    def validate_state(self, problem: Problem, state: State, *, role: str = "state") -> None:
+        """Raise :class:`ValueError` naming ``role`` if ``state`` is not a valid state of ``problem``."""
+
+    def params(self) -> dict[str, Any]:
+        """JSON-serialisable parameters that rebuild this domain with :func:`learnheur.make`."""
+        return {}
+
+    def states_to_array(self, states: Sequence[State]) -> np.ndarray:
+        """Stack states into an ``(n, specs.state_dim)`` array (for datasets)."""
+        arr = np.asarray(list(states), dtype=np.float64)
+        return arr.reshape(len(states), self.specs.state_dim)
+
+    def array_to_states(self, array: np.ndarray) -> list[State]:
+        """Inverse of :meth:`states_to_array`."""
+        return [tuple(row) for row in np.asarray(array).tolist()]
+
+    def encode(self, problem: Problem, states: Sequence[State]) -> np.ndarray:
+        """Network input for ``states`` of ``problem``: an ``(n, ...)`` float32 array.
+
+        The domain knows its geometry; models only ever see these tensors.
+        """
+        raise NotImplementedError(f"{type(self).__name__} does not define an encoder")
+
+    def encoder_info(self) -> dict[str, Any]:
+        """Name, version and shape of :meth:`encode`'s output; checkpoints record and check it."""
+        raise NotImplementedError(f"{type(self).__name__} does not define an encoder")
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
+        return f"{type(self).__name__}({args})"

@@ -1,0 +1,194 @@
+"""Heuristics: what a search adds to ``g`` to rank nodes, and the guarantees each gives.
+
+A :class:`Heuristic` is configuration; :meth:`Heuristic.bind` specialises it to one problem and one
+search direction and returns a *batch* function ``states -> values`` that the engine calls once per
+expansion with all the newly generated states. Learned heuristics use that to run one forward pass
+per expansion (or precompute a whole field at bind time) instead of one per node.
+
+Direction
+---------
+``"forward"``: the value estimates the cost from a state to ``problem.goal``.
+``"backward"``: the value estimates the cost from ``problem.start`` to a state (what a search that
+grows from the goal needs).
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from learnheur.domain import Domain, Problem, State
+
+__all__ = [
+    "AdmissibleHeuristic",
+    "BatchFn",
+    "BoundedHeuristic",
+    "FunctionHeuristic",
+    "Heuristic",
+    "NonFiniteHeuristicError",
+    "ZeroHeuristic",
+    "as_heuristic",
+]
+
+#: What :meth:`Heuristic.bind` returns: values for a batch of states, same order.
+BatchFn = Callable[[Sequence[State]], Sequence[float]]
+
+_DIRECTIONS = ("forward", "backward")
+
+
+class NonFiniteHeuristicError(ValueError):
+    """A heuristic (typically a network) returned NaN or an infinite value."""
+
+
+def _check_direction(direction: str) -> None:
+    if direction not in _DIRECTIONS:
+        raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
+
+
+class Heuristic(ABC):
+    """Base class of heuristics.
+
+    Attributes
+    ----------
+    admissible
+        Never over-estimates the true cost. A* with an admissible heuristic returns optimal paths.
+    consistent
+        ``h(s) <= c(s, s') + h(s')``: A* then never re-opens a node.
+    name
+        Label used in reports.
+    """
+
+    admissible: bool = False
+    consistent: bool = False
+    name: str = "heuristic"
+
+    @abstractmethod
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        """A batch function for ``problem`` in ``direction`` (see the module docstring)."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class AdmissibleHeuristic(Heuristic):
+    """The domain's own lower bound ``h_adm`` (:meth:`learnheur.domain.Domain.lower_bound`).
+
+    Admissible by the domain contract, so A* with it is optimal; consistent when the domain declares
+    ``specs.consistent_lower_bound`` (Manhattan and octile distances on grids are).
+    """
+
+    admissible = True
+    name = "h_adm"
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        _check_direction(direction)
+        lb = domain.lower_bound
+        if direction == "forward":
+            goal = problem.goal
+            return lambda states: [lb(problem, s, goal) for s in states]
+        start = problem.start
+        return lambda states: [lb(problem, start, s) for s in states]
+
+
+class ZeroHeuristic(Heuristic):
+    """``h = 0``: A* becomes Dijkstra's algorithm. Admissible and consistent."""
+
+    admissible = True
+    consistent = True
+    name = "zero"
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        _check_direction(direction)
+        return lambda states: [0.0] * len(states)
+
+
+class FunctionHeuristic(Heuristic):
+    """Wrap a plain function ``fn(state) -> float`` (forward direction, no guarantee assumed)."""
+
+    def __init__(self, fn: Callable[[State], float], name: str | None = None):
+        self.fn = fn
+        self.name = name or getattr(fn, "__name__", "function")
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        if direction != "forward":
+            raise ValueError("a plain function heuristic estimates cost to the goal; use it forward only")
+        fn = self.fn
+        return lambda states: [fn(s) for s in states]
+
+
+class BoundedHeuristic(Heuristic):
+    """``clip(h_inner, h_adm, eps * h_adm)``: any estimate made eps-admissible.
+
+    Returns ``min(max(h_inner(s), h_adm(s)), eps * h_adm(s))`` for every state.
+
+    Guarantee
+    ---------
+    Since ``h <= eps * h_adm <= eps * h*``, the heuristic is eps-admissible whatever ``inner`` returns,
+    and A* with re-opening (the default of :func:`learnheur.astar`) returns a path whose cost is at most
+    ``eps`` times the optimal cost. At ``eps = 1`` it equals ``h_adm`` exactly, so search behaves as with
+    ``h_adm``. It is in general *not* consistent, so the engine may re-open nodes.
+
+    A NaN or infinite inner value raises :class:`NonFiniteHeuristicError` naming the state: a broken
+    model must never silently steer the search.
+
+    Parameters
+    ----------
+    inner
+        Any heuristic, typically a learned one.
+    eps
+        Suboptimality bound, ``eps >= 1``.
+    lower
+        The admissible heuristic; defaults to the domain's ``h_adm``.
+    """
+
+    admissible = False
+
+    def __init__(self, inner: Heuristic, eps: float, lower: Heuristic | None = None):
+        if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1.0):
+            raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
+        self.inner = inner
+        self.eps = float(eps)
+        self.lower = lower if lower is not None else AdmissibleHeuristic()
+        self.name = f"{getattr(inner, 'name', 'h')}@eps={self.eps:g}"
+
+    @property
+    def admissible(self) -> bool:  # type: ignore[override]
+        return self.eps == 1.0
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        lo_fn = self.lower.bind(domain, problem, direction=direction)
+        if self.eps == 1.0:
+            return lo_fn
+        in_fn = self.inner.bind(domain, problem, direction=direction)
+        eps = self.eps
+
+        def bounded(states: Sequence[State]) -> Sequence[float]:
+            lo = np.asarray(lo_fn(states), dtype=np.float64)
+            val = np.asarray(in_fn(states), dtype=np.float64)
+            if not np.all(np.isfinite(val)):
+                bad = int(np.flatnonzero(~np.isfinite(val))[0])
+                raise NonFiniteHeuristicError(
+                    f"heuristic {getattr(self.inner, 'name', self.inner)!r} returned {val[bad]} "
+                    f"for state {states[bad]!r}"
+                )
+            return np.minimum(np.maximum(val, lo), eps * lo).tolist()
+
+        return bounded
+
+    def __repr__(self) -> str:
+        return f"BoundedHeuristic({self.inner!r}, eps={self.eps:g})"
+
+
+def as_heuristic(h: Any) -> Heuristic:
+    """``None`` -> :class:`AdmissibleHeuristic`; a :class:`Heuristic` as is; a callable -> :class:`FunctionHeuristic`."""
+    if h is None:
+        return AdmissibleHeuristic()
+    if isinstance(h, Heuristic):
+        return h
+    if callable(h):
+        return FunctionHeuristic(h)
+    raise TypeError(f"heuristic must be None, a learnheur Heuristic or a callable, not {type(h).__name__}")

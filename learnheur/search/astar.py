@@ -1,0 +1,293 @@
+"""The one best-first search engine: A*, weighted A*, bounded A*, Dijkstra and prolonged search.
+
+Every search in learnheur, the explorers that build datasets included, runs through
+:func:`best_first`; :func:`astar` is its public face. Only the stopping rule, the direction and the
+heuristic differ between them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Hashable
+from heapq import heappop, heappush
+from typing import Any
+
+from learnheur.domain import Domain, Problem, State
+from learnheur.heuristics.base import as_heuristic
+
+__all__ = ["SearchResult", "astar", "best_first"]
+
+_REL_TOL = 1e-9  # a g-improvement below this relative size is float noise, not a better path
+
+
+@dataclasses.dataclass
+class SearchResult:
+    """What a search found and what it cost.
+
+    Attributes
+    ----------
+    path
+        States from ``problem.start`` to ``problem.goal`` (start first, whatever the direction), or
+        ``None`` when the target was not reached (unreachable, or the node limit was hit).
+    cost
+        Cost of ``path``; ``math.inf`` when there is none.
+    status
+        ``"found"``, ``"unreachable"`` (the reachable space was exhausted) or ``"node_limit"``.
+    expanded
+        Number of expansions (nodes taken off OPEN and closed; a re-opened node counts again).
+    generated
+        Number of successor (or predecessor) transitions whose end was put on OPEN.
+    reopened
+        Number of closed nodes put back on OPEN because a cheaper path to them appeared.
+    closed_at_target
+        ``len(closed)`` when the target was closed (``None`` if it never was).
+    time_s, time_heuristic_s
+        Wall-clock of the whole search and of the heuristic calls within it (binding included).
+    g
+        ``key -> g`` for every node reached: cost from the root (start forward, goal backward).
+    closed
+        Keys of CLOSED at the end, in the order they were (last) closed.
+    states
+        ``key -> state`` for every node reached.
+    """
+
+    path: list[State] | None
+    cost: float
+    status: str
+    direction: str
+    expanded: int
+    generated: int
+    reopened: int
+    closed_at_target: int | None
+    time_s: float
+    time_heuristic_s: float
+    g: dict[Hashable, float] = dataclasses.field(repr=False)
+    closed: dict[Hashable, None] = dataclasses.field(repr=False)
+    states: dict[Hashable, State] = dataclasses.field(repr=False)
+
+    @property
+    def found(self) -> bool:
+        return self.path is not None
+
+    @property
+    def open_keys(self) -> list[Hashable]:
+        """Keys reached but not closed at the end (the OPEN list)."""
+        closed = self.closed
+        return [k for k in self.g if k not in closed]
+
+
+def best_first(
+    domain: Domain,
+    problem: Problem,
+    heuristic: Any = None,
+    *,
+    direction: str = "forward",
+    weight: float = 1.0,
+    prolong: float = 1.0,
+    max_expansions: int | None = None,
+    reopen: bool = True,
+) -> SearchResult:
+    """Best-first search on ``f = g + weight * h`` with a configurable stopping rule.
+
+    Forward search grows from ``problem.start`` through ``domain.successors`` towards the goal;
+    backward search grows from ``problem.goal`` through ``domain.predecessors`` towards the start, so
+    its ``g`` is the cost-to-go of every node it reaches.
+
+    Stopping rule: when the target is closed, CLOSED holds ``n`` nodes; the search stops as soon as
+    CLOSED holds ``prolong * n`` nodes (``prolong = 1``: at once, plain A*; ``prolong = 4``: the
+    paper's prolonged search; ``prolong = inf``: exhaust the reachable space), or when OPEN is empty,
+    or after ``max_expansions`` expansions.
+
+    Tie-breaking: among equal ``f``, the node with the larger ``g`` first, then the most recently
+    generated. On grids, where many nodes share ``f``, this alone saves a large share of expansions.
+    """
+    if direction not in ("forward", "backward"):
+        raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
+    if not (weight >= 1.0 and math.isfinite(weight)):
+        raise ValueError(f"weight must be a finite number >= 1, got {weight!r}")
+    if not prolong >= 1.0:
+        raise ValueError(f"prolong must be >= 1 (or math.inf), got {prolong!r}")
+    if max_expansions is not None and max_expansions < 0:
+        raise ValueError(f"max_expansions must be >= 0, got {max_expansions!r}")
+    domain.validate_state(problem, problem.start, role="start")
+    domain.validate_state(problem, problem.goal, role="goal")
+
+    t0 = time.perf_counter()
+    h_obj = as_heuristic(heuristic)
+    h_batch = h_obj.bind(domain, problem, direction=direction)
+    t_h = time.perf_counter() - t0
+
+    if direction == "forward":
+        root, target, neighbours = problem.start, problem.goal, domain.successors
+    else:
+        root, target, neighbours = problem.goal, problem.start, domain.predecessors
+    identity_key = type(domain).key is Domain.key
+    key = domain.key
+    root_k = root if identity_key else key(root)
+    target_k = target if identity_key else key(target)
+
+    g: dict[Hashable, float] = {root_k: 0.0}
+    parent: dict[Hashable, Hashable | None] = {root_k: None}
+    states: dict[Hashable, State] = {root_k: root}
+    closed: dict[Hashable, None] = {}
+    th = time.perf_counter()
+    h0 = float(h_batch([root])[0])
+    t_h += time.perf_counter() - th
+    hcache: dict[Hashable, float] = {root_k: h0}
+    counter = 0
+    heap: list[tuple[float, float, int, Hashable]] = [(weight * h0, -0.0, 0, root_k)]
+    expanded = generated = reopened = 0
+    closed_at_target: int | None = None
+    stop_at = math.inf
+    limit = math.inf if max_expansions is None else max_expansions
+    status = "unreachable"
+    perf = time.perf_counter
+
+    while heap:
+        _, neg_g, _, k = heappop(heap)
+        if k in closed:
+            continue
+        gk = g[k]
+        if -neg_g > gk:  # a stale entry: k was reached more cheaply since
+            continue
+        if expanded >= limit:
+            status = "node_limit"
+            break
+        closed[k] = None
+        expanded += 1
+        if closed_at_target is None and k == target_k:
+            closed_at_target = len(closed)
+            stop_at = prolong * closed_at_target
+        if len(closed) >= stop_at:
+            break
+        new_k = []
+        new_s = []
+        new_g = []
+        for s2, c in neighbours(problem, states[k]):
+            k2 = s2 if identity_key else key(s2)
+            g2 = gk + c
+            old = g.get(k2)
+            if old is not None:
+                if g2 >= old - _REL_TOL * (1.0 + old):
+                    continue
+                if k2 in closed:
+                    if not reopen:
+                        continue
+                    del closed[k2]
+                    reopened += 1
+            g[k2] = g2
+            parent[k2] = k
+            if k2 in hcache:
+                counter += 1
+                generated += 1
+                heappush(heap, (g2 + weight * hcache[k2], -g2, -counter, k2))
+            else:
+                states[k2] = s2
+                new_k.append(k2)
+                new_s.append(s2)
+                new_g.append(g2)
+        if new_k:
+            th = perf()
+            hs = h_batch(new_s)
+            t_h += perf() - th
+            for k2, g2, h2 in zip(new_k, new_g, hs):
+                h2 = float(h2)
+                hcache[k2] = h2
+                counter += 1
+                generated += 1
+                heappush(heap, (g2 + weight * h2, -g2, -counter, k2))
+
+    if closed_at_target is not None:
+        status = "found"
+        cost = g[target_k]
+        chain = []
+        node: Hashable | None = target_k
+        while node is not None:
+            chain.append(states[node])
+            node = parent[node]
+        path = chain[::-1] if direction == "forward" else chain
+    else:
+        path, cost = None, math.inf
+        if status != "node_limit":
+            status = "unreachable"
+    return SearchResult(
+        path=path,
+        cost=cost,
+        status=status,
+        direction=direction,
+        expanded=expanded,
+        generated=generated,
+        reopened=reopened,
+        closed_at_target=closed_at_target,
+        time_s=time.perf_counter() - t0,
+        time_heuristic_s=t_h,
+        g=g,
+        closed=closed,
+        states=states,
+    )
+
+
+def astar(
+    domain: Domain,
+    problem: Problem,
+    heuristic: Any = None,
+    *,
+    direction: str = "forward",
+    weight: float = 1.0,
+    max_expansions: int | None = None,
+    reopen: bool = True,
+) -> SearchResult:
+    """A* search from ``problem.start`` to ``problem.goal``.
+
+    Parameters
+    ----------
+    domain, problem
+        The model and the query.
+    heuristic
+        ``None`` for the domain's admissible ``h_adm``; a :class:`~learnheur.heuristics.Heuristic`
+        (e.g. :class:`~learnheur.heuristics.BoundedHeuristic`); or a function ``state -> float``.
+    direction
+        ``"forward"`` (from the start through successors) or ``"backward"`` (from the goal through
+        predecessors). The returned path always runs start to goal.
+    weight
+        Weighted A*: ``f = g + weight * h``.
+    max_expansions
+        Node limit; reaching it gives ``status == "node_limit"`` and no path.
+    reopen
+        Re-open closed nodes when a cheaper path to them appears (needed for inconsistent heuristics).
+
+    Guarantees
+    ----------
+    With an admissible heuristic the path is optimal. If ``h <= eps * h*`` (an eps-admissible
+    heuristic such as :class:`~learnheur.heuristics.BoundedHeuristic`) and ``reopen`` is on, the cost
+    is at most ``eps`` times optimal; with ``weight = w`` and admissible ``h``, at most ``w`` times.
+
+    Tie-breaking: equal ``f`` goes to the larger ``g``, then to the most recently generated node.
+
+    Returns
+    -------
+    SearchResult
+        An unreachable goal is a result with ``path is None`` and ``status == "unreachable"``, not an
+        exception. A blocked or out-of-range start or goal raises :class:`ValueError`.
+
+    Examples
+    --------
+    >>> import numpy as np, learnheur
+    >>> grid = learnheur.make("GridWorld-v0")
+    >>> occupancy = np.array([[0, 0, 0], [1, 1, 0], [0, 0, 0]], dtype=bool)
+    >>> result = learnheur.astar(grid, grid.problem(occupancy, (0, 0), (2, 0)))
+    >>> result.cost, result.path[:3]
+    (6.0, [(0, 0), (0, 1), (0, 2)])
+    """
+    return best_first(
+        domain,
+        problem,
+        heuristic,
+        direction=direction,
+        weight=weight,
+        prolong=1.0,
+        max_expansions=max_expansions,
+        reopen=reopen,
+    )

@@ -1,0 +1,300 @@
+"""``GridWorld-v0``: the paper's grid world, and grids loaded from real maps."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections import deque
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learnheur.domain import Domain, DomainSpecs, Problem, Transition
+from learnheur_gridworld.maps import MovingAIQuery, load_map, load_movingai_map, load_movingai_scen
+
+__all__ = ["GridWorld"]
+
+Cell = tuple[int, int]
+_FOUR = ((-1, 0), (1, 0), (0, -1), (0, 1))
+_DIAG = ((-1, -1), (-1, 1), (1, -1), (1, 1))
+ENCODER_NAME = "grid-obstacle-current-goal"
+ENCODER_VERSION = 1
+
+
+class GridWorld(Domain):
+    """A 2-D occupancy grid, 4- or 8-connected; states are ``(row, col)`` pairs of ints.
+
+    The defaults are the paper's: 30x30 cells, each blocked with probability 0.33, 4-connected, unit
+    cost. :meth:`sample_problem` draws a new random map with a free start and a free goal and draws
+    again until the goal is reachable from the start.
+
+    Parameters
+    ----------
+    size
+        ``n`` for an ``n x n`` map, or ``(height, width)``. Ignored when ``map_file`` is given.
+    density
+        Probability that a cell of a sampled map is blocked, in ``[0, 1)``.
+    connectivity
+        ``4`` (unit moves) or ``8`` (adds diagonals, which never cut a blocked corner).
+    diagonal_cost
+        Cost of a diagonal move when ``connectivity == 8``: ``sqrt(2)`` by default (octile), ``1`` for
+        the all-moves-cost-1 model of the MP dataset.
+    map_file
+        A MovingAI ``.map`` or an MP-dataset ``.npz``: problems are then drawn on those maps (a random
+        map of the split for ``.npz``) with random connected start and goal.
+    map_split
+        ``train``, ``val`` or ``test``: which split of an ``.npz`` to draw from.
+
+    Heuristic
+    ---------
+    :meth:`lower_bound` is the Manhattan distance (4-connected), the octile distance (8-connected,
+    ``sqrt(2)`` diagonals) or the Chebyshev distance (8-connected, unit diagonals). Each is the exact
+    cost on an empty grid, hence admissible, and satisfies the triangle inequality over single moves,
+    hence consistent in both directions.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from learnheur_gridworld import GridWorld
+    >>> grid = GridWorld(size=5)
+    >>> p = grid.sample_problem(np.random.default_rng(0))
+    >>> p.context["occupancy"].shape
+    (5, 5)
+    >>> sorted(grid.successors(grid.problem(np.zeros((2, 2), bool), (0, 0), (1, 1)), (0, 0)))
+    [((0, 1), 1.0), ((1, 0), 1.0)]
+    """
+
+    specs = DomainSpecs(reversible=True, consistent_lower_bound=True, map_shaped=True, state_dim=2)
+
+    def __init__(
+        self,
+        size: int | Sequence[int] = 30,
+        density: float = 0.33,
+        connectivity: int = 4,
+        diagonal_cost: float | None = None,
+        map_file: str | os.PathLike | None = None,
+        map_split: str = "train",
+        max_resample: int = 10_000,
+    ):
+        if connectivity not in (4, 8):
+            raise ValueError(f"connectivity must be 4 or 8, got {connectivity!r}")
+        if diagonal_cost is not None and connectivity == 4:
+            raise ValueError("diagonal_cost only applies to connectivity 8")
+        if diagonal_cost is None:
+            diagonal_cost = math.sqrt(2.0) if connectivity == 8 else None
+        elif not (math.isfinite(diagonal_cost) and diagonal_cost > 0):
+            raise ValueError(f"diagonal_cost must be a positive number, got {diagonal_cost!r}")
+        if not (isinstance(density, (int, float)) and 0.0 <= density < 1.0):
+            raise ValueError(f"density must be in [0, 1), got {density!r}")
+        if int(max_resample) < 1:
+            raise ValueError("max_resample must be >= 1")
+        self.connectivity = int(connectivity)
+        self.diagonal_cost = None if diagonal_cost is None else float(diagonal_cost)
+        self.density = float(density)
+        self.max_resample = int(max_resample)
+        self.map_split = map_split
+        self.map_file = None if map_file is None else str(map_file)
+        self._maps: np.ndarray | None = None
+        if self.map_file is not None:
+            self._maps = load_map(self.map_file, map_split)
+            self.size = tuple(int(x) for x in self._maps.shape[1:])
+        else:
+            self.size = _parse_size(size)
+        moves: list[tuple[int, int, float]] = [(dr, dc, 1.0) for dr, dc in _FOUR]
+        if self.connectivity == 8:
+            moves += [(dr, dc, self.diagonal_cost) for dr, dc in _DIAG]
+        self._moves = tuple(moves)
+
+    # ------------------------------------------------------------------ problems
+    def params(self) -> dict[str, Any]:
+        return {
+            "size": list(self.size),
+            "density": self.density,
+            "connectivity": self.connectivity,
+            "diagonal_cost": self.diagonal_cost if self.connectivity == 8 else None,
+            "map_file": self.map_file,
+            "map_split": self.map_split,
+        }
+
+    def problem(self, occupancy: Any, start: Sequence[int], goal: Sequence[int]) -> Problem:
+        """A problem from user data: ``occupancy`` a 2-D bool array (``True`` = blocked).
+
+        Raises :class:`ValueError` naming the problem for a malformed map or a start or goal that is
+        out of range or blocked. Reachability is not checked here: :func:`learnheur.astar` reports an
+        unreachable goal in its result.
+        """
+        occ = _as_occupancy(occupancy)
+        p = Problem(_as_cell(start, "start"), _as_cell(goal, "goal"), {"occupancy": occ})
+        self.validate_state(p, p.start, role="start")
+        self.validate_state(p, p.goal, role="goal")
+        return p
+
+    def problems_from_scen(self, scen_file: str | os.PathLike, map_file: str | os.PathLike | None = None) -> list[Problem]:
+        """The queries of a MovingAI ``.scen`` file as problems (the map is found beside it by default)."""
+        queries: list[MovingAIQuery] = load_movingai_scen(scen_file)
+        if not queries:
+            return []
+        if map_file is None:
+            map_file = Path(scen_file).with_name(queries[0].map_name)
+        occ = load_movingai_map(map_file)
+        base = self.problem(occ, queries[0].start, queries[0].goal)
+        problems = []
+        for q in queries:
+            if (q.height, q.width) != occ.shape:
+                raise ValueError(f"{scen_file}: query for a {q.height}x{q.width} map, but {map_file} is {occ.shape}")
+            p = base.with_endpoints(q.start, q.goal)
+            self.validate_state(p, p.start, role="start")
+            self.validate_state(p, p.goal, role="goal")
+            problems.append(p)
+        return problems
+
+    def sample_problem(self, rng: np.random.Generator) -> Problem:
+        """A random scenario with free, connected start and goal (resampled until they are)."""
+        for _ in range(self.max_resample):
+            if self._maps is None:
+                occ = rng.random(self.size) < self.density
+            else:
+                occ = self._maps[int(rng.integers(len(self._maps)))] if len(self._maps) > 1 else self._maps[0]
+            free = np.flatnonzero(~occ.ravel())
+            if len(free) < 2:
+                continue
+            i, j = rng.choice(len(free), size=2, replace=False)
+            w = occ.shape[1]
+            start = (int(free[i] // w), int(free[i] % w))
+            goal = (int(free[j] // w), int(free[j] % w))
+            p = Problem(start, goal, {"occupancy": occ})
+            if self._connected(p, start, goal):
+                return p
+        raise ValueError(
+            f"could not sample a problem with a reachable goal in {self.max_resample} tries "
+            f"(size {self.size}, density {self.density}): the parameters make connected maps too rare"
+        )
+
+    # ------------------------------------------------------------------ model
+    def _free(self, problem: Problem) -> list[list[bool]]:
+        """The map as padded nested lists of 'free' flags: the fastest lookup pure Python has."""
+        free = problem.cache.get("gridworld.free")
+        if free is None:
+            occ = problem.context["occupancy"]
+            padded = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
+            padded[1:-1, 1:-1] = ~occ
+            free = padded.tolist()
+            problem.cache["gridworld.free"] = free
+        return free
+
+    def successors(self, problem: Problem, state: Cell) -> Iterable[Transition]:
+        free = self._free(problem)
+        r, c = state
+        out = []
+        if self.connectivity == 4:
+            if free[r][c + 1]:
+                out.append(((r - 1, c), 1.0))
+            if free[r + 2][c + 1]:
+                out.append(((r + 1, c), 1.0))
+            if free[r + 1][c]:
+                out.append(((r, c - 1), 1.0))
+            if free[r + 1][c + 2]:
+                out.append(((r, c + 1), 1.0))
+            return out
+        pr, pc = r + 1, c + 1
+        for dr, dc, cost in self._moves:
+            if not free[pr + dr][pc + dc]:
+                continue
+            if dr and dc and not (free[pr + dr][pc] and free[pr][pc + dc]):
+                continue  # no corner cutting
+            out.append(((r + dr, c + dc), cost))
+        return out
+
+    # Every move is reversible at the same cost (the corner rule is symmetric too).
+    predecessors = successors
+
+    def lower_bound(self, problem: Problem, state: Cell, target: Cell) -> float:
+        dr = abs(state[0] - target[0])
+        dc = abs(state[1] - target[1])
+        if self.connectivity == 4:
+            return float(dr + dc)
+        d = min(self.diagonal_cost, 2.0)  # type: ignore[type-var]
+        return dr + dc + (d - 2.0) * min(dr, dc)
+
+    def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
+        occ = problem.context["occupancy"]
+        if not (isinstance(state, tuple) and len(state) == 2 and all(isinstance(v, (int, np.integer)) for v in state)):
+            raise ValueError(f"{role} must be a (row, col) pair of ints, got {state!r}")
+        r, c = state
+        if not (0 <= r < occ.shape[0] and 0 <= c < occ.shape[1]):
+            raise ValueError(f"{role} {state} is outside the {occ.shape[0]}x{occ.shape[1]} map")
+        if occ[r, c]:
+            raise ValueError(f"{role} {state} is a blocked cell")
+
+    def _connected(self, problem: Problem, a: Cell, b: Cell) -> bool:
+        """Breadth-first reachability (moves are symmetric, so one direction suffices)."""
+        if a == b:
+            return True
+        seen = {a}
+        frontier = deque([a])
+        succ = self.successors
+        while frontier:
+            for s, _ in succ(problem, frontier.popleft()):
+                if s not in seen:
+                    if s == b:
+                        return True
+                    seen.add(s)
+                    frontier.append(s)
+        return False
+
+    # ------------------------------------------------------------------ arrays and encoding
+    def states_to_array(self, states: Sequence[Cell]) -> np.ndarray:
+        return np.asarray(states, dtype=np.int32).reshape(len(states), 2)
+
+    def array_to_states(self, array: np.ndarray) -> list[Cell]:
+        return [(int(r), int(c)) for r, c in np.asarray(array).tolist()]
+
+    def encoder_info(self) -> dict[str, Any]:
+        return {"name": ENCODER_NAME, "version": ENCODER_VERSION, "channels": ["obstacle", "current", "goal"]}
+
+    def encode(self, problem: Problem, states: Sequence[Cell]) -> np.ndarray:
+        """``(n, 3, H, W)`` float32: obstacles, a one-hot of the state, a one-hot of the goal."""
+        occ = problem.context["occupancy"]
+        n = len(states)
+        x = np.zeros((n, 3) + occ.shape, dtype=np.float32)
+        x[:, 0] = occ
+        if n:
+            cells = self.states_to_array(states)
+            x[np.arange(n), 1, cells[:, 0], cells[:, 1]] = 1.0
+        x[:, 2, problem.goal[0], problem.goal[1]] = 1.0
+        return x
+
+
+def _parse_size(size: int | Sequence[int]) -> tuple[int, int]:
+    if isinstance(size, (int, np.integer)):
+        size = (int(size), int(size))
+    try:
+        h, w = (int(v) for v in size)
+    except (TypeError, ValueError):
+        raise ValueError(f"size must be an int or a (height, width) pair, got {size!r}") from None
+    if h < 1 or w < 1 or h * w < 2:
+        raise ValueError(f"size must leave room for a start and a goal, got {h}x{w}")
+    return (h, w)
+
+
+def _as_occupancy(occupancy: Any) -> np.ndarray:
+    occ = np.asarray(occupancy)
+    if occ.ndim != 2 or occ.size == 0:
+        raise ValueError(f"occupancy must be a non-empty 2-D array (True = blocked), got shape {occ.shape}")
+    if occ.dtype != bool:
+        if not np.issubdtype(occ.dtype, np.number) or not np.all((occ == 0) | (occ == 1)):
+            raise ValueError("occupancy must be boolean (True = blocked) or hold only 0 and 1")
+        occ = occ.astype(bool)
+    return occ
+
+
+def _as_cell(state: Any, role: str) -> Cell:
+    try:
+        r, c = state
+        if int(r) != r or int(c) != c:
+            raise ValueError
+        return (int(r), int(c))
+    except (TypeError, ValueError):
+        raise ValueError(f"{role} must be a (row, col) pair of ints, got {state!r}") from None
