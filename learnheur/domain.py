@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from abc import ABC, abstractmethod
-from collections.abc import Hashable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -126,6 +126,16 @@ class Domain(ABC):
         """Admissible estimate ``h_adm`` of the cheapest cost from ``state`` to ``target``."""
 
     # ------------------------------------------------------------------ defaults
+    def lower_bound_to(self, problem: Problem, target: State) -> Callable[[State], float]:
+        """``s -> lower_bound(problem, s, target)``; override with a closed form for speed."""
+        lb = self.lower_bound
+        return lambda s: lb(problem, s, target)
+
+    def lower_bound_from(self, problem: Problem, source: State) -> Callable[[State], float]:
+        """``s -> lower_bound(problem, source, s)`` (what backward search needs); override for speed."""
+        lb = self.lower_bound
+        return lambda s: lb(problem, source, s)
+
     def key(self, state: State) -> Hashable:
         """A hashable identity for ``state``; the default is the state itself."""
         return state

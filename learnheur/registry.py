@@ -107,6 +107,7 @@ def register(id: str, entry_point: str | Callable[..., Domain], **defaults: Any)
     """
     if not isinstance(id, str) or not _ID_RE.match(id):
         raise RegistryError(f"domain id {id!r} is not of the form 'Name-vN' (e.g. 'GridWorld-v0')")
+    _load_plugins()  # so that a clash with a plugin's id is reported here, not later as a plugin warning
     new = DomainSpec(id, entry_point, dict(defaults), plugin=_loading_plugin)
     with _lock:
         old = _registry.get(id)
@@ -214,8 +215,9 @@ def make(id: str, **overrides: Any) -> Domain:
             raise RegistryError(f"domain {id!r} takes no parameter {', '.join(map(repr, unknown))}; it takes: {allowed}")
     try:
         domain = factory(**kwargs)
-    except (TypeError, ValueError) as exc:
+    except TypeError as exc:
         raise RegistryError(f"cannot make {id!r} with {kwargs!r}: {exc}") from exc
+    # A ValueError (bad parameter, malformed map file) already names its problem: it passes unchanged.
     if not isinstance(domain, Domain):
         raise RegistryError(f"entry point of {id!r} returned {type(domain).__name__}, not a learnheur Domain")
     domain.id = id

@@ -44,6 +44,15 @@ class NonFiniteHeuristicError(ValueError):
     """A heuristic (typically a network) returned NaN or an infinite value."""
 
 
+def with_scalar(batch: Callable, scalar: Callable[[State], float]) -> Callable:
+    """Attach a per-state function to a batch function; the engine calls it inline when present.
+
+    Only for values cheaper to compute than a Python call into a batch (closed-form bounds).
+    """
+    batch.scalar = scalar  # type: ignore[attr-defined]
+    return batch
+
+
 def _check_direction(direction: str) -> None:
     if direction not in _DIRECTIONS:
         raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
@@ -86,12 +95,11 @@ class AdmissibleHeuristic(Heuristic):
 
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
         _check_direction(direction)
-        lb = domain.lower_bound
         if direction == "forward":
-            goal = problem.goal
-            return lambda states: [lb(problem, s, goal) for s in states]
-        start = problem.start
-        return lambda states: [lb(problem, start, s) for s in states]
+            one = domain.lower_bound_to(problem, problem.goal)
+        else:
+            one = domain.lower_bound_from(problem, problem.start)
+        return with_scalar(lambda states: [one(s) for s in states], one)
 
 
 class ZeroHeuristic(Heuristic):
@@ -103,7 +111,7 @@ class ZeroHeuristic(Heuristic):
 
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
         _check_direction(direction)
-        return lambda states: [0.0] * len(states)
+        return with_scalar(lambda states: [0.0] * len(states), lambda s: 0.0)
 
 
 class FunctionHeuristic(Heuristic):

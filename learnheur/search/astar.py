@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Hashable
+from collections.abc import Hashable, Mapping
 from heapq import heappop, heappush
 from typing import Any
 
@@ -44,7 +44,8 @@ class SearchResult:
     closed_at_target
         ``len(closed)`` when the target was closed (``None`` if it never was).
     time_s, time_heuristic_s
-        Wall-clock of the whole search and of the heuristic calls within it (binding included).
+        Wall-clock of the whole search and of the batched heuristic calls within it (binding
+        included). A closed-form heuristic evaluated inline (``h_adm``) counts as search time.
     g
         ``key -> g`` for every node reached: cost from the root (start forward, goal backward).
     closed
@@ -65,7 +66,7 @@ class SearchResult:
     time_heuristic_s: float
     g: dict[Hashable, float] = dataclasses.field(repr=False)
     closed: dict[Hashable, None] = dataclasses.field(repr=False)
-    states: dict[Hashable, State] = dataclasses.field(repr=False)
+    states: Mapping[Hashable, State] = dataclasses.field(repr=False)
 
     @property
     def found(self) -> bool:
@@ -76,6 +77,28 @@ class SearchResult:
         """Keys reached but not closed at the end (the OPEN list)."""
         closed = self.closed
         return [k for k in self.g if k not in closed]
+
+
+class _Identity(dict):
+    """``states`` of a domain whose states are their own keys: maps each reached key to itself."""
+
+    def __init__(self, g: dict):
+        super().__init__()
+        self._g = g
+
+    def __missing__(self, k):
+        if k in self._g:
+            return k
+        raise KeyError(k)
+
+    def __contains__(self, k):
+        return k in self._g
+
+    def __len__(self):
+        return len(self._g)
+
+    def __iter__(self):
+        return iter(self._g)
 
 
 def best_first(
@@ -135,18 +158,23 @@ def best_first(
     th = time.perf_counter()
     h0 = float(h_batch([root])[0])
     t_h += time.perf_counter() - th
-    hcache: dict[Hashable, float] = {root_k: h0}
+    hcache: dict[Hashable, float] = {root_k: h0}  # h of a state never changes: compute it once
     counter = 0
     heap: list[tuple[float, float, int, Hashable]] = [(weight * h0, -0.0, 0, root_k)]
-    expanded = generated = reopened = 0
+    expanded = reopened = 0
     closed_at_target: int | None = None
     stop_at = math.inf
     limit = math.inf if max_expansions is None else max_expansions
     status = "unreachable"
     perf = time.perf_counter
 
+    # A heuristic may offer a per-state function for values that cost less than a batch call.
+    scalar = getattr(h_batch, "scalar", None)
+    g_get = g.get
+    push, pop = heappush, heappop
+    rel = _REL_TOL
     while heap:
-        _, neg_g, _, k = heappop(heap)
+        _, neg_g, _, k = pop(heap)
         if k in closed:
             continue
         gk = g[k]
@@ -157,20 +185,18 @@ def best_first(
             break
         closed[k] = None
         expanded += 1
-        if closed_at_target is None and k == target_k:
+        if k == target_k and closed_at_target is None:
             closed_at_target = len(closed)
             stop_at = prolong * closed_at_target
         if len(closed) >= stop_at:
             break
-        new_k = []
-        new_s = []
-        new_g = []
-        for s2, c in neighbours(problem, states[k]):
+        fresh = []
+        for s2, c in neighbours(problem, k if identity_key else states[k]):
             k2 = s2 if identity_key else key(s2)
             g2 = gk + c
-            old = g.get(k2)
+            old = g_get(k2)
             if old is not None:
-                if g2 >= old - _REL_TOL * (1.0 + old):
+                if g2 >= old - rel * (1.0 + old):
                     continue
                 if k2 in closed:
                     if not reopen:
@@ -179,26 +205,32 @@ def best_first(
                     reopened += 1
             g[k2] = g2
             parent[k2] = k
-            if k2 in hcache:
-                counter += 1
-                generated += 1
-                heappush(heap, (g2 + weight * hcache[k2], -g2, -counter, k2))
+            if scalar is not None:  # a cheap closed-form h: inline, uncached
+                if not identity_key:
+                    states[k2] = s2
+                counter -= 1
+                push(heap, (g2 + weight * scalar(s2), -g2, counter, k2))
+                continue
+            h2 = hcache.get(k2)
+            if h2 is None:
+                fresh.append((k2, s2, g2))
             else:
-                states[k2] = s2
-                new_k.append(k2)
-                new_s.append(s2)
-                new_g.append(g2)
-        if new_k:
+                counter -= 1
+                push(heap, (g2 + weight * h2, -g2, counter, k2))
+        if fresh:
             th = perf()
-            hs = h_batch(new_s)
+            hs = h_batch([t[1] for t in fresh])
             t_h += perf() - th
-            for k2, g2, h2 in zip(new_k, new_g, hs):
-                h2 = float(h2)
+            for (k2, s2, g2), h2 in zip(fresh, hs):
                 hcache[k2] = h2
-                counter += 1
-                generated += 1
-                heappush(heap, (g2 + weight * h2, -g2, -counter, k2))
+                if not identity_key:
+                    states[k2] = s2
+                counter -= 1
+                push(heap, (g2 + weight * h2, -g2, counter, k2))
 
+    generated = -counter  # one decrement per push onto OPEN, the root's excepted
+    if identity_key:
+        states = _Identity(g)
     if closed_at_target is not None:
         status = "found"
         cost = g[target_k]

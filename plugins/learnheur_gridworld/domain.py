@@ -46,6 +46,9 @@ class GridWorld(Domain):
         map of the split for ``.npz``) with random connected start and goal.
     map_split
         ``train``, ``val`` or ``test``: which split of an ``.npz`` to draw from.
+    corner_cutting
+        Let a diagonal pass between two blocked cells (``connectivity == 8`` only). Off by default
+        (MovingAI's rule); the MP dataset's reference distances allow it.
 
     Heuristic
     ---------
@@ -76,6 +79,7 @@ class GridWorld(Domain):
         diagonal_cost: float | None = None,
         map_file: str | os.PathLike | None = None,
         map_split: str = "train",
+        corner_cutting: bool = False,
         max_resample: int = 10_000,
     ):
         if connectivity not in (4, 8):
@@ -88,12 +92,15 @@ class GridWorld(Domain):
             raise ValueError(f"diagonal_cost must be a positive number, got {diagonal_cost!r}")
         if not (isinstance(density, (int, float)) and 0.0 <= density < 1.0):
             raise ValueError(f"density must be in [0, 1), got {density!r}")
+        if corner_cutting and connectivity == 4:
+            raise ValueError("corner_cutting only applies to connectivity 8")
         if int(max_resample) < 1:
             raise ValueError("max_resample must be >= 1")
         self.connectivity = int(connectivity)
         self.diagonal_cost = None if diagonal_cost is None else float(diagonal_cost)
         self.density = float(density)
         self.max_resample = int(max_resample)
+        self.corner_cutting = bool(corner_cutting)
         self.map_split = map_split
         self.map_file = None if map_file is None else str(map_file)
         self._maps: np.ndarray | None = None
@@ -116,6 +123,7 @@ class GridWorld(Domain):
             "diagonal_cost": self.diagonal_cost if self.connectivity == 8 else None,
             "map_file": self.map_file,
             "map_split": self.map_split,
+            "corner_cutting": self.corner_cutting,
         }
 
     def problem(self, occupancy: Any, start: Sequence[int], goal: Sequence[int]) -> Problem:
@@ -137,7 +145,7 @@ class GridWorld(Domain):
         if not queries:
             return []
         if map_file is None:
-            map_file = Path(scen_file).with_name(queries[0].map_name)
+            map_file = Path(scen_file).parent / Path(queries[0].map_name).name  # names may carry a folder
         occ = load_movingai_map(map_file)
         base = self.problem(occ, queries[0].start, queries[0].goal)
         problems = []
@@ -199,15 +207,16 @@ class GridWorld(Domain):
                 out.append(((r, c + 1), 1.0))
             return out
         pr, pc = r + 1, c + 1
+        cut = self.corner_cutting
         for dr, dc, cost in self._moves:
             if not free[pr + dr][pc + dc]:
                 continue
-            if dr and dc and not (free[pr + dr][pc] and free[pr][pc + dc]):
-                continue  # no corner cutting
+            if dr and dc and not cut and not (free[pr + dr][pc] and free[pr][pc + dc]):
+                continue  # a diagonal may not cut a blocked corner
             out.append(((r + dr, c + dc), cost))
         return out
 
-    # Every move is reversible at the same cost (the corner rule is symmetric too).
+    # Every move is reversible at the same cost (the corner rule is symmetric in the two end cells).
     predecessors = successors
 
     def lower_bound(self, problem: Problem, state: Cell, target: Cell) -> float:
@@ -217,6 +226,21 @@ class GridWorld(Domain):
             return float(dr + dc)
         d = min(self.diagonal_cost, 2.0)  # type: ignore[type-var]
         return dr + dc + (d - 2.0) * min(dr, dc)
+
+    def lower_bound_to(self, problem: Problem, target: Cell):
+        tr, tc = target
+        if self.connectivity == 4:
+            return lambda s: float(abs(s[0] - tr) + abs(s[1] - tc))
+        k = min(self.diagonal_cost, 2.0) - 2.0  # type: ignore[type-var]
+
+        def octile(s: Cell) -> float:
+            dr, dc = abs(s[0] - tr), abs(s[1] - tc)
+            return dr + dc + k * (dr if dr < dc else dc)
+
+        return octile
+
+    # The bound is symmetric in its two arguments.
+    lower_bound_from = lower_bound_to
 
     def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
         occ = problem.context["occupancy"]

@@ -1,0 +1,220 @@
+"""Datasets of labelled states on disk: shards of ``.npz`` arrays plus a JSON manifest.
+
+On-disk format (version 1), readable with numpy alone::
+
+    DIR/manifest.json          what was generated, how, and which shards are complete
+    DIR/shard-00000.npz        scenarios [0, shard_size)
+    DIR/shard-00001.npz        scenarios [shard_size, 2 * shard_size)
+    ...
+
+Each shard holds, for its ``P`` problems (scenarios) and ``N`` samples:
+
+==================  ==============  =========================================================
+array               shape           meaning
+==================  ==============  =========================================================
+``problem_index``   (P,) int64      global scenario number (its seed is ``[seed, index]``)
+``start``           (P, D)          start state of each problem, as ``Domain.states_to_array``
+``goal``            (P, D)          goal state of each problem
+``context.NAME``    (P, ...)        each context array of the problems, stored once per problem
+``sample_problem``  (N,) int32      row of the sample's problem in this shard's arrays
+``state``           (N, D)          the sample's state
+``cost_to_go``      (N,) float64    its cost to the problem's goal
+``exact``           (N,) bool       ``True``: optimal cost; ``False``: an upper bound (OPEN node)
+==================  ==============  =========================================================
+
+For example, all samples of a grid-world dataset with their maps::
+
+    import json, numpy as np
+    m = json.load(open("DIR/manifest.json"))
+    for shard in m["shards"]:
+        z = np.load("DIR/" + shard["file"])
+        maps = z["context.occupancy"][z["sample_problem"]]   # (N, H, W), True = blocked
+        rows, cols = z["state"].T
+        y = z["cost_to_go"]
+
+Every file is written atomically (temporary file, then rename), so a shard listed in the manifest
+is always complete.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learnheur._io import atomic_write, file_sha256, read_json
+from learnheur.domain import Domain, Problem
+from learnheur.explore.explorers import Exploration
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "Dataset", "DatasetError", "load_dataset", "pack_shard", "write_shard"]
+
+FORMAT = "learnheur-dataset"
+FORMAT_VERSION = 1
+_CTX = "context."
+
+
+class DatasetError(ValueError):
+    """A dataset folder that is missing, incomplete, corrupt or of another configuration."""
+
+
+def pack_shard(domain: Domain, problem_indices: Sequence[int], explorations: Sequence[Exploration]) -> dict[str, np.ndarray]:
+    """Arrays of one shard (see the module docstring) from one exploration per problem."""
+    problems = [e.problem for e in explorations]
+    arrays: dict[str, np.ndarray] = {
+        "problem_index": np.asarray(problem_indices, dtype=np.int64),
+        "start": domain.states_to_array([p.start for p in problems]),
+        "goal": domain.states_to_array([p.goal for p in problems]),
+    }
+    names = sorted(problems[0].context) if problems else []
+    for name in names:
+        try:
+            arrays[_CTX + name] = np.stack([np.asarray(p.context[name]) for p in problems])
+        except ValueError as exc:
+            raise DatasetError(f"context {name!r} differs in shape between problems of one shard: {exc}") from exc
+    counts = [len(e) for e in explorations]
+    arrays["sample_problem"] = np.repeat(np.arange(len(problems), dtype=np.int32), counts)
+    all_states = [s for e in explorations for s in e.states]
+    arrays["state"] = domain.states_to_array(all_states) if all_states else np.zeros((0, domain.specs.state_dim))
+    arrays["cost_to_go"] = np.concatenate([e.cost_to_go for e in explorations]) if problems else np.zeros(0)
+    arrays["exact"] = np.concatenate([e.exact for e in explorations]) if problems else np.zeros(0, bool)
+    return arrays
+
+
+def write_shard(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> str:
+    """Write a shard atomically; returns its sha256."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    with atomic_write(path, "wb") as fh:
+        fh.write(buf.getvalue())
+    return file_sha256(path)
+
+
+@dataclasses.dataclass
+class Dataset:
+    """A whole dataset in memory: every shard's arrays concatenated, problems numbered ``0..P-1``.
+
+    ``sample_problem`` indexes the problem arrays (``start``, ``goal``, ``context``); ``problem_index``
+    gives each problem's global scenario number.
+    """
+
+    path: Path
+    manifest: dict[str, Any]
+    problem_index: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    context: dict[str, np.ndarray]
+    sample_problem: np.ndarray
+    state: np.ndarray
+    cost_to_go: np.ndarray
+    exact: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.cost_to_go)
+
+    @property
+    def num_problems(self) -> int:
+        return len(self.problem_index)
+
+    def problem(self, i: int, domain: Domain) -> Problem:
+        """Problem ``i`` rebuilt as a :class:`~learnheur.domain.Problem` of ``domain``."""
+        start, goal = domain.array_to_states(np.stack([self.start[i], self.goal[i]]))
+        return Problem(start, goal, {k: v[i] for k, v in self.context.items()})
+
+    def select_problems(self, rows: np.ndarray) -> Dataset:
+        """The sub-dataset of the given problem rows (a split by scenario, never by sample)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        remap = np.full(self.num_problems, -1, dtype=np.int64)
+        remap[rows] = np.arange(len(rows))
+        keep = remap[self.sample_problem] >= 0
+        return Dataset(
+            self.path,
+            self.manifest,
+            self.problem_index[rows],
+            self.start[rows],
+            self.goal[rows],
+            {k: v[rows] for k, v in self.context.items()},
+            remap[self.sample_problem[keep]].astype(np.int32),
+            self.state[keep],
+            self.cost_to_go[keep],
+            self.exact[keep],
+        )
+
+    def summary(self) -> dict[str, Any]:
+        n = len(self)
+        per = np.bincount(self.sample_problem, minlength=self.num_problems) if n else np.zeros(0)
+        return {
+            "domain": self.manifest["domain"]["id"],
+            "explorer": self.manifest["explorer"]["name"],
+            "explorer_params": self.manifest["explorer"]["params"],
+            "problems": self.num_problems,
+            "samples": n,
+            "exact_samples": int(self.exact.sum()),
+            "samples_per_problem_mean": float(per.mean()) if len(per) else 0.0,
+            "cost_to_go_mean": float(self.cost_to_go.mean()) if n else 0.0,
+            "cost_to_go_max": float(self.cost_to_go.max()) if n else 0.0,
+        }
+
+
+def load_manifest(path: str | os.PathLike) -> dict[str, Any]:
+    path = Path(path)
+    mpath = path / "manifest.json"
+    if not mpath.is_file():
+        raise DatasetError(f"{path} is not a learnheur dataset: no manifest.json")
+    try:
+        manifest = read_json(mpath)
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{mpath}: unreadable manifest: {exc}") from exc
+    if manifest.get("format") != FORMAT:
+        raise DatasetError(f"{mpath}: not a learnheur dataset manifest")
+    if manifest.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(f"{mpath}: format version {manifest.get('format_version')} (this learnheur reads {FORMAT_VERSION})")
+    return manifest
+
+
+def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, verify: bool = True) -> Dataset:
+    """Load a dataset folder written by :func:`learnheur.data.generate`.
+
+    An unfinished generation is refused unless ``allow_incomplete``; with ``verify`` each shard's
+    sha256 is checked against the manifest.
+    """
+    path = Path(path)
+    manifest = load_manifest(path)
+    if not manifest.get("complete") and not allow_incomplete:
+        raise DatasetError(
+            f"{path}: generation is unfinished ({len(manifest['shards'])}/{manifest['num_shards']} shards); "
+            "run the same generate command again to resume it"
+        )
+    parts: dict[str, list[np.ndarray]] = {}
+    offset = 0
+    for entry in sorted(manifest["shards"], key=lambda e: e["index"]):
+        fpath = path / entry["file"]
+        if not fpath.is_file():
+            raise DatasetError(f"{fpath}: shard listed in the manifest is missing")
+        if verify and file_sha256(fpath) != entry["sha256"]:
+            raise DatasetError(f"{fpath}: checksum differs from the manifest (file corrupted or replaced)")
+        with np.load(fpath) as z:
+            arrays = {k: z[k] for k in z.files}
+        arrays["sample_problem"] = arrays["sample_problem"].astype(np.int64) + offset
+        offset += len(arrays["problem_index"])
+        for k, v in arrays.items():
+            parts.setdefault(k, []).append(v)
+    if not parts:
+        raise DatasetError(f"{path}: the dataset has no shards")
+    cat = {k: np.concatenate(v) for k, v in parts.items()}
+    return Dataset(
+        path=path,
+        manifest=manifest,
+        problem_index=cat["problem_index"],
+        start=cat["start"],
+        goal=cat["goal"],
+        context={k[len(_CTX) :]: v for k, v in cat.items() if k.startswith(_CTX)},
+        sample_problem=cat["sample_problem"].astype(np.int32),
+        state=cat["state"],
+        cost_to_go=cat["cost_to_go"],
+        exact=cat["exact"],
+    )

@@ -1,0 +1,181 @@
+"""Conformance checks for domain plugins: run :func:`check_domain` on every domain you write.
+
+>>> import learnheur
+>>> from learnheur.testing import check_domain
+>>> report = check_domain(learnheur.make("GridWorld-v0", size=8), problems=2)
+>>> report["problems"]
+2
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from learnheur.domain import Domain, Problem
+from learnheur.heuristics.base import ZeroHeuristic
+from learnheur.search.astar import best_first
+
+__all__ = ["DomainCheckError", "check_domain"]
+
+
+class DomainCheckError(AssertionError):
+    """A domain broke one or more of the contracts of :class:`~learnheur.domain.Domain`."""
+
+    def __init__(self, failures: dict[str, list[str]]):
+        self.failures = failures
+        lines = []
+        for contract, found in failures.items():
+            lines.append(f"{contract}: {len(found)} violation(s), e.g.")
+            lines.extend(f"  - {msg}" for msg in found[:3])
+        super().__init__("the domain breaks its contracts:\n" + "\n".join(lines))
+
+
+def _same(a: Problem, b: Problem, key) -> bool:
+    if key(a.start) != key(b.start) or key(a.goal) != key(b.goal) or set(a.context) != set(b.context):
+        return False
+    return all(np.array_equal(np.asarray(a.context[k]), np.asarray(b.context[k])) for k in a.context)
+
+
+def check_domain(
+    domain: Domain,
+    *,
+    problems: int = 5,
+    max_states: int = 3000,
+    seed: int = 0,
+    tol: float = 1e-9,
+) -> dict[str, Any]:
+    """Check the :class:`~learnheur.domain.Domain` contracts on sampled problems.
+
+    Checks that sampling is deterministic for a seed and yields a reachable goal; that costs are
+    finite and positive; that predecessors invert successors (both ways, same costs); that
+    ``lower_bound`` never exceeds the exact cost-to-go (by backward Dijkstra over up to ``max_states``
+    states) and, if the domain declares it, is consistent in both directions; that the fast forms
+    ``lower_bound_to``/``lower_bound_from`` agree with ``lower_bound``; that keys are hashable
+    and state arrays round-trip; that ``params()`` is JSON and rebuilds the domain; and that the
+    encoder, if any, gives finite arrays of a fixed shape.
+
+    Returns a small report (counts of what was checked); raises :class:`DomainCheckError` listing every
+    violation found.
+    """
+    failures: dict[str, list[str]] = {}
+    key = domain.key
+    checked = {"problems": 0, "states": 0, "transitions": 0}
+
+    def fail(contract: str, msg: str) -> None:
+        failures.setdefault(contract, []).append(msg)
+
+    try:
+        json.dumps(domain.params())
+    except (TypeError, ValueError) as exc:
+        fail("params", f"params() is not JSON-serialisable: {exc}")
+    if domain.id is not None:
+        import learnheur
+
+        try:
+            if learnheur.make(domain.id, **domain.params()).params() != domain.params():
+                fail("params", "make(id, **params()) builds a domain with other params()")
+        except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
+            fail("params", f"make({domain.id!r}, **params()) failed: {exc}")
+
+    encoder_shape = None
+    for n in range(problems):
+        p = domain.sample_problem(np.random.default_rng([seed, n]))
+        again = domain.sample_problem(np.random.default_rng([seed, n]))
+        if not _same(p, again, key):
+            fail("deterministic sampling", f"problem {n}: sample_problem is not deterministic for a seeded generator")
+        try:
+            domain.validate_state(p, p.start, role="start")
+            domain.validate_state(p, p.goal, role="goal")
+        except ValueError as exc:
+            fail("valid endpoints", f"problem {n}: sampled endpoint is invalid: {exc}")
+            continue
+        checked["problems"] += 1
+
+        to_goal = domain.lower_bound_to(p, p.goal)
+        from_start = domain.lower_bound_from(p, p.start)
+
+        # Local contracts on a breadth-first neighbourhood of the start and of the goal.
+        seen: dict[Any, Any] = {}
+        frontier = deque([p.start, p.goal])
+        while frontier and len(seen) < max_states:
+            s = frontier.popleft()
+            ks = key(s)
+            if ks in seen:
+                continue
+            try:
+                hash(ks)
+            except TypeError:
+                fail("hashable keys", f"problem {n}: key({s!r}) is not hashable")
+                break
+            seen[ks] = s
+            checked["states"] += 1
+            fast = (to_goal(s), from_start(s))
+            slow = (domain.lower_bound(p, s, p.goal), domain.lower_bound(p, p.start, s))
+            if any(abs(a - b) > tol * (1 + abs(b)) for a, b in zip(fast, slow)):
+                fail("fast lower bounds", f"problem {n}: lower_bound_to/from give {fast} at {s!r}, lower_bound gives {slow}")
+            succ = list(domain.successors(p, s))
+            pred = list(domain.predecessors(p, s))
+            for label, trans, inverse in (("successor", succ, domain.predecessors), ("predecessor", pred, domain.successors)):
+                for t, c in trans:
+                    checked["transitions"] += 1
+                    if not (isinstance(c, (int, float, np.floating)) and math.isfinite(c) and c > 0):
+                        fail("positive costs", f"problem {n}: {label} {t!r} of {s!r} has cost {c!r}; costs must be finite and > 0")
+                        continue
+                    back = [cc for u, cc in inverse(p, t) if key(u) == ks]
+                    if not any(abs(cc - c) <= tol * (1 + c) for cc in back):
+                        other = "predecessors" if label == "successor" else "successors"
+                        fail("predecessors invert successors", f"problem {n}: {s!r} -> {label} {t!r} (cost {c}) has no match in {other}({t!r}): {back}")
+                    if domain.specs.consistent_lower_bound:
+                        if label == "successor":
+                            lhs, rhs = domain.lower_bound(p, s, p.goal), c + domain.lower_bound(p, t, p.goal)
+                        else:
+                            lhs, rhs = domain.lower_bound(p, p.start, s), domain.lower_bound(p, p.start, t) + c
+                        if lhs > rhs + tol * (1 + abs(rhs)):
+                            fail("consistent lower_bound", f"problem {n}: lower_bound is declared consistent but {lhs} > {rhs} across {s!r} and {t!r}")
+                    if key(t) not in seen:
+                        frontier.append(t)
+
+        # Exact cost-to-go of the states nearest the goal: Dijkstra over predecessors.
+        exact = best_first(domain, p, ZeroHeuristic(), direction="backward", prolong=math.inf, max_expansions=max_states)
+        if exact.status != "found" and exact.status != "node_limit":
+            fail("reachable goal", f"problem {n}: goal {p.goal!r} is not reachable from start {p.start!r}")
+        elif exact.status == "node_limit" and exact.closed_at_target is None:
+            forward = best_first(domain, p, None, max_expansions=50 * max_states)
+            if forward.status == "unreachable":
+                fail("reachable goal", f"problem {n}: goal {p.goal!r} is not reachable from start {p.start!r}")
+        for k in exact.closed:
+            s = exact.states[k]
+            h = domain.lower_bound(p, s, p.goal)
+            if not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h >= 0):
+                fail("admissible lower_bound", f"problem {n}: lower_bound({s!r}, goal) = {h!r} is not a finite number >= 0")
+            elif h > exact.g[k] + tol * (1 + exact.g[k]):
+                fail("admissible lower_bound", f"problem {n}: lower_bound({s!r}, goal) = {h} exceeds the exact cost-to-go {exact.g[k]}")
+
+        states = list(seen.values())[:64]
+        try:
+            arr = domain.states_to_array(states)
+            if arr.shape != (len(states), domain.specs.state_dim):
+                fail("state arrays", f"states_to_array gives shape {arr.shape}, expected {(len(states), domain.specs.state_dim)}")
+            elif [key(s) for s in domain.array_to_states(arr)] != [key(s) for s in states]:
+                fail("state arrays", "array_to_states(states_to_array(states)) does not give the states back")
+        except Exception as exc:  # noqa: BLE001
+            fail("state arrays", f"states_to_array/array_to_states failed: {exc}")
+        try:
+            x = domain.encode(p, states[:8])
+        except NotImplementedError:
+            x = None
+        if x is not None:
+            x = np.asarray(x)
+            if x.shape[0] != len(states[:8]) or not np.all(np.isfinite(x)):
+                fail("encoder", f"encode gives shape {x.shape} or non-finite values for {len(states[:8])} states")
+            elif encoder_shape is not None and x.shape[1:] != encoder_shape:
+                fail("encoder", f"encode's per-state shape changed from {encoder_shape} to {x.shape[1:]}")
+            encoder_shape = x.shape[1:]
+    if failures:
+        raise DomainCheckError(failures)
+    return checked
