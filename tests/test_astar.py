@@ -222,3 +222,14 @@ def test_bad_arguments(grid):
         BoundedHeuristic(ZeroHeuristic(), eps=0.9)
     with pytest.raises(TypeError, match="heuristic"):
         learnheur.astar(grid, p, heuristic=3)
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+def test_batched_and_inline_heuristic_paths_search_identically(connectivity):
+    domain = learnheur.make("GridWorld-v0", connectivity=connectivity)
+    for i in range(30):
+        p = domain.sample_problem(np.random.default_rng([21, i]))
+        inline = learnheur.astar(domain, p)
+        batched = learnheur.astar(domain, p, heuristic=lambda s, p=p: domain.lower_bound(p, s, p.goal))
+        assert (inline.path, inline.expanded, inline.generated) == (batched.path, batched.expanded, batched.generated)
+        assert list(inline.closed) == list(batched.closed)

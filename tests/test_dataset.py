@@ -171,3 +171,13 @@ def test_select_problems_splits_by_scenario(tmp_path, small):
 def test_no_stray_files_after_generation(tmp_path, small):
     generate(small, BackwardPHS(), scenarios=5, seed=1, out=tmp_path, workers=2, shard_size=2, progress=False)
     assert sorted(os.listdir(tmp_path)) == ["manifest.json", "shard-00000.npz", "shard-00001.npz", "shard-00002.npz"]
+
+
+def test_generation_over_a_dask_cluster_matches_one_process(tmp_path, small):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            generate(small, BackwardPHS(), scenarios=9, seed=4, out=tmp_path / "dask", shard_size=2,
+                     executor=client.get_executor(), progress=False)
+    generate(small, BackwardPHS(), scenarios=9, seed=4, out=tmp_path / "one", shard_size=2, workers=1, progress=False)
+    assert_same(tmp_path / "dask", tmp_path / "one")

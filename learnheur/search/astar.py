@@ -171,6 +171,8 @@ def best_first(
     # A heuristic may offer a per-state function for values that cost less than a batch call.
     scalar = getattr(h_batch, "scalar", None)
     g_get = g.get
+    updated: list = []  # batch path: nodes improved by this expansion, in neighbour order
+    n_fresh = 0
     push, pop = heappush, heappop
     rel = _REL_TOL
     while heap:
@@ -190,7 +192,6 @@ def best_first(
             stop_at = prolong * closed_at_target
         if len(closed) >= stop_at:
             break
-        fresh = []
         for s2, c in neighbours(problem, k if identity_key else states[k]):
             k2 = s2 if identity_key else key(s2)
             g2 = gk + c
@@ -213,20 +214,24 @@ def best_first(
                 continue
             h2 = hcache.get(k2)
             if h2 is None:
-                fresh.append((k2, s2, g2))
-            else:
-                counter -= 1
-                push(heap, (g2 + weight * h2, -g2, counter, k2))
-        if fresh:
-            th = perf()
-            hs = h_batch([t[1] for t in fresh])
-            t_h += perf() - th
-            for (k2, s2, g2), h2 in zip(fresh, hs):
-                hcache[k2] = h2
+                n_fresh += 1
                 if not identity_key:
                     states[k2] = s2
+            updated.append((k2, s2, g2, h2))
+        if updated:
+            if n_fresh:
+                fresh = [t[1] for t in updated if t[3] is None]
+                th = perf()
+                hs = iter(h_batch(fresh))
+                t_h += perf() - th
+            # Push in neighbour order, as the inline path does, so tie-breaking is the same.
+            for k2, s2, g2, h2 in updated:
+                if h2 is None:
+                    h2 = hcache[k2] = next(hs)
                 counter -= 1
                 push(heap, (g2 + weight * h2, -g2, counter, k2))
+            updated = []
+            n_fresh = 0
 
     generated = -counter  # one decrement per push onto OPEN, the root's excepted
     if identity_key:
