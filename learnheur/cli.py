@@ -1,4 +1,4 @@
-"""The ``learnheur`` command. Its verbs follow the pipeline: domains, generate (then train, evaluate).
+"""The ``learnheur`` command. Its verbs follow the pipeline: domains, generate, train, evaluate, reproduce.
 
 Bad input exits with status 2 and one line naming the problem, never a traceback
 (set ``LEARNHEUR_DEBUG=1`` to see one).
@@ -140,13 +140,118 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_generate)
 
-    for register in _EXTRA_COMMANDS:
-        register(sub)
+    p = sub.add_parser("train", help="train a cost-to-go model on a dataset (needs torch)")
+    p.add_argument("--data", required=True, help="training dataset folder (from 'generate')")
+    p.add_argument("--data-test", help="test dataset folder; default: hold out --test-fraction of the scenarios")
+    p.add_argument("--model", default="paper-cnn")
+    p.add_argument("--steps", type=int, default=4096)
+    p.add_argument("--batch-size", type=int, default=1024)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--loss-a", type=float, default=-2.5, help="asymmetry of the loss (a < 0 punishes over-estimates)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--test-fraction", type=float, default=0.1)
+    p.add_argument("--eval-every", type=int, default=64)
+    p.add_argument("--checkpoint-every", type=int, default=256)
+    p.add_argument("--exact-only", action="store_true", help="drop upper-bound (OPEN) labels")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    p.add_argument("--out", required=True, help="run folder (resumed if it holds the same configuration)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("evaluate", help="A* with h_adm, learned checkpoints and the oracle, per eps (needs torch)")
+    add_domain_options(p)
+    p.add_argument("--checkpoint", action="append", default=[], help="a training run folder or checkpoint (repeatable)")
+    p.add_argument("--scenarios", type=int, default=100)
+    p.add_argument("--seed", type=int, default=1000, help="scenario seed: use one no training set used")
+    p.add_argument("--eps", default="1,1.5,2,2.5,3,3.5", help="comma-separated eps values >= 1")
+    p.add_argument("--no-oracle", action="store_true", help="skip the exact-cost-to-go row")
+    p.add_argument("--precompute", action="store_true", help="evaluate the model on every state at bind time")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--out", required=True)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("reproduce", help="the paper's experiment end to end (needs torch and matplotlib)")
+    p.add_argument("--out", required=True)
+    p.add_argument("--quick", action="store_true", help="the same pipeline at a small scale (minutes on 2 cores)")
+    for name, typ in (("scenarios", int), ("steps", int), ("batch-size", int), ("test-scenarios", int),
+                      ("k-expl", float), ("seed", int), ("test-seed", int), ("workers", int)):
+        p.add_argument(f"--{name}", type=typ, help="override the paper's default")
+    p.add_argument("--eps", help="comma-separated eps values (default 1,1.5,...,3.5)")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_reproduce)
     return parser
 
 
-#: Later layers (training, evaluation) add their verbs here without the core importing torch.
-_EXTRA_COMMANDS: list = []
+def _eps_list(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CLIError(f"--eps takes comma-separated numbers, got {text!r}") from None
+    if not values or any(not v >= 1 for v in values):
+        raise CLIError(f"every --eps value must be >= 1, got {text!r}")
+    return values
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from learnheur.models.training import TrainConfig, train
+
+    config = TrainConfig(
+        model=args.model, steps=args.steps, batch_size=args.batch_size, lr=args.lr, loss_a=args.loss_a,
+        seed=args.seed, test_fraction=args.test_fraction, eval_every=args.eval_every,
+        checkpoint_every=args.checkpoint_every, exact_only=args.exact_only,
+    )
+    summary = train(args.data, args.out, config, data_test=args.data_test, device=args.device,
+                    threads=args.threads, progress=not args.quiet)
+    print(json.dumps({k: summary[k] for k in ("model", "steps", "train_seconds", "train_samples", "test_samples", "final",
+                                              "constant_baseline")}, indent=2))
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from learnheur._io import write_json_atomic
+    from learnheur.experiments.evaluate import evaluate
+    from learnheur.heuristics.learned import LearnedHeuristic
+
+    domain = make_domain(args)
+    heuristics = {}
+    for ck in args.checkpoint:
+        h = LearnedHeuristic(ck, precompute=args.precompute, device=args.device)
+        from learnheur.models.checkpoint import check_compatible
+
+        check_compatible(h.metadata, domain, where=ck)
+        if h.name in heuristics:
+            raise CLIError(f"two checkpoints are named {h.name!r}; give their run folders different names")
+        heuristics[h.name] = h
+    res = evaluate(domain, heuristics, scenarios=args.scenarios, seed=args.seed, eps=_eps_list(args.eps),
+                   oracle=not args.no_oracle, progress=not args.quiet)
+    out = Path(args.out)
+    write_json_atomic(out / "results.json", res)
+    cols = ["heuristic", "eps", "expanded_total", "expanded_ratio_total", "cost_ratio_mean", "cost_ratio_max", "optimal_fraction"]
+    print("  ".join(f"{c:>20}" for c in cols))
+    for r in res["rows"]:
+        print("  ".join(f"{r[c]:>20.4g}" if isinstance(r[c], float) else f"{r[c]:>20}" for c in cols))
+    print(f"written {out / 'results.json'}")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from learnheur.experiments.reproduce import QUICK, ReproduceConfig, reproduce
+
+    over: dict[str, Any] = dict(QUICK) if args.quick else {}
+    for name in ("scenarios", "steps", "batch_size", "test_scenarios", "k_expl", "seed", "test_seed", "workers"):
+        if getattr(args, name) is not None:
+            over[name] = getattr(args, name)
+    if args.eps:
+        over["eps"] = tuple(_eps_list(args.eps))
+    t0 = time.perf_counter()
+    reproduce(args.out, ReproduceConfig(**over), device=args.device, progress=not args.quiet)
+    print(f"report: {args.out}/report.md ({time.perf_counter() - t0:.0f} s)")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -160,7 +265,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("learnheur: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
-    except (CLIError, RegistryError, DatasetError, ValueError, OSError, ImportError) as exc:
+    except (CLIError, RegistryError, DatasetError, ValueError, OSError, ImportError, FloatingPointError) as exc:
         if os.environ.get("LEARNHEUR_DEBUG"):
             raise
         print(f"learnheur {args.command}: error: {exc}", file=sys.stderr)

@@ -163,6 +163,26 @@ class Domain(ABC):
         """
         raise NotImplementedError(f"{type(self).__name__} does not define an encoder")
 
+    def encode_arrays(self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Vectorised :meth:`encode` over dataset rows: row ``i`` has its own context, goal and state.
+
+        ``context[name][i]``, ``goal[i]`` and ``state[i]`` are as stored in a dataset. The default loops
+        over rows; domains with array-shaped states should override it (training calls it per batch).
+        """
+        rows = []
+        for i in range(len(state)):
+            start, goal_i = self.array_to_states(np.stack([state[i], goal[i]]))
+            p = Problem(start, goal_i, {k: v[i] for k, v in context.items()})
+            rows.append(self.encode(p, [start]))
+        return np.concatenate(rows)
+
+    def enumerate_states(self, problem: Problem) -> list[State]:
+        """Every state of ``problem`` when the space is small and finite (e.g. the free cells of a map).
+
+        Learned heuristics use it to evaluate a whole field in one batch. Optional.
+        """
+        raise NotImplementedError(f"{type(self).__name__} cannot enumerate its states")
+
     def encoder_info(self) -> dict[str, Any]:
         """Name, version and shape of :meth:`encode`'s output; checkpoints record and check it."""
         raise NotImplementedError(f"{type(self).__name__} does not define an encoder")

@@ -276,7 +276,27 @@ class GridWorld(Domain):
         return [(int(r), int(c)) for r, c in np.asarray(array).tolist()]
 
     def encoder_info(self) -> dict[str, Any]:
-        return {"name": ENCODER_NAME, "version": ENCODER_VERSION, "channels": ["obstacle", "current", "goal"]}
+        return {
+            "name": ENCODER_NAME,
+            "version": ENCODER_VERSION,
+            "channels": ["obstacle", "current", "goal"],
+            "shape": [3, *self.size],
+        }
+
+    def encode_arrays(self, context, goal, state) -> np.ndarray:
+        occ = np.asarray(context["occupancy"])
+        n = len(state)
+        x = np.zeros((n, 3) + occ.shape[1:], dtype=np.float32)
+        x[:, 0] = occ
+        rows = np.arange(n)
+        st = np.asarray(state, dtype=np.int64)
+        gl = np.asarray(goal, dtype=np.int64)
+        x[rows, 1, st[:, 0], st[:, 1]] = 1.0
+        x[rows, 2, gl[:, 0], gl[:, 1]] = 1.0
+        return x
+
+    def enumerate_states(self, problem: Problem) -> list[Cell]:
+        return [(int(r), int(c)) for r, c in np.argwhere(~problem.context["occupancy"])]
 
     def encode(self, problem: Problem, states: Sequence[Cell]) -> np.ndarray:
         """``(n, 3, H, W)`` float32: obstacles, a one-hot of the state, a one-hot of the goal."""

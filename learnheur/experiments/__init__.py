@@ -1,0 +1,1 @@
+"""Experiments: evaluation of heuristics and the paper's experiment end to end (needs torch)."""

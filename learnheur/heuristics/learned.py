@@ -1,0 +1,118 @@
+"""Heuristics from trained models (needs torch) and the exact oracle.
+
+Both evaluate states in batches and cache by state: never one forward pass per node.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from learnheur.domain import Domain, Problem, State
+from learnheur.heuristics.base import BatchFn, Heuristic, NonFiniteHeuristicError, ZeroHeuristic, with_scalar
+
+__all__ = ["LearnedHeuristic", "OracleHeuristic"]
+
+
+class LearnedHeuristic(Heuristic):
+    """The cost-to-go a trained model predicts (no guarantee: wrap it in ``BoundedHeuristic``).
+
+    Parameters
+    ----------
+    checkpoint
+        A run folder or checkpoint file from ``learnheur train``.
+    precompute
+        ``True``: when bound to a problem, evaluate every state the domain can enumerate (a map's free
+        cells) in batches of ``batch_size`` and answer the search from that table. ``False`` (default):
+        evaluate the new states of each expansion in one batch, cached by state.
+    device
+        ``"cpu"``, ``"cuda"`` or ``"auto"``.
+
+    Loading checks the checkpoint against the domain it is bound to (id, encoder, input shape) and
+    raises :class:`~learnheur.models.CheckpointError` saying what differs. A NaN or infinite output
+    raises :class:`NonFiniteHeuristicError` naming the state.
+    """
+
+    def __init__(self, checkpoint: str | os.PathLike, *, precompute: bool = False, batch_size: int = 2048,
+                 device: str = "cpu", name: str | None = None):
+        from learnheur.models.training import load_model
+
+        self.checkpoint = str(checkpoint)
+        self.model, self.metadata = load_model(checkpoint, device=device)
+        self.device = next(self.model.parameters()).device
+        self.scale = float(self.metadata["target"]["scale"])
+        self.precompute = precompute
+        self.batch_size = int(batch_size)
+        self.name = name or os.path.basename(os.path.normpath(self.checkpoint))
+        self._checked: set[Any] = set()
+        self.forward_passes = 0  # batches run, for tests and reports
+
+    def predict(self, domain: Domain, problem: Problem, states: Sequence[State]) -> np.ndarray:
+        """Model values for ``states`` of ``problem``, in batches of ``batch_size``."""
+        import torch
+
+        out = []
+        with torch.no_grad():
+            for i in range(0, len(states), self.batch_size):
+                x = torch.from_numpy(domain.encode(problem, states[i : i + self.batch_size])).to(self.device)
+                out.append(self.model(x).double().cpu().numpy() * self.scale)
+                self.forward_passes += 1
+        values = np.concatenate(out) if out else np.zeros(0)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise NonFiniteHeuristicError(f"model {self.name!r} returned {values[i]} for state {states[i]!r}")
+        return values
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        if direction != "forward":
+            raise ValueError("a learned cost-to-go estimates the cost to the goal: use it in forward search")
+        ident = (domain.id, repr(domain.params()))
+        if ident not in self._checked:
+            from learnheur.models.checkpoint import check_compatible
+
+            check_compatible(self.metadata, domain, where=self.checkpoint)
+            self._checked.add(ident)
+        key = domain.key
+        cache: dict[Any, float] = {}
+        if self.precompute:
+            states = domain.enumerate_states(problem)
+            cache.update(zip(map(key, states), self.predict(domain, problem, states).tolist()))
+
+        def values(batch: Sequence[State]) -> list[float]:
+            missing = [s for s in batch if key(s) not in cache]
+            if missing:
+                cache.update(zip(map(key, missing), self.predict(domain, problem, missing).tolist()))
+            return [cache[key(s)] for s in batch]
+
+        return values
+
+
+class OracleHeuristic(Heuristic):
+    """The exact cost-to-go, by backward Dijkstra from the goal when bound (the physical limit).
+
+    Admissible and consistent; unreachable states get ``inf``. Binding costs one exhaustive backward
+    search, so it serves evaluation, not planning.
+    """
+
+    admissible = True
+    consistent = True
+    name = "oracle"
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        from learnheur.search.astar import best_first
+
+        if direction != "forward":
+            raise ValueError("the oracle gives cost to the goal: use it in forward search")
+        exact = best_first(domain, problem, ZeroHeuristic(), direction="backward", prolong=math.inf).g
+        key = domain.key
+        inf = math.inf
+
+        def one(s: State) -> float:
+            return exact.get(key(s), inf)
+
+        return with_scalar(lambda states: [one(s) for s in states], one)

@@ -1,0 +1,33 @@
+"""Model names the CLI and checkpoints use, mapped explicitly to their builders (no getattr on strings)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from torch import nn
+
+from learnheur.models.networks import PaperCNN
+
+__all__ = ["MODELS", "build_model"]
+
+#: name -> builder taking the encoder's per-state input shape and the model's own parameters.
+MODELS: dict[str, Callable[..., nn.Module]] = {
+    "paper-cnn": lambda input_shape, **params: PaperCNN(in_channels=int(input_shape[0]), **params),
+}
+
+
+def build_model(name: str, input_shape: tuple[int, ...], **params: Any) -> nn.Module:
+    """Build model ``name`` for inputs of ``input_shape`` (per state, channels first)."""
+    try:
+        builder = MODELS[name]
+    except KeyError:
+        raise ValueError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}") from None
+    model = builder(tuple(input_shape), **params)
+    expected = getattr(model, "input_size", None)
+    if expected is not None and tuple(input_shape[-2:]) != tuple(expected):
+        raise ValueError(
+            f"model {name!r} only takes {expected[0]}x{expected[1]} maps (its architecture fixes the size), "
+            f"but the domain encodes {input_shape[-2]}x{input_shape[-1]}"
+        )
+    return model
