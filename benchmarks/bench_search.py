@@ -1,10 +1,11 @@
-"""Search and exploration throughput on the shared MovingAI maps, side by side with networkx.
+"""Search and exploration throughput on the shared MovingAI maps, side by side with its peers.
 
-Runs the same 4-connected queries (taken from each map's ``.scen`` file) through
-``learnheur.astar`` (Manhattan ``h_adm``) and ``networkx.astar_path`` (same heuristic, graph built
-beforehand and not timed), checks that every cost agrees with an exact BFS, and times backward PHS
-on the same problems. Both are timed in one run, interleaved per query, so the ratio is robust to
-the noise of a shared machine.
+Runs the same 4-connected queries (taken from each map's ``.scen`` file) through learnheur's A*
+(Python engine and compiled engine, Manhattan ``h_adm``), ``networkx.astar_path`` (same heuristic,
+graph built beforehand and not timed) and, when installed (``pip install -e ".[bench]"``), the compiled
+grid planners ``nano-astar`` and ``pyastar2d``; checks every cost against an exact BFS; and times
+backward PHS on the same problems with both engines. All peers run interleaved per query in one
+process, so the ratios are robust to the noise of a shared machine.
 
 Usage::
 
@@ -57,6 +58,17 @@ def bfs(occ, start):
     return dist
 
 
+def _phs_python(grid, problem, k_expl):
+    from learnheur.explore.explorers import _from_search
+    from learnheur.heuristics import AdmissibleHeuristic
+    from learnheur.search import best_first
+
+    search = best_first(
+        grid, problem, AdmissibleHeuristic(), direction="backward", prolong=k_expl, engine="python"
+    )
+    return _from_search(problem, search, exact_closed=True, include_open=True)
+
+
 def nx_graph(occ):
     graph = nx.grid_2d_graph(*occ.shape)
     graph.remove_nodes_from([tuple(map(int, rc)) for rc in np.argwhere(occ)])
@@ -72,6 +84,14 @@ def main(argv=None):
     if not DATA.exists():
         sys.exit(f"shared data not found at {DATA}")
     grid = learnheur.make("GridWorld-v0")
+    try:
+        import nano_astar
+    except ImportError:
+        nano_astar = None
+    try:
+        import pyastar2d
+    except ImportError:
+        pyastar2d = None
     rows = []
     for m in MAPS:
         problems = grid.problems_from_scen(DATA / SCEN[m], DATA / m)
@@ -79,45 +99,80 @@ def main(argv=None):
         problems = [problems[i] for i in pick]
         occ = problems[0].context["occupancy"]
         graph = nx_graph(occ)
-        dist_checks = 0
-        t_lh = t_nx = t_phs = 0.0
-        exp_lh = phs_samples = 0
+        occ_u8 = occ.astype(np.uint8)
+        weights = np.where(occ, np.inf, 1.0).astype(np.float32)
+        learnheur.astar(grid, problems[0], engine="compiled")  # JIT warm-up and graph build, not timed
+        t = dict.fromkeys(
+            ["python", "compiled", "networkx", "nano_astar", "pyastar2d", "phs_python", "phs_compiled"], 0.0
+        )
+        expansions = phs_samples = checked = 0
         for p in problems:
             exact = bfs(occ, p.start).get(p.goal)
             t0 = time.perf_counter()
-            res = learnheur.astar(grid, p)
+            res = learnheur.astar(grid, p, engine="python")
             t1 = time.perf_counter()
-            path = nx.astar_path(graph, p.start, p.goal, heuristic=lambda a, b: abs(a[0] - b[0]) + abs(a[1] - b[1]))
+            fast = learnheur.astar(grid, p, engine="compiled")
             t2 = time.perf_counter()
-            x = BackwardPHS(args.k_expl).explore(grid, p)
+            path = nx.astar_path(
+                graph, p.start, p.goal, heuristic=lambda a, b: abs(a[0] - b[0]) + abs(a[1] - b[1])
+            )
             t3 = time.perf_counter()
-            if exact is None:
-                assert res.path is None
-            else:
-                assert res.cost == exact == len(path) - 1, (m, p.start, p.goal, res.cost, exact, len(path) - 1)
-                dist_checks += 1
-            t_lh += t1 - t0
-            t_nx += t2 - t1
-            t_phs += t3 - t2
-            exp_lh += res.expanded
+            t["python"] += t1 - t0
+            t["compiled"] += t2 - t1
+            t["networkx"] += t3 - t2
+            costs = {"python": res.cost, "compiled": fast.cost, "networkx": len(path) - 1}
+            if nano_astar is not None:
+                t4 = time.perf_counter()
+                nano = nano_astar.astar(occ_u8, p.start, p.goal, heuristic="manhattan", diagonal=False)
+                t["nano_astar"] += time.perf_counter() - t4
+                costs["nano_astar"] = nano[1]
+            if pyastar2d is not None:
+                t4 = time.perf_counter()
+                pa = pyastar2d.astar_path(weights, p.start, p.goal, allow_diagonal=False)
+                t["pyastar2d"] += time.perf_counter() - t4
+                costs["pyastar2d"] = len(pa) - 1
+            for eng in ("python", "compiled"):
+                t4 = time.perf_counter()
+                x = (
+                    BackwardPHS(args.k_expl).explore(grid, p)
+                    if eng == "compiled"
+                    else _phs_python(grid, p, args.k_expl)
+                )
+                t[f"phs_{eng}"] += time.perf_counter() - t4
             phs_samples += len(x)
-        rows.append(
-            {
-                "map": m,
-                "shape": list(occ.shape),
-                "queries": len(problems),
-                "costs_checked_against_bfs": dist_checks,
-                "learnheur_s": round(t_lh, 4),
-                "networkx_s": round(t_nx, 4),
-                "speedup_vs_networkx": round(t_nx / t_lh, 2),
-                "expansions": exp_lh,
-                "expansions_per_s": round(exp_lh / t_lh),
-                "us_per_expansion": round(1e6 * t_lh / exp_lh, 3),
-                "phs_samples": phs_samples,
-                "phs_samples_per_s": round(phs_samples / t_phs),
-            }
-        )
-        print(json.dumps(rows[-1]), flush=True)
+            assert exact is not None and all(c == exact for c in costs.values()), (
+                m,
+                p.start,
+                p.goal,
+                costs,
+                exact,
+            )
+            assert res.expanded == fast.expanded and res.path == fast.path
+            checked += 1
+            expansions += res.expanded
+        row = {
+            "map": m,
+            "shape": list(occ.shape),
+            "queries": len(problems),
+            "costs_checked_against_bfs": checked,
+            "expansions": expansions,
+        }
+        for k, v in t.items():
+            if v:
+                row[f"{k}_s"] = round(v, 5)
+        row["python_us_per_expansion"] = round(1e6 * t["python"] / expansions, 3)
+        row["compiled_ns_per_expansion"] = round(1e9 * t["compiled"] / expansions, 1)
+        row["compiled_vs_networkx"] = round(t["networkx"] / t["compiled"], 1)
+        row["compiled_vs_python"] = round(t["python"] / t["compiled"], 1)
+        if t["nano_astar"]:
+            row["compiled_over_nano_astar"] = round(t["compiled"] / t["nano_astar"], 2)
+        if t["pyastar2d"]:
+            row["compiled_over_pyastar2d"] = round(t["compiled"] / t["pyastar2d"], 2)
+        row["phs_samples"] = phs_samples
+        row["phs_samples_per_s_python"] = round(phs_samples / t["phs_python"])
+        row["phs_samples_per_s_compiled"] = round(phs_samples / t["phs_compiled"])
+        rows.append(row)
+        print(json.dumps(row), flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
@@ -129,16 +184,42 @@ def main(argv=None):
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
     (out / "search.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
-    cols = ["map", "queries", "expansions", "us_per_expansion", "expansions_per_s", "speedup_vs_networkx", "phs_samples_per_s"]
-    lines = [f"Command: `{meta['command']}` ({meta['date']}, Python {meta['python']}, networkx {meta['networkx']})", ""]
+    cols = [
+        "map",
+        "queries",
+        "expansions",
+        "python_us_per_expansion",
+        "compiled_ns_per_expansion",
+        "compiled_vs_python",
+        "compiled_vs_networkx",
+        "compiled_over_nano_astar",
+        "compiled_over_pyastar2d",
+        "phs_samples_per_s_python",
+        "phs_samples_per_s_compiled",
+    ]
+    lines = [
+        f"Command: `{meta['command']}` ({meta['date']}, Python {meta['python']}, networkx {meta['networkx']})",
+        "",
+    ]
     lines.append("| " + " | ".join(cols) + " |")
     lines.append("|" + "---|" * len(cols))
     for r in rows:
-        lines.append("| " + " | ".join(str(r[c]) for c in cols) + " |")
-    total_lh = sum(r["learnheur_s"] for r in rows)
-    total_nx = sum(r["networkx_s"] for r in rows)
-    lines += ["", f"Total: learnheur {total_lh:.3f} s, networkx {total_nx:.3f} s, ratio {total_nx / total_lh:.2f}x; "
-              f"median per-map speedup {statistics.median(r['speedup_vs_networkx'] for r in rows):.2f}x."]
+        lines.append("| " + " | ".join(str(r.get(c, "-")) for c in cols) + " |")
+    totals = {
+        k: sum(r.get(f"{k}_s", 0.0) for r in rows)
+        for k in ("python", "compiled", "networkx", "nano_astar", "pyastar2d")
+    }
+    lines += [
+        "",
+        "Total seconds over all queries: " + ", ".join(f"{k} {v:.3f}" for k, v in totals.items() if v) + ".",
+    ]
+    if totals["nano_astar"]:
+        lines.append(
+            f"compiled / nano-astar = {totals['compiled'] / totals['nano_astar']:.2f}; "
+            f"networkx / compiled = {totals['networkx'] / totals['compiled']:.1f}; "
+            f"python / compiled = {totals['python'] / totals['compiled']:.1f}; "
+            f"median per-map compiled / nano-astar = {statistics.median(r['compiled_over_nano_astar'] for r in rows):.2f}."
+        )
     (out / "search.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

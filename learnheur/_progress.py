@@ -10,7 +10,15 @@ from typing import TextIO
 class Progress:
     """``with Progress(total, "generate") as bar: bar.update(n)``; ``enabled=False`` makes it silent."""
 
-    def __init__(self, total: int, desc: str = "", *, enabled: bool = True, stream: TextIO | None = None, unit: str = ""):
+    def __init__(
+        self,
+        total: int,
+        desc: str = "",
+        *,
+        enabled: bool = True,
+        stream: TextIO | None = None,
+        unit: str = "",
+    ):
         self.total = max(int(total), 0)
         self.desc = desc
         self.unit = unit

@@ -54,7 +54,13 @@ def add_domain_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--map", dest="map_file", help="a MovingAI .map or MP-dataset .npz to draw problems on")
     g.add_argument("--map-split", help="train, val or test (MP .npz)")
     g.add_argument(
-        "-p", "--param", dest="params", type=_param, action="append", default=[], metavar="KEY=VALUE",
+        "-p",
+        "--param",
+        dest="params",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="any other domain parameter (VALUE is parsed as JSON when it can be)",
     )
 
@@ -99,8 +105,14 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     explorer = make_explorer(args.explorer, **params)
     t0 = time.perf_counter()
     generate(
-        domain, explorer, scenarios=args.scenarios, seed=args.seed, out=args.out,
-        workers=args.workers, shard_size=args.shard_size, progress=not args.quiet,
+        domain,
+        explorer,
+        scenarios=args.scenarios,
+        seed=args.seed,
+        out=args.out,
+        workers=args.workers,
+        shard_size=args.shard_size,
+        progress=not args.quiet,
     )
     elapsed = time.perf_counter() - t0
     summary = load_dataset(args.out).summary()
@@ -118,7 +130,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     import learnheur
 
-    parser = argparse.ArgumentParser(prog="learnheur", description="Learn eps-admissible heuristics for search.")
+    parser = argparse.ArgumentParser(
+        prog="learnheur", description="Learn eps-admissible heuristics for search."
+    )
     parser.add_argument("--version", action="version", version=f"learnheur {learnheur.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -142,12 +156,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train a cost-to-go model on a dataset (needs torch)")
     p.add_argument("--data", required=True, help="training dataset folder (from 'generate')")
-    p.add_argument("--data-test", help="test dataset folder; default: hold out --test-fraction of the scenarios")
+    p.add_argument(
+        "--data-test", help="test dataset folder; default: hold out --test-fraction of the scenarios"
+    )
     p.add_argument("--model", default="paper-cnn")
     p.add_argument("--steps", type=int, default=4096)
     p.add_argument("--batch-size", type=int, default=1024)
     p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--loss-a", type=float, default=-2.5, help="asymmetry of the loss (a < 0 punishes over-estimates)")
+    p.add_argument(
+        "--loss-a", type=float, default=-2.5, help="asymmetry of the loss (a < 0 punishes over-estimates)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--test-fraction", type=float, default=0.1)
     p.add_argument("--eval-every", type=int, default=64)
@@ -159,9 +177,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_train)
 
-    p = sub.add_parser("evaluate", help="A* with h_adm, learned checkpoints and the oracle, per eps (needs torch)")
+    p = sub.add_parser(
+        "evaluate", help="A* with h_adm, learned checkpoints and the oracle, per eps (needs torch)"
+    )
     add_domain_options(p)
-    p.add_argument("--checkpoint", action="append", default=[], help="a training run folder or checkpoint (repeatable)")
+    p.add_argument(
+        "--checkpoint", action="append", default=[], help="a training run folder or checkpoint (repeatable)"
+    )
     p.add_argument("--scenarios", type=int, default=100)
     p.add_argument("--seed", type=int, default=1000, help="scenario seed: use one no training set used")
     p.add_argument("--eps", default="1,1.5,2,2.5,3,3.5", help="comma-separated eps values >= 1")
@@ -174,9 +196,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="the paper's experiment end to end (needs torch and matplotlib)")
     p.add_argument("--out", required=True)
-    p.add_argument("--quick", action="store_true", help="the same pipeline at a small scale (minutes on 2 cores)")
-    for name, typ in (("scenarios", int), ("steps", int), ("batch-size", int), ("test-scenarios", int),
-                      ("k-expl", float), ("seed", int), ("test-seed", int), ("workers", int)):
+    p.add_argument(
+        "--quick", action="store_true", help="the same pipeline at a small scale (minutes on 2 cores)"
+    )
+    for name, typ in (
+        ("scenarios", int),
+        ("steps", int),
+        ("batch-size", int),
+        ("test-scenarios", int),
+        ("k-expl", float),
+        ("seed", int),
+        ("test-seed", int),
+        ("workers", int),
+    ):
         p.add_argument(f"--{name}", type=typ, help="override the paper's default")
     p.add_argument("--eps", help="comma-separated eps values (default 1,1.5,...,3.5)")
     p.add_argument("--device", default="cpu")
@@ -199,14 +231,43 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from learnheur.models.training import TrainConfig, train
 
     config = TrainConfig(
-        model=args.model, steps=args.steps, batch_size=args.batch_size, lr=args.lr, loss_a=args.loss_a,
-        seed=args.seed, test_fraction=args.test_fraction, eval_every=args.eval_every,
-        checkpoint_every=args.checkpoint_every, exact_only=args.exact_only,
+        model=args.model,
+        steps=args.steps,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        loss_a=args.loss_a,
+        seed=args.seed,
+        test_fraction=args.test_fraction,
+        eval_every=args.eval_every,
+        checkpoint_every=args.checkpoint_every,
+        exact_only=args.exact_only,
     )
-    summary = train(args.data, args.out, config, data_test=args.data_test, device=args.device,
-                    threads=args.threads, progress=not args.quiet)
-    print(json.dumps({k: summary[k] for k in ("model", "steps", "train_seconds", "train_samples", "test_samples", "final",
-                                              "constant_baseline")}, indent=2))
+    summary = train(
+        args.data,
+        args.out,
+        config,
+        data_test=args.data_test,
+        device=args.device,
+        threads=args.threads,
+        progress=not args.quiet,
+    )
+    print(
+        json.dumps(
+            {
+                k: summary[k]
+                for k in (
+                    "model",
+                    "steps",
+                    "train_seconds",
+                    "train_samples",
+                    "test_samples",
+                    "final",
+                    "constant_baseline",
+                )
+            },
+            indent=2,
+        )
+    )
     return 0
 
 
@@ -227,11 +288,26 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         if h.name in heuristics:
             raise CLIError(f"two checkpoints are named {h.name!r}; give their run folders different names")
         heuristics[h.name] = h
-    res = evaluate(domain, heuristics, scenarios=args.scenarios, seed=args.seed, eps=_eps_list(args.eps),
-                   oracle=not args.no_oracle, progress=not args.quiet)
+    res = evaluate(
+        domain,
+        heuristics,
+        scenarios=args.scenarios,
+        seed=args.seed,
+        eps=_eps_list(args.eps),
+        oracle=not args.no_oracle,
+        progress=not args.quiet,
+    )
     out = Path(args.out)
     write_json_atomic(out / "results.json", res)
-    cols = ["heuristic", "eps", "expanded_total", "expanded_ratio_total", "cost_ratio_mean", "cost_ratio_max", "optimal_fraction"]
+    cols = [
+        "heuristic",
+        "eps",
+        "expanded_total",
+        "expanded_ratio_total",
+        "cost_ratio_mean",
+        "cost_ratio_max",
+        "optimal_fraction",
+    ]
     print("  ".join(f"{c:>20}" for c in cols))
     for r in res["rows"]:
         print("  ".join(f"{r[c]:>20.4g}" if isinstance(r[c], float) else f"{r[c]:>20}" for c in cols))
@@ -243,7 +319,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from learnheur.experiments.reproduce import QUICK, ReproduceConfig, reproduce
 
     over: dict[str, Any] = dict(QUICK) if args.quick else {}
-    for name in ("scenarios", "steps", "batch_size", "test_scenarios", "k_expl", "seed", "test_seed", "workers"):
+    for name in (
+        "scenarios",
+        "steps",
+        "batch_size",
+        "test_scenarios",
+        "k_expl",
+        "seed",
+        "test_seed",
+        "workers",
+    ):
         if getattr(args, name) is not None:
             over[name] = getattr(args, name)
     if args.eps:
@@ -265,7 +350,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("learnheur: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
-    except (CLIError, RegistryError, DatasetError, ValueError, OSError, ImportError, FloatingPointError) as exc:
+    except (
+        CLIError,
+        RegistryError,
+        DatasetError,
+        ValueError,
+        OSError,
+        ImportError,
+        FloatingPointError,
+    ) as exc:
         if os.environ.get("LEARNHEUR_DEBUG"):
             raise
         print(f"learnheur {args.command}: error: {exc}", file=sys.stderr)

@@ -141,7 +141,11 @@ class Domain(ABC):
         return state
 
     def validate_state(self, problem: Problem, state: State, *, role: str = "state") -> None:
-        """Raise :class:`ValueError` naming ``role`` if ``state`` is not a valid state of ``problem``."""
+        """Raise :class:`ValueError` naming ``role`` if ``state`` is not a valid state of ``problem``.
+
+        The default accepts every state; domains with bounds or obstacles override it.
+        """
+        return None
 
     def params(self) -> dict[str, Any]:
         """JSON-serialisable parameters that rebuild this domain with :func:`learnheur.make`."""
@@ -163,7 +167,23 @@ class Domain(ABC):
         """
         raise NotImplementedError(f"{type(self).__name__} does not define an encoder")
 
-    def encode_arrays(self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray) -> np.ndarray:
+    def array_graph(self, problem: Problem, *, direction: str = "forward"):
+        """The problem as a :class:`~learnheur.search.compiled.ArrayGraph` (opt-in fast path), or ``None``.
+
+        A domain that returns one gets the compiled search engine. Its CSR rows must list each node's
+        successors (``direction="forward"``) or predecessors (``"backward"``) in the order
+        :meth:`successors` / :meth:`predecessors` yield them, with the same costs.
+        """
+        return None
+
+    def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
+        """``lower_bound`` to ``target`` (forward) or from it (backward) as an
+        :class:`~learnheur.search.compiled.ArrayHeuristic`, for the compiled engine; ``None`` if none."""
+        return None
+
+    def encode_arrays(
+        self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray
+    ) -> np.ndarray:
         """Vectorised :meth:`encode` over dataset rows: row ``i`` has its own context, goal and state.
 
         ``context[name][i]``, ``goal[i]`` and ``state[i]`` are as stored in a dataset. The default loops

@@ -131,7 +131,9 @@ def _load_plugins() -> None:
         try:
             entry_points = metadata.entry_points(group=ENTRY_POINT_GROUP)
         except Exception as exc:  # noqa: BLE001 - broken metadata must not break learnheur
-            warnings.warn(f"cannot read entry points {ENTRY_POINT_GROUP!r}: {exc}", PluginWarning, stacklevel=3)
+            warnings.warn(
+                f"cannot read entry points {ENTRY_POINT_GROUP!r}: {exc}", PluginWarning, stacklevel=3
+            )
             return
         seen: set[str] = set()
         for ep in sorted(entry_points, key=lambda e: e.name):
@@ -212,7 +214,9 @@ def make(id: str, **overrides: Any) -> Domain:
         unknown = [k for k in kwargs if k not in signature.parameters and not accepts_any]
         if unknown:
             allowed = ", ".join(p for p in signature.parameters if p != "self")
-            raise RegistryError(f"domain {id!r} takes no parameter {', '.join(map(repr, unknown))}; it takes: {allowed}")
+            raise RegistryError(
+                f"domain {id!r} takes no parameter {', '.join(map(repr, unknown))}; it takes: {allowed}"
+            )
     try:
         domain = factory(**kwargs)
     except TypeError as exc:

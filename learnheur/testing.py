@@ -87,7 +87,10 @@ def check_domain(
         p = domain.sample_problem(np.random.default_rng([seed, n]))
         again = domain.sample_problem(np.random.default_rng([seed, n]))
         if not _same(p, again, key):
-            fail("deterministic sampling", f"problem {n}: sample_problem is not deterministic for a seeded generator")
+            fail(
+                "deterministic sampling",
+                f"problem {n}: sample_problem is not deterministic for a seeded generator",
+            )
         try:
             domain.validate_state(p, p.start, role="start")
             domain.validate_state(p, p.goal, role="goal")
@@ -117,50 +120,81 @@ def check_domain(
             fast = (to_goal(s), from_start(s))
             slow = (domain.lower_bound(p, s, p.goal), domain.lower_bound(p, p.start, s))
             if any(abs(a - b) > tol * (1 + abs(b)) for a, b in zip(fast, slow)):
-                fail("fast lower bounds", f"problem {n}: lower_bound_to/from give {fast} at {s!r}, lower_bound gives {slow}")
+                fail(
+                    "fast lower bounds",
+                    f"problem {n}: lower_bound_to/from give {fast} at {s!r}, lower_bound gives {slow}",
+                )
             succ = list(domain.successors(p, s))
             pred = list(domain.predecessors(p, s))
-            for label, trans, inverse in (("successor", succ, domain.predecessors), ("predecessor", pred, domain.successors)):
+            for label, trans, inverse in (
+                ("successor", succ, domain.predecessors),
+                ("predecessor", pred, domain.successors),
+            ):
                 for t, c in trans:
                     checked["transitions"] += 1
                     if not (isinstance(c, (int, float, np.floating)) and math.isfinite(c) and c > 0):
-                        fail("positive costs", f"problem {n}: {label} {t!r} of {s!r} has cost {c!r}; costs must be finite and > 0")
+                        fail(
+                            "positive costs",
+                            f"problem {n}: {label} {t!r} of {s!r} has cost {c!r}; costs must be finite and > 0",
+                        )
                         continue
                     back = [cc for u, cc in inverse(p, t) if key(u) == ks]
                     if not any(abs(cc - c) <= tol * (1 + c) for cc in back):
                         other = "predecessors" if label == "successor" else "successors"
-                        fail("predecessors invert successors", f"problem {n}: {s!r} -> {label} {t!r} (cost {c}) has no match in {other}({t!r}): {back}")
+                        fail(
+                            "predecessors invert successors",
+                            f"problem {n}: {s!r} -> {label} {t!r} (cost {c}) has no match in {other}({t!r}): {back}",
+                        )
                     if domain.specs.consistent_lower_bound:
                         if label == "successor":
                             lhs, rhs = domain.lower_bound(p, s, p.goal), c + domain.lower_bound(p, t, p.goal)
                         else:
-                            lhs, rhs = domain.lower_bound(p, p.start, s), domain.lower_bound(p, p.start, t) + c
+                            lhs, rhs = (
+                                domain.lower_bound(p, p.start, s),
+                                domain.lower_bound(p, p.start, t) + c,
+                            )
                         if lhs > rhs + tol * (1 + abs(rhs)):
-                            fail("consistent lower_bound", f"problem {n}: lower_bound is declared consistent but {lhs} > {rhs} across {s!r} and {t!r}")
+                            fail(
+                                "consistent lower_bound",
+                                f"problem {n}: lower_bound is declared consistent but {lhs} > {rhs} across {s!r} and {t!r}",
+                            )
                     if key(t) not in seen:
                         frontier.append(t)
 
         # Exact cost-to-go of the states nearest the goal: Dijkstra over predecessors.
-        exact = best_first(domain, p, ZeroHeuristic(), direction="backward", prolong=math.inf, max_expansions=max_states)
+        exact = best_first(
+            domain, p, ZeroHeuristic(), direction="backward", prolong=math.inf, max_expansions=max_states
+        )
         if exact.status != "found" and exact.status != "node_limit":
             fail("reachable goal", f"problem {n}: goal {p.goal!r} is not reachable from start {p.start!r}")
         elif exact.status == "node_limit" and exact.closed_at_target is None:
             forward = best_first(domain, p, None, max_expansions=50 * max_states)
             if forward.status == "unreachable":
-                fail("reachable goal", f"problem {n}: goal {p.goal!r} is not reachable from start {p.start!r}")
+                fail(
+                    "reachable goal", f"problem {n}: goal {p.goal!r} is not reachable from start {p.start!r}"
+                )
         for k in exact.closed:
             s = exact.states[k]
             h = domain.lower_bound(p, s, p.goal)
             if not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h >= 0):
-                fail("admissible lower_bound", f"problem {n}: lower_bound({s!r}, goal) = {h!r} is not a finite number >= 0")
+                fail(
+                    "admissible lower_bound",
+                    f"problem {n}: lower_bound({s!r}, goal) = {h!r} is not a finite number >= 0",
+                )
             elif h > exact.g[k] + tol * (1 + exact.g[k]):
-                fail("admissible lower_bound", f"problem {n}: lower_bound({s!r}, goal) = {h} exceeds the exact cost-to-go {exact.g[k]}")
+                fail(
+                    "admissible lower_bound",
+                    f"problem {n}: lower_bound({s!r}, goal) = {h} exceeds the exact cost-to-go {exact.g[k]}",
+                )
 
         states = list(seen.values())[:64]
         try:
             arr = domain.states_to_array(states)
             if arr.shape != (len(states), domain.specs.state_dim):
-                fail("state arrays", f"states_to_array gives shape {arr.shape}, expected {(len(states), domain.specs.state_dim)}")
+                fail(
+                    "state arrays",
+                    f"states_to_array gives shape {arr.shape}, expected {(len(states), domain.specs.state_dim)}",
+                )
             elif [key(s) for s in domain.array_to_states(arr)] != [key(s) for s in states]:
                 fail("state arrays", "array_to_states(states_to_array(states)) does not give the states back")
         except Exception as exc:  # noqa: BLE001
@@ -172,7 +206,10 @@ def check_domain(
         if x is not None:
             x = np.asarray(x)
             if x.shape[0] != len(states[:8]) or not np.all(np.isfinite(x)):
-                fail("encoder", f"encode gives shape {x.shape} or non-finite values for {len(states[:8])} states")
+                fail(
+                    "encoder",
+                    f"encode gives shape {x.shape} or non-finite values for {len(states[:8])} states",
+                )
             elif encoder_shape is not None and x.shape[1:] != encoder_shape:
                 fail("encoder", f"encode's per-state shape changed from {encoder_shape} to {x.shape[1:]}")
             encoder_shape = x.shape[1:]

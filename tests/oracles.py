@@ -10,8 +10,6 @@ import networkx as nx
 import numpy as np
 import pytest
 
-
-
 REPO = Path(__file__).resolve().parents[1]
 # Real benchmark data lives beside the checkout (../shared/data); tests that need it skip without it.
 SHARED_DATA = Path(os.environ.get("LEARNHEUR_SHARED_DATA", REPO.parent / "shared" / "data"))
@@ -24,9 +22,9 @@ def shared_file(rel: str) -> Path:
     return path
 
 
-
-
-def grid_graph(occupancy: np.ndarray, connectivity: int = 4, diagonal: float = 2**0.5, corner_cutting=False) -> nx.Graph:
+def grid_graph(
+    occupancy: np.ndarray, connectivity: int = 4, diagonal: float = 2**0.5, corner_cutting=False
+) -> nx.Graph:
     """An independent networkx model of a grid (the oracle), built without learnheur code."""
     h, w = occupancy.shape
     graph = nx.Graph()

@@ -10,11 +10,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from oracles import bfs_distances, grid_graph
 
 import learnheur
-from learnheur.heuristics import BoundedHeuristic, FunctionHeuristic, Heuristic, NonFiniteHeuristicError, ZeroHeuristic
-
-from oracles import bfs_distances, grid_graph
+from learnheur.heuristics import (
+    BoundedHeuristic,
+    FunctionHeuristic,
+    Heuristic,
+    NonFiniteHeuristicError,
+    ZeroHeuristic,
+)
 
 
 def path_is_valid(domain, problem, path, cost):
@@ -85,7 +90,10 @@ def test_unreachable_goal_is_a_result_not_an_exception(grid):
 
 @pytest.mark.parametrize(
     "start, goal, message",
-    [((0, 1), (4, 4), "start (0, 1) is a blocked cell"), ((0, 0), (9, 0), "goal (9, 0) is outside the 5x5 map")],
+    [
+        ((0, 1), (4, 4), "start (0, 1) is a blocked cell"),
+        ((0, 0), (9, 0), "goal (9, 0) is outside the 5x5 map"),
+    ],
 )
 def test_blocked_or_out_of_range_endpoints_are_clear_errors(grid, start, goal, message):
     occ = np.zeros((5, 5), bool)
@@ -176,7 +184,7 @@ def test_bounded_heuristic_clips_between_h_adm_and_eps_h_adm(grid):
         assert list(h(states)) == expected
 
 
-@pytest.mark.parametrize("bad", [math.nan, math.inf])
+@pytest.mark.parametrize("bad", [math.nan, -math.inf])
 def test_non_finite_heuristic_is_an_error_naming_the_state(grid, bad):
     p = grid.problem(np.zeros((5, 5), bool), (0, 0), (4, 4))
     h = BoundedHeuristic(FunctionHeuristic(lambda s: bad if s == (0, 1) else 0.0), eps=2.0)
@@ -231,5 +239,9 @@ def test_batched_and_inline_heuristic_paths_search_identically(connectivity):
         p = domain.sample_problem(np.random.default_rng([21, i]))
         inline = learnheur.astar(domain, p)
         batched = learnheur.astar(domain, p, heuristic=lambda s, p=p: domain.lower_bound(p, s, p.goal))
-        assert (inline.path, inline.expanded, inline.generated) == (batched.path, batched.expanded, batched.generated)
+        assert (inline.path, inline.expanded, inline.generated) == (
+            batched.path,
+            batched.expanded,
+            batched.generated,
+        )
         assert list(inline.closed) == list(batched.closed)

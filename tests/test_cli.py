@@ -22,8 +22,30 @@ def test_domains(capsys):
 
 def test_generate_writes_a_manifest_and_prints_a_summary(tmp_path, capsys):
     out = tmp_path / "phs"
-    assert main(["generate", "--explorer", "phs", "--k-expl", "2", "--scenarios", "7", "--seed", "1",
-                 "--size", "10x14", "--out", str(out), "--workers", "1", "--quiet", "--json"]) == 0
+    assert (
+        main(
+            [
+                "generate",
+                "--explorer",
+                "phs",
+                "--k-expl",
+                "2",
+                "--scenarios",
+                "7",
+                "--seed",
+                "1",
+                "--size",
+                "10x14",
+                "--out",
+                str(out),
+                "--workers",
+                "1",
+                "--quiet",
+                "--json",
+            ]
+        )
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["domain"] == {"id": "GridWorld-v0", "params": manifest["domain"]["params"]}

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from learnheur_gridworld import GridWorld
 
 import learnheur
 from learnheur.domain import Problem
 from learnheur.testing import DomainCheckError, check_domain
-from learnheur_gridworld import GridWorld
 
 
 @pytest.mark.parametrize("domain_id", learnheur.list_domains())
@@ -17,7 +17,8 @@ def test_every_registered_domain_conforms(domain_id):
 
 
 @pytest.mark.parametrize(
-    "overrides", [dict(connectivity=8), dict(connectivity=8, diagonal_cost=1.0, corner_cutting=True), dict(size=(7, 40))]
+    "overrides",
+    [dict(connectivity=8), dict(connectivity=8, diagonal_cost=1.0, corner_cutting=True), dict(size=(7, 40))],
 )
 def test_grid_variants_conform(overrides):
     check_domain(learnheur.make("GridWorld-v0", **overrides))

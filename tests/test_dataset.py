@@ -20,7 +20,10 @@ from learnheur.explore import BackwardPHS, OptimalPath
 
 def arrays_of(path):
     d = load_dataset(path)
-    return d, {k: getattr(d, k) for k in ("problem_index", "start", "goal", "sample_problem", "state", "cost_to_go", "exact")}
+    return d, {
+        k: getattr(d, k)
+        for k in ("problem_index", "start", "goal", "sample_problem", "state", "cost_to_go", "exact")
+    }
 
 
 def assert_same(a, b):
@@ -37,8 +40,26 @@ def small():
 
 
 def test_generation_is_deterministic_whatever_the_workers(tmp_path, small):
-    generate(small, BackwardPHS(3.0), scenarios=23, seed=5, out=tmp_path / "a", workers=1, shard_size=4, progress=False)
-    generate(small, BackwardPHS(3.0), scenarios=23, seed=5, out=tmp_path / "b", workers=2, shard_size=4, progress=False)
+    generate(
+        small,
+        BackwardPHS(3.0),
+        scenarios=23,
+        seed=5,
+        out=tmp_path / "a",
+        workers=1,
+        shard_size=4,
+        progress=False,
+    )
+    generate(
+        small,
+        BackwardPHS(3.0),
+        scenarios=23,
+        seed=5,
+        out=tmp_path / "b",
+        workers=2,
+        shard_size=4,
+        progress=False,
+    )
     assert_same(tmp_path / "a", tmp_path / "b")
     m = json.loads((tmp_path / "a" / "manifest.json").read_text())
     assert m["complete"] and m["num_shards"] == 6 and m["domain"]["id"] == "GridWorld-v0"
@@ -61,7 +82,16 @@ def test_samples_match_a_direct_exploration(tmp_path, small):
 
 
 def test_interrupted_generation_resumes_with_nothing_lost_or_duplicated(tmp_path, small, monkeypatch):
-    generate(small, BackwardPHS(), scenarios=20, seed=1, out=tmp_path / "ref", workers=1, shard_size=3, progress=False)
+    generate(
+        small,
+        BackwardPHS(),
+        scenarios=20,
+        seed=1,
+        out=tmp_path / "ref",
+        workers=1,
+        shard_size=3,
+        progress=False,
+    )
     real = gen._run_shard
     calls = []
 
@@ -73,7 +103,16 @@ def test_interrupted_generation_resumes_with_nothing_lost_or_duplicated(tmp_path
 
     monkeypatch.setattr(gen, "_run_shard", flaky)
     with pytest.raises(KeyboardInterrupt):
-        generate(small, BackwardPHS(), scenarios=20, seed=1, out=tmp_path / "run", workers=1, shard_size=3, progress=False)
+        generate(
+            small,
+            BackwardPHS(),
+            scenarios=20,
+            seed=1,
+            out=tmp_path / "run",
+            workers=1,
+            shard_size=3,
+            progress=False,
+        )
     m = json.loads((tmp_path / "run" / "manifest.json").read_text())
     assert not m["complete"] and len(m["shards"]) == 3
     with pytest.raises(DatasetError, match="unfinished"):
@@ -81,7 +120,16 @@ def test_interrupted_generation_resumes_with_nothing_lost_or_duplicated(tmp_path
     monkeypatch.setattr(gen, "_run_shard", real)
     redo = []
     monkeypatch.setattr(gen, "_run_shard", lambda *a: redo.append(a[3]) or real(*a))
-    generate(small, BackwardPHS(), scenarios=20, seed=1, out=tmp_path / "run", workers=1, shard_size=3, progress=False)
+    generate(
+        small,
+        BackwardPHS(),
+        scenarios=20,
+        seed=1,
+        out=tmp_path / "run",
+        workers=1,
+        shard_size=3,
+        progress=False,
+    )
     assert sorted(redo) == [9, 12, 15, 18]  # only the missing shards ran
     assert_same(tmp_path / "ref", tmp_path / "run")
 
@@ -102,7 +150,20 @@ def test_a_shard_written_before_the_manifest_is_adopted(tmp_path, small):
 
 def test_sigkill_mid_generation_then_resume(tmp_path):
     """A real crash: kill -9 the CLI while it writes, run it again, compare with an uninterrupted run."""
-    args = ["generate", "--size", "64", "--scenarios", "200", "--shard-size", "2", "--workers", "1", "--quiet", "--seed", "3"]
+    args = [
+        "generate",
+        "--size",
+        "64",
+        "--scenarios",
+        "200",
+        "--shard-size",
+        "2",
+        "--workers",
+        "1",
+        "--quiet",
+        "--seed",
+        "3",
+    ]
     cmd = [sys.executable, "-m", "learnheur.cli", *args]
     proc = subprocess.Popen([*cmd, "--out", str(tmp_path / "crash")], stdout=subprocess.DEVNULL)
     manifest = tmp_path / "crash" / "manifest.json"
@@ -170,14 +231,38 @@ def test_select_problems_splits_by_scenario(tmp_path, small):
 
 def test_no_stray_files_after_generation(tmp_path, small):
     generate(small, BackwardPHS(), scenarios=5, seed=1, out=tmp_path, workers=2, shard_size=2, progress=False)
-    assert sorted(os.listdir(tmp_path)) == ["manifest.json", "shard-00000.npz", "shard-00001.npz", "shard-00002.npz"]
+    assert sorted(os.listdir(tmp_path)) == [
+        "manifest.json",
+        "shard-00000.npz",
+        "shard-00001.npz",
+        "shard-00002.npz",
+    ]
 
 
 def test_generation_over_a_dask_cluster_matches_one_process(tmp_path, small):
     distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        with distributed.Client(cluster) as client:
-            generate(small, BackwardPHS(), scenarios=9, seed=4, out=tmp_path / "dask", shard_size=2,
-                     executor=client.get_executor(), progress=False)
-    generate(small, BackwardPHS(), scenarios=9, seed=4, out=tmp_path / "one", shard_size=2, workers=1, progress=False)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    )
+    with cluster, distributed.Client(cluster) as client:
+        generate(
+            small,
+            BackwardPHS(),
+            scenarios=9,
+            seed=4,
+            out=tmp_path / "dask",
+            shard_size=2,
+            executor=client.get_executor(),
+            progress=False,
+        )
+    generate(
+        small,
+        BackwardPHS(),
+        scenarios=9,
+        seed=4,
+        out=tmp_path / "one",
+        shard_size=2,
+        workers=1,
+        progress=False,
+    )
     assert_same(tmp_path / "dask", tmp_path / "one")

@@ -4,17 +4,15 @@ from __future__ import annotations
 
 import math
 
+import networkx as nx
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracles import bfs_distances, grid_graph
 
 import learnheur
 from learnheur.explore import BackwardDijkstra, BackwardPHS, OptimalPath, make_explorer
-
-from oracles import bfs_distances, grid_graph
-
-import networkx as nx
 
 
 def exact_to_goal(problem, connectivity=4):

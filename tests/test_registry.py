@@ -37,7 +37,12 @@ def test_import_learnheur_reads_no_entry_point_and_no_torch():
         "assert not r._plugins_loaded; "
         "assert 'learnheur_gridworld' not in sys.modules and 'torch' not in sys.modules; print('ok')"
     )
-    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "ok"
+    assert (
+        subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        == "ok"
+    )
 
 
 def test_register_make_and_overrides(clean_registry):
@@ -121,7 +126,9 @@ def _wheel(tmp_path, name, module_source, hook):
     with zipfile.ZipFile(whl, "w") as z:
         z.writestr(f"{name}/__init__.py", module_source)
         z.writestr(f"{di}/METADATA", f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
-        z.writestr(f"{di}/WHEEL", "Wheel-Version: 1.0\nGenerator: test\nRoot-Is-Purelib: true\nTag: py3-none-any\n")
+        z.writestr(
+            f"{di}/WHEEL", "Wheel-Version: 1.0\nGenerator: test\nRoot-Is-Purelib: true\nTag: py3-none-any\n"
+        )
         z.writestr(f"{di}/entry_points.txt", f"[learnheur.domains]\n{name} = {name}:{hook}\n")
         z.writestr(f"{di}/RECORD", "")
     return whl
@@ -129,10 +136,24 @@ def _wheel(tmp_path, name, module_source, hook):
 
 def test_a_pip_installed_plugin_is_found_and_a_broken_one_only_warns(tmp_path, monkeypatch, clean_registry):
     good = _wheel(tmp_path, "lhtoyplugin", PLUGIN, "register_domains")
-    bad = _wheel(tmp_path, "lhbrokenplugin", "raise ImportError('missing dependency: frobnicate')\n", "register")
+    bad = _wheel(
+        tmp_path, "lhbrokenplugin", "raise ImportError('missing dependency: frobnicate')\n", "register"
+    )
     site = tmp_path / "site"
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--no-index", "--no-deps", "--target", str(site), str(good), str(bad)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-index",
+            "--no-deps",
+            "--target",
+            str(site),
+            str(good),
+            str(bad),
+        ],
         check=True,
     )
     monkeypatch.syspath_prepend(str(site))

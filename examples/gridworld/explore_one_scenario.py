@@ -1,6 +1,6 @@
 """One scenario of the paper, top to bottom: a random map, A*, and what each explorer labels.
 
-    python examples/gridworld/explore_one_scenario.py
+python examples/gridworld/explore_one_scenario.py
 """
 
 import numpy as np

@@ -25,7 +25,16 @@ args = parser.parse_args()
 
 if __name__ == "__main__":
     domain = learnheur.make("GridWorld-v0")
-    with LocalCluster(n_workers=args.workers, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster) as client:
-        generate(domain, BackwardPHS(k_expl=4.25), scenarios=args.scenarios, seed=1, out=args.out,
-                 executor=client.get_executor())
+    with (
+        LocalCluster(n_workers=args.workers, threads_per_worker=1, dashboard_address=None) as cluster,
+        Client(cluster) as client,
+    ):
+        generate(
+            domain,
+            BackwardPHS(k_expl=4.25),
+            scenarios=args.scenarios,
+            seed=1,
+            out=args.out,
+            executor=client.get_executor(),
+        )
     print(load_dataset(args.out).summary())

@@ -62,7 +62,9 @@ class DatasetError(ValueError):
     """A dataset folder that is missing, incomplete, corrupt or of another configuration."""
 
 
-def pack_shard(domain: Domain, problem_indices: Sequence[int], explorations: Sequence[Exploration]) -> dict[str, np.ndarray]:
+def pack_shard(
+    domain: Domain, problem_indices: Sequence[int], explorations: Sequence[Exploration]
+) -> dict[str, np.ndarray]:
     """Arrays of one shard (see the module docstring) from one exploration per problem."""
     problems = [e.problem for e in explorations]
     arrays: dict[str, np.ndarray] = {
@@ -75,11 +77,15 @@ def pack_shard(domain: Domain, problem_indices: Sequence[int], explorations: Seq
         try:
             arrays[_CTX + name] = np.stack([np.asarray(p.context[name]) for p in problems])
         except ValueError as exc:
-            raise DatasetError(f"context {name!r} differs in shape between problems of one shard: {exc}") from exc
+            raise DatasetError(
+                f"context {name!r} differs in shape between problems of one shard: {exc}"
+            ) from exc
     counts = [len(e) for e in explorations]
     arrays["sample_problem"] = np.repeat(np.arange(len(problems), dtype=np.int32), counts)
     all_states = [s for e in explorations for s in e.states]
-    arrays["state"] = domain.states_to_array(all_states) if all_states else np.zeros((0, domain.specs.state_dim))
+    arrays["state"] = (
+        domain.states_to_array(all_states) if all_states else np.zeros((0, domain.specs.state_dim))
+    )
     arrays["cost_to_go"] = np.concatenate([e.cost_to_go for e in explorations]) if problems else np.zeros(0)
     arrays["exact"] = np.concatenate([e.exact for e in explorations]) if problems else np.zeros(0, bool)
     return arrays
@@ -172,7 +178,9 @@ def load_manifest(path: str | os.PathLike) -> dict[str, Any]:
     if manifest.get("format") != FORMAT:
         raise DatasetError(f"{mpath}: not a learnheur dataset manifest")
     if manifest.get("format_version") != FORMAT_VERSION:
-        raise DatasetError(f"{mpath}: format version {manifest.get('format_version')} (this learnheur reads {FORMAT_VERSION})")
+        raise DatasetError(
+            f"{mpath}: format version {manifest.get('format_version')} (this learnheur reads {FORMAT_VERSION})"
+        )
     return manifest
 
 

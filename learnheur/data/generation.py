@@ -48,10 +48,14 @@ def _shard_name(i: int) -> str:
     return f"shard-{i:05d}.npz"
 
 
-def _run_shard(domain: Domain, explorer: Explorer, seed: int, lo: int, hi: int) -> tuple[dict[str, np.ndarray], float]:
+def _run_shard(
+    domain: Domain, explorer: Explorer, seed: int, lo: int, hi: int
+) -> tuple[dict[str, np.ndarray], float]:
     """Worker task: draw and explore scenarios ``[lo, hi)``; returns the shard's arrays and its seconds."""
     t0 = time.perf_counter()
-    explorations = [explorer.explore(domain, domain.sample_problem(scenario_rng(seed, i))) for i in range(lo, hi)]
+    explorations = [
+        explorer.explore(domain, domain.sample_problem(scenario_rng(seed, i))) for i in range(lo, hi)
+    ]
     return pack_shard(domain, list(range(lo, hi)), explorations), time.perf_counter() - t0
 
 
@@ -114,7 +118,9 @@ def generate(
     if isinstance(domain, str):
         domain = make(domain)
     if domain.id is None:
-        raise ValueError("generate needs a domain made with learnheur.make(id, ...): its id goes into the manifest")
+        raise ValueError(
+            "generate needs a domain made with learnheur.make(id, ...): its id goes into the manifest"
+        )
     if scenarios < 1:
         raise ValueError(f"scenarios must be >= 1, got {scenarios}")
     if shard_size < 1:
@@ -204,7 +210,9 @@ def generate(
     return manifest
 
 
-def _entry(i: int, name: str, arrays: dict[str, np.ndarray], sha: str, seconds: float | None) -> dict[str, Any]:
+def _entry(
+    i: int, name: str, arrays: dict[str, np.ndarray], sha: str, seconds: float | None
+) -> dict[str, Any]:
     pi = arrays["problem_index"]
     return {
         "index": i,

@@ -30,7 +30,9 @@ def _hmean(a: float, b: float) -> float:
     return 0.0 if a + b == 0 else 2 * a * b / (a + b)
 
 
-def summarise(name: str, eps: float, results: Sequence[SearchResult], baseline: Sequence[SearchResult]) -> dict[str, Any]:
+def summarise(
+    name: str, eps: float, results: Sequence[SearchResult], baseline: Sequence[SearchResult]
+) -> dict[str, Any]:
     """One row of metrics for heuristic ``name`` at ``eps`` against the ``h_adm`` runs ``baseline``."""
     exp = np.array([r.expanded for r in results], dtype=np.float64)
     base = np.array([r.expanded for r in baseline], dtype=np.float64)
@@ -119,7 +121,9 @@ def evaluate(
                             f"start={p.start!r} goal={p.goal!r}"
                         )
                     if e == 1.0 and (r.path != base.path or r.expanded != base.expanded):
-                        raise BoundViolation(f"{name} at eps=1 does not search exactly as h_adm (start={p.start!r})")
+                        raise BoundViolation(
+                            f"{name} at eps=1 does not search exactly as h_adm (start={p.start!r})"
+                        )
                     results.append(r)
                     bar.update(1)
                 runs[(name, e)] = results
@@ -127,11 +131,22 @@ def evaluate(
     rows += [summarise(name, e, runs[(name, e)], baseline) for name in named for e in eps]
     per["h_adm"] = {"expanded": [r.expanded for r in baseline], "cost": [r.cost for r in baseline]}
     for name in named:
-        per[name] = {f"{e:g}": {"expanded": [r.expanded for r in runs[(name, e)]], "cost": [r.cost for r in runs[(name, e)]]}
-                     for e in eps}
+        per[name] = {
+            f"{e:g}": {
+                "expanded": [r.expanded for r in runs[(name, e)]],
+                "cost": [r.cost for r in runs[(name, e)]],
+            }
+            for e in eps
+        }
     return {
         "rows": rows,
         "per_scenario": per,
-        "meta": {"domain": {"id": domain.id, "params": domain.params()}, "scenarios": len(problems), "seed": seed,
-                 "eps": eps, "heuristics": ["h_adm", *named], "seconds": round(time.perf_counter() - t0, 2)},
+        "meta": {
+            "domain": {"id": domain.id, "params": domain.params()},
+            "scenarios": len(problems),
+            "seed": seed,
+            "eps": eps,
+            "heuristics": ["h_adm", *named],
+            "seconds": round(time.perf_counter() - t0, 2),
+        },
     }

@@ -26,7 +26,9 @@ def _read_curves(run: Path) -> list[dict[str, float]]:
         return [{k: float(v) for k, v in row.items() if v not in ("", None)} for row in csv.DictReader(fh)]
 
 
-def plot_losses(runs: Mapping[str, Path], out: Path, constant: Mapping[str, float | None] | None = None) -> None:
+def plot_losses(
+    runs: Mapping[str, Path], out: Path, constant: Mapping[str, float | None] | None = None
+) -> None:
     """Train and test loss against step for each training run (the paper's training figure)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -65,7 +67,9 @@ def plot_metric_vs_eps(rows: Sequence[Mapping[str, Any]], metric: str, ylabel: s
     plt.close(fig)
 
 
-def _draw_map(ax, occupancy: np.ndarray, cells: Sequence[tuple[int, int]], start, goal, title: str, path=None) -> None:
+def _draw_map(
+    ax, occupancy: np.ndarray, cells: Sequence[tuple[int, int]], start, goal, title: str, path=None
+) -> None:
     img = np.where(occupancy, 0.15, 1.0)[..., None].repeat(3, axis=2)
     for r, c in cells:
         img[r, c] = (0.55, 0.75, 1.0)
@@ -80,19 +84,30 @@ def _draw_map(ax, occupancy: np.ndarray, cells: Sequence[tuple[int, int]], start
     ax.set_yticks([])
 
 
-def plot_search_pair(occupancy, start, goal, left: tuple[str, Any], right: tuple[str, Any], out: Path) -> None:
+def plot_search_pair(
+    occupancy, start, goal, left: tuple[str, Any], right: tuple[str, Any], out: Path
+) -> None:
     """Closed nodes of two searches on one scenario (the paper's h_adm vs h_PHS figure)."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(8, 4.2))
     for ax, (label, result) in zip(axes, (left, right)):
-        _draw_map(ax, occupancy, list(result.closed), start, goal,
-                  f"{label}: {result.expanded} expanded, cost {result.cost:g}", result.path)
+        _draw_map(
+            ax,
+            occupancy,
+            list(result.closed),
+            start,
+            goal,
+            f"{label}: {result.expanded} expanded, cost {result.cost:g}",
+            result.path,
+        )
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
 
 
-def plot_explored(occupancy, start, goal, left: tuple[str, Sequence], right: tuple[str, Sequence], out: Path) -> None:
+def plot_explored(
+    occupancy, start, goal, left: tuple[str, Sequence], right: tuple[str, Sequence], out: Path
+) -> None:
     """States labelled by two explorers on one scenario (the paper's vanilla vs PHS figure)."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(8, 4.2))

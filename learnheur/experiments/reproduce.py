@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from learnheur._io import read_json, write_json_atomic
-from learnheur.data import generate, load_dataset
+from learnheur.data import generate
 from learnheur.data.generation import scenario_rng
 from learnheur.experiments.evaluate import evaluate
 from learnheur.explore import BackwardPHS, OptimalPath
@@ -63,7 +63,9 @@ def _row(rows, name, eps):
     return next(r for r in rows if r["heuristic"] == name and r["eps"] == eps)
 
 
-def reproduce(out: str | Path, config: ReproduceConfig | None = None, *, device: str = "cpu", progress: bool = True) -> dict[str, Any]:
+def reproduce(
+    out: str | Path, config: ReproduceConfig | None = None, *, device: str = "cpu", progress: bool = True
+) -> dict[str, Any]:
     """Run the experiment into ``out``; returns the contents of ``out/results.json``."""
     cfg = config or ReproduceConfig()
     out = Path(out)
@@ -71,7 +73,9 @@ def reproduce(out: str | Path, config: ReproduceConfig | None = None, *, device:
     cfg_json = json.loads(json.dumps(dataclasses.asdict(cfg)))
     cfg_file = out / "config.json"
     if cfg_file.exists() and read_json(cfg_file) != cfg_json:
-        raise ValueError(f"{out} holds an experiment with another configuration ({cfg_file}); use another --out")
+        raise ValueError(
+            f"{out} holds an experiment with another configuration ({cfg_file}); use another --out"
+        )
     write_json_atomic(cfg_file, cfg_json)
     domain = make(cfg.domain, **cfg.domain_params)
     timings: dict[str, float] = {}
@@ -80,22 +84,41 @@ def reproduce(out: str | Path, config: ReproduceConfig | None = None, *, device:
     sizes = {}
     for name, explorer in explorers.items():
         t0 = time.perf_counter()
-        m = generate(domain, explorer, scenarios=cfg.scenarios, seed=cfg.seed, out=out / "data" / name,
-                     workers=cfg.workers, progress=progress)
+        m = generate(
+            domain,
+            explorer,
+            scenarios=cfg.scenarios,
+            seed=cfg.seed,
+            out=out / "data" / name,
+            workers=cfg.workers,
+            progress=progress,
+        )
         timings[f"generate_{name}_s"] = round(time.perf_counter() - t0, 2)
         sizes[name] = {"samples": m["samples"], "exact_samples": m["exact_samples"]}
 
-    tcfg = TrainConfig(model=cfg.model, steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr,
-                       loss_a=cfg.loss_a, seed=cfg.train_seed)
+    tcfg = TrainConfig(
+        model=cfg.model,
+        steps=cfg.steps,
+        batch_size=cfg.batch_size,
+        lr=cfg.lr,
+        loss_a=cfg.loss_a,
+        seed=cfg.train_seed,
+    )
     summaries = {}
     for name in explorers:
-        summaries[name] = train(out / "data" / name, out / "runs" / name, tcfg, device=device, progress=progress)
+        summaries[name] = train(
+            out / "data" / name, out / "runs" / name, tcfg, device=device, progress=progress
+        )
         timings[f"train_{name}_s"] = summaries[name]["train_seconds"]
 
-    heuristics = {f"h_{name.upper()}": LearnedHeuristic(out / "runs" / name, device=device, name=f"h_{name.upper()}")
-                  for name in explorers}
+    heuristics = {
+        f"h_{name.upper()}": LearnedHeuristic(out / "runs" / name, device=device, name=f"h_{name.upper()}")
+        for name in explorers
+    }
     t0 = time.perf_counter()
-    res = evaluate(domain, heuristics, scenarios=cfg.test_scenarios, seed=cfg.test_seed, eps=cfg.eps, progress=progress)
+    res = evaluate(
+        domain, heuristics, scenarios=cfg.test_scenarios, seed=cfg.test_seed, eps=cfg.eps, progress=progress
+    )
     timings["evaluate_s"] = round(time.perf_counter() - t0, 2)
     results = {
         "config": cfg_json,
@@ -116,23 +139,42 @@ def _figures(out: Path, domain, cfg: ReproduceConfig, results: dict, heuristics)
     made = []
     runs = {name: out / "runs" / name for name in ("van", "phs")}
     constant = {n: results["training"][n]["constant_baseline"]["test_loss"] for n in runs}
-    plots.plot_losses({"D_VAN": runs["van"], "D_PHS": runs["phs"]}, out / "loss.png",
-                      {"D_VAN": constant["van"], "D_PHS": constant["phs"]})
-    plots.plot_metric_vs_eps(results["rows"], "cost_ratio_mean", "path cost / optimal (mean)", out / "path_length.png")
-    plots.plot_metric_vs_eps(results["rows"], "expanded_mean", "expanded nodes (mean)", out / "explored_nodes.png")
+    plots.plot_losses(
+        {"D_VAN": runs["van"], "D_PHS": runs["phs"]},
+        out / "loss.png",
+        {"D_VAN": constant["van"], "D_PHS": constant["phs"]},
+    )
+    plots.plot_metric_vs_eps(
+        results["rows"], "cost_ratio_mean", "path cost / optimal (mean)", out / "path_length.png"
+    )
+    plots.plot_metric_vs_eps(
+        results["rows"], "expanded_mean", "expanded nodes (mean)", out / "explored_nodes.png"
+    )
     made += ["loss.png", "path_length.png", "explored_nodes.png"]
     if domain.specs.map_shaped:
         p = domain.sample_problem(scenario_rng(cfg.test_seed, 0))
         eps_show = 2.0 if 2.0 in cfg.eps else max(cfg.eps)
         left = astar(domain, p, AdmissibleHeuristic())
         right = astar(domain, p, BoundedHeuristic(heuristics["h_PHS"], eps_show))
-        plots.plot_search_pair(p.context["occupancy"], p.start, p.goal, ("h_adm", left),
-                               (f"h_PHS, eps={eps_show:g}", right), out / "example_search.png")
+        plots.plot_search_pair(
+            p.context["occupancy"],
+            p.start,
+            p.goal,
+            ("h_adm", left),
+            (f"h_PHS, eps={eps_show:g}", right),
+            out / "example_search.png",
+        )
         q = domain.sample_problem(scenario_rng(cfg.seed, 0))
         van = OptimalPath().explore(domain, q)
         phs = BackwardPHS(cfg.k_expl).explore(domain, q)
-        plots.plot_explored(q.context["occupancy"], q.start, q.goal, ("vanilla (optimal path)", van.states),
-                            (f"PHS, k_expl={cfg.k_expl:g}", phs.states), out / "exploration.png")
+        plots.plot_explored(
+            q.context["occupancy"],
+            q.start,
+            q.goal,
+            ("vanilla (optimal path)", van.states),
+            (f"PHS, k_expl={cfg.k_expl:g}", phs.states),
+            out / "exploration.png",
+        )
         made += ["example_search.png", "exploration.png"]
     return made
 
@@ -151,14 +193,25 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
     mid = 2.0 if 2.0 in eps else top
     lines = ["# The paper's experiment, reproduced", ""]
     lines += [f"Configuration: `{json.dumps(results['config'])}`", ""]
-    lines += ["## Datasets (same scenarios)", "", "| dataset | samples | exact | generation s |", "|---|---|---|---|"]
+    lines += [
+        "## Datasets (same scenarios)",
+        "",
+        "| dataset | samples | exact | generation s |",
+        "|---|---|---|---|",
+    ]
     for n in ("van", "phs"):
-        lines.append(f"| D_{n.upper()} | {sizes[n]['samples']:,} | {sizes[n]['exact_samples']:,} | {t[f'generate_{n}_s']} |")
+        lines.append(
+            f"| D_{n.upper()} | {sizes[n]['samples']:,} | {sizes[n]['exact_samples']:,} | {t[f'generate_{n}_s']} |"
+        )
     ratio = sizes["phs"]["samples"] / max(sizes["van"]["samples"], 1)
     lines += ["", f"|D_PHS| / |D_VAN| = {ratio:.2f} (paper: 122,449 / 12,007 = 10.2).", ""]
 
-    lines += ["## Training", "", "| model | steps | seconds | final train loss | final test loss | best-constant test loss | test MAE | test over-estimates |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "## Training",
+        "",
+        "| model | steps | seconds | final train loss | final test loss | best-constant test loss | test MAE | test over-estimates |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for n in ("van", "phs"):
         f = tr[n]["final"]
         lines.append(
@@ -166,12 +219,19 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
             f"{_fmt(f.get('test_loss', float('nan')), 2)} | {_fmt(tr[n]['constant_baseline']['test_loss'] or float('nan'), 2)} | "
             f"{_fmt(f.get('test_mae', float('nan')), 2)} | {_fmt(100 * f.get('test_overestimate_rate', float('nan')), 1)} % |"
         )
-    lines += ["", "Test loss is on held-out scenarios of the model's own dataset (10 % of scenarios). "
-              "The best constant is the single value with the least loss on the training targets.", ""]
+    lines += [
+        "",
+        "Test loss is on held-out scenarios of the model's own dataset (10 % of scenarios). "
+        "The best constant is the single value with the least loss on the training targets.",
+        "",
+    ]
 
-    lines += [f"## Search on {results['meta']['scenarios']} fresh scenarios (seed {cfg.test_seed})", "",
-              "| heuristic | eps | expanded (mean) | median | total | vs h_adm (total) | vs h_adm (mean of ratios) | cost/opt mean | max | % optimal | Neural A* Exp | Hmean | search s | heuristic s |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        f"## Search on {results['meta']['scenarios']} fresh scenarios (seed {cfg.test_seed})",
+        "",
+        "| heuristic | eps | expanded (mean) | median | total | vs h_adm (total) | vs h_adm (mean of ratios) | cost/opt mean | max | % optimal | Neural A* Exp | Hmean | search s | heuristic s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         lines.append(
             f"| {r['heuristic']} | {r['eps']:g} | {r['expanded_mean']:.1f} | {r['expanded_median']:.0f} | {r['expanded_total']} | "
@@ -179,20 +239,32 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
             f"{100 * r['optimal_fraction']:.0f} | {r['neural_astar_exp']:.1f} | {r['neural_astar_hmean']:.1f} | "
             f"{r['time_search_s']:.3f} | {r['time_heuristic_s']:.3f} |"
         )
-    lines += ["", "Every search was checked against the eps bound (none exceeded it), and at eps = 1 every heuristic "
-              "expanded exactly what h_adm expands.", ""]
+    lines += [
+        "",
+        "Every search was checked against the eps bound (none exceeded it), and at eps = 1 every heuristic "
+        "expanded exactly what h_adm expands.",
+        "",
+    ]
 
     phs_mid, van_mid, orc_mid = (_row(rows, n, mid) for n in ("h_PHS", "h_VAN", "oracle"))
     phs_top, van_top = _row(rows, "h_PHS", top), _row(rows, "h_VAN", top)
-    gap = {n: tr[n]["final"].get("test_loss", float("nan")) - tr[n]["final"].get("train_loss", float("nan")) for n in ("van", "phs")}
-    beats_const = {n: tr[n]["final"].get("test_loss", float("inf")) < (tr[n]["constant_baseline"]["test_loss"] or float("inf"))
-                   for n in ("van", "phs")}
+    gap = {
+        n: tr[n]["final"].get("test_loss", float("nan")) - tr[n]["final"].get("train_loss", float("nan"))
+        for n in ("van", "phs")
+    }
+    beats_const = {
+        n: tr[n]["final"].get("test_loss", float("inf"))
+        < (tr[n]["constant_baseline"]["test_loss"] or float("inf"))
+        for n in ("van", "phs")
+    }
 
     def verdict(ok: bool) -> str:
         return "**supported**" if ok else "**not supported**"
 
     lines += ["## The paper's claims against this run", ""]
-    lines.append(f"1. *PHS extracts about 10x more data from the same scenarios*: {verdict(ratio >= 8)} ({ratio:.1f}x).")
+    lines.append(
+        f"1. *PHS extracts about 10x more data from the same scenarios*: {verdict(ratio >= 8)} ({ratio:.1f}x)."
+    )
     lines.append(
         f"2. *Training on D_PHS generalises better than on D_VAN (smaller train/test gap)*: "
         f"{verdict(gap['phs'] < gap['van'])} (test - train loss: D_PHS {gap['phs']:.2f}, D_VAN {gap['van']:.2f}; "
@@ -215,4 +287,3 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
     lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
     lines += ["", f"Wall-clock: {json.dumps(t)}", ""]
     return "\n".join(lines) + "\n"
-

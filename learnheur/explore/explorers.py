@@ -118,7 +118,20 @@ class Explorer:
         return hash((type(self).__name__, tuple(sorted(self.params().items()))))
 
 
-def _from_search(problem: Problem, search: SearchResult, *, exact_closed: bool, include_open: bool) -> Exploration:
+def _from_search(
+    problem: Problem, search: SearchResult, *, exact_closed: bool, include_open: bool
+) -> Exploration:
+    if search.arrays is not None:  # compiled engine: read the per-node arrays directly
+        a = search.arrays
+        nodes = a["closed_order"]()
+        n_closed = len(nodes)
+        if include_open:
+            reached = a["reached_nodes"]
+            nodes = np.concatenate([nodes, reached[~a["closed"][reached]]])
+        state_of = a["graph"].state_of
+        exact = np.zeros(len(nodes), dtype=bool)
+        exact[:n_closed] = exact_closed
+        return Exploration(problem, [state_of(v) for v in nodes.tolist()], a["g"][nodes], exact, search)
     closed = list(search.closed)
     keys = closed + (search.open_keys if include_open else [])
     states = [search.states[k] for k in keys]

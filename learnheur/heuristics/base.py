@@ -79,6 +79,11 @@ class Heuristic(ABC):
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
         """A batch function for ``problem`` in ``direction`` (see the module docstring)."""
 
+    def array_form(self, domain: Domain, problem: Problem, graph, *, direction: str = "forward"):
+        """The same values as an :class:`~learnheur.search.compiled.ArrayHeuristic` over ``graph``'s
+        nodes (for the compiled engine), or ``None`` when this heuristic has none."""
+        return None
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
 
@@ -101,6 +106,10 @@ class AdmissibleHeuristic(Heuristic):
             one = domain.lower_bound_from(problem, problem.start)
         return with_scalar(lambda states: [one(s) for s in states], one)
 
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        target = problem.goal if direction == "forward" else problem.start
+        return domain.lower_bound_array(problem, target, direction=direction)
+
 
 class ZeroHeuristic(Heuristic):
     """``h = 0``: A* becomes Dijkstra's algorithm. Admissible and consistent."""
@@ -112,6 +121,11 @@ class ZeroHeuristic(Heuristic):
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
         _check_direction(direction)
         return with_scalar(lambda states: [0.0] * len(states), lambda s: 0.0)
+
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        from learnheur.search.compiled import ZERO, ArrayHeuristic
+
+        return ArrayHeuristic(ZERO)
 
 
 class FunctionHeuristic(Heuristic):
@@ -140,8 +154,10 @@ class BoundedHeuristic(Heuristic):
     ``eps`` times the optimal cost. At ``eps = 1`` it equals ``h_adm`` exactly, so search behaves as with
     ``h_adm``. It is in general *not* consistent, so the engine may re-open nodes.
 
-    A NaN or infinite inner value raises :class:`NonFiniteHeuristicError` naming the state: a broken
-    model must never silently steer the search.
+    A NaN (or ``-inf``) inner value raises :class:`NonFiniteHeuristicError` naming the state: a broken
+    model must never silently steer the search. ``+inf`` means "cannot reach the goal" (the oracle
+    says so of dead ends) and is clipped to ``eps * h_adm`` like any large value; learned heuristics
+    reject infinite network outputs themselves.
 
     Parameters
     ----------
@@ -152,8 +168,6 @@ class BoundedHeuristic(Heuristic):
     lower
         The admissible heuristic; defaults to the domain's ``h_adm``.
     """
-
-    admissible = False
 
     def __init__(self, inner: Heuristic, eps: float, lower: Heuristic | None = None):
         if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1.0):
@@ -177,8 +191,9 @@ class BoundedHeuristic(Heuristic):
         def bounded(states: Sequence[State]) -> Sequence[float]:
             lo = np.asarray(lo_fn(states), dtype=np.float64)
             val = np.asarray(in_fn(states), dtype=np.float64)
-            if not np.all(np.isfinite(val)):
-                bad = int(np.flatnonzero(~np.isfinite(val))[0])
+            broken = np.isnan(val) | (val == -np.inf)
+            if broken.any():
+                bad = int(np.flatnonzero(broken)[0])
                 raise NonFiniteHeuristicError(
                     f"heuristic {getattr(self.inner, 'name', self.inner)!r} returned {val[bad]} "
                     f"for state {states[bad]!r}"
@@ -186,6 +201,25 @@ class BoundedHeuristic(Heuristic):
             return np.minimum(np.maximum(val, lo), eps * lo).tolist()
 
         return bounded
+
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
+        if lo_form is None or self.eps == 1.0:
+            return lo_form
+        inner = self.inner.array_form(domain, problem, graph, direction=direction)
+        if inner is None:
+            return None
+        from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+        lo = lo_form.values(graph.coords)
+        val = inner.values(graph.coords)
+        broken = np.isnan(val) | (val == -np.inf)
+        if broken.any():
+            bad = int(np.flatnonzero(broken)[0])
+            raise NonFiniteHeuristicError(
+                f"heuristic {getattr(self.inner, 'name', self.inner)!r} returned {val[bad]} for state {graph.state_of(bad)!r}"
+            )
+        return ArrayHeuristic(TABLE, table=np.minimum(np.maximum(val, lo), self.eps * lo))
 
     def __repr__(self) -> str:
         return f"BoundedHeuristic({self.inner!r}, eps={self.eps:g})"

@@ -37,8 +37,15 @@ class LearnedHeuristic(Heuristic):
     raises :class:`NonFiniteHeuristicError` naming the state.
     """
 
-    def __init__(self, checkpoint: str | os.PathLike, *, precompute: bool = False, batch_size: int = 2048,
-                 device: str = "cpu", name: str | None = None):
+    def __init__(
+        self,
+        checkpoint: str | os.PathLike,
+        *,
+        precompute: bool = False,
+        batch_size: int = 2048,
+        device: str = "cpu",
+        name: str | None = None,
+    ):
         from learnheur.models.training import load_model
 
         self.checkpoint = str(checkpoint)
@@ -91,6 +98,17 @@ class LearnedHeuristic(Heuristic):
 
         return values
 
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        """A field over every node of ``graph`` (one batched evaluation per problem)."""
+        if direction != "forward":
+            return None
+        from learnheur.models.checkpoint import check_compatible
+        from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+        check_compatible(self.metadata, domain, where=self.checkpoint)
+        states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
+        return ArrayHeuristic(TABLE, table=self.predict(domain, problem, states))
+
 
 class OracleHeuristic(Heuristic):
     """The exact cost-to-go, by backward Dijkstra from the goal when bound (the physical limit).
@@ -116,3 +134,14 @@ class OracleHeuristic(Heuristic):
             return exact.get(key(s), inf)
 
         return with_scalar(lambda states: [one(s) for s in states], one)
+
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        from learnheur.search.astar import best_first
+        from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+        if direction != "forward":
+            return None
+        back = best_first(domain, problem, ZeroHeuristic(), direction="backward", prolong=math.inf)
+        if back.arrays is None:
+            return None
+        return ArrayHeuristic(TABLE, table=back.arrays["g"])

@@ -30,12 +30,17 @@ class CheckpointError(ValueError):
 def save_checkpoint(path: str | os.PathLike, metadata: dict[str, Any], state: dict[str, Any]) -> None:
     """Write ``{"format", "metadata", **state}`` atomically."""
     buf = io.BytesIO()
-    torch.save({"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "metadata": metadata, **state}, buf)
+    torch.save(
+        {"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "metadata": metadata, **state},
+        buf,
+    )
     with atomic_write(path, "wb") as fh:
         fh.write(buf.getvalue())
 
 
-def load_checkpoint(path: str | os.PathLike, *, domain: Domain | None = None, map_location: str = "cpu") -> dict[str, Any]:
+def load_checkpoint(
+    path: str | os.PathLike, *, domain: Domain | None = None, map_location: str = "cpu"
+) -> dict[str, Any]:
     """Load a checkpoint file, or ``model.pt`` of a training run folder; check it against ``domain``."""
     path = Path(path)
     if path.is_dir():
@@ -49,7 +54,9 @@ def load_checkpoint(path: str | os.PathLike, *, domain: Domain | None = None, ma
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path}: not a learnheur checkpoint")
     if ckpt.get("format_version") != CHECKPOINT_VERSION:
-        raise CheckpointError(f"{path}: checkpoint format {ckpt.get('format_version')}, this learnheur reads {CHECKPOINT_VERSION}")
+        raise CheckpointError(
+            f"{path}: checkpoint format {ckpt.get('format_version')}, this learnheur reads {CHECKPOINT_VERSION}"
+        )
     ckpt["path"] = str(path)
     if domain is not None:
         check_compatible(ckpt["metadata"], domain, where=str(path))
@@ -64,14 +71,18 @@ def check_compatible(metadata: dict[str, Any], domain: Domain, *, where: str = "
     try:
         enc = domain.encoder_info()
     except NotImplementedError:
-        raise CheckpointError(f"{where}: domain {domain.id!r} has no encoder, so no learned model can serve it") from None
+        raise CheckpointError(
+            f"{where}: domain {domain.id!r} has no encoder, so no learned model can serve it"
+        ) from None
     saved = metadata["encoder"]
     for key in sorted(set(saved) | set(enc)):
         if saved.get(key) != enc.get(key):
             label = "map size / input shape" if key == "shape" else f"encoder {key}"
             diffs.append(f"{label} {saved.get(key)!r} vs {enc.get(key)!r}")
     if diffs:
-        raise CheckpointError(f"{where} was trained for another setting: " + "; ".join(diffs) + " (checkpoint vs domain)")
+        raise CheckpointError(
+            f"{where} was trained for another setting: " + "; ".join(diffs) + " (checkpoint vs domain)"
+        )
 
 
 def base_metadata(domain: Domain) -> dict[str, Any]:

@@ -7,7 +7,9 @@ import torch
 __all__ = ["asymmetric_loss"]
 
 
-def asymmetric_loss(prediction: torch.Tensor, target: torch.Tensor, a: float = -2.5, weight: torch.Tensor | None = None) -> torch.Tensor:
+def asymmetric_loss(
+    prediction: torch.Tensor, target: torch.Tensor, a: float = -2.5, weight: torch.Tensor | None = None
+) -> torch.Tensor:
     """The paper's asymmetric squared error ``mean(e^2 (sign(e) + a)^2)`` with ``e = target - prediction``.
 
     With ``a < 0`` it punishes **over-estimates** (``prediction > target``, ``e < 0``) more than

@@ -128,8 +128,14 @@ def _split(data: Dataset, fraction: float, seed: int) -> tuple[Dataset, Dataset 
 
 def _dataset_ident(data: Dataset) -> dict[str, Any]:
     m = data.manifest
-    return {"path": str(data.path), "dataset_id": m.get("dataset_id"), "explorer": m["explorer"],
-            "scenarios": m["scenarios"], "seed": m["seed"], "samples": m["samples"]}
+    return {
+        "path": str(data.path),
+        "dataset_id": m.get("dataset_id"),
+        "explorer": m["explorer"],
+        "scenarios": m["scenarios"],
+        "seed": m["seed"],
+        "samples": m["samples"],
+    }
 
 
 def train(
@@ -182,8 +188,10 @@ def train(
         "training": dataclasses.asdict(config),
         "dataset": _dataset_ident(full),
         "dataset_test": _dataset_ident(test_data) if data_test is not None else None,
-        "split": {"train_problems": int(train_data.num_problems),
-                  "test_problems": int(test_data.num_problems) if test_data is not None else 0},
+        "split": {
+            "train_problems": int(train_data.num_problems),
+            "test_problems": int(test_data.num_problems) if test_data is not None else 0,
+        },
     }
 
     torch.manual_seed(config.seed)
@@ -200,8 +208,14 @@ def train(
     if ckpt_path.exists():
         ckpt = load_checkpoint(ckpt_path)
         old = ckpt["metadata"]
-        if old["training"] != metadata["training"] or old["dataset"] != metadata["dataset"] or old["dataset_test"] != metadata["dataset_test"]:
-            raise CheckpointError(f"{out} holds a training run of another configuration or dataset; use another --out")
+        if (
+            old["training"] != metadata["training"]
+            or old["dataset"] != metadata["dataset"]
+            or old["dataset_test"] != metadata["dataset_test"]
+        ):
+            raise CheckpointError(
+                f"{out} holds a training run of another configuration or dataset; use another --out"
+            )
         model.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         start_step = int(ckpt["step"])
@@ -239,8 +253,17 @@ def train(
         }
 
     def save(step: int, seconds: float) -> None:
-        save_checkpoint(ckpt_path, metadata, {"model": model.state_dict(), "optimizer": opt.state_dict(),
-                                              "step": step, "curves": rows, "seconds": seconds})
+        save_checkpoint(
+            ckpt_path,
+            metadata,
+            {
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "step": step,
+                "curves": rows,
+                "seconds": seconds,
+            },
+        )
 
     def write_curves() -> None:
         buf = io.StringIO()
@@ -273,12 +296,19 @@ def train(
                 if _on_step is not None:
                     _on_step(step)
                 if step % config.eval_every == 0 or step == config.steps:
-                    row = {"step": step, "train_loss": running / count, **evaluate_test(),
-                           "seconds": round(elapsed_before + time.perf_counter() - t0, 3)}
+                    row = {
+                        "step": step,
+                        "train_loss": running / count,
+                        **evaluate_test(),
+                        "seconds": round(elapsed_before + time.perf_counter() - t0, 3),
+                    }
                     rows.append(row)
                     running, count = 0.0, 0
                     write_curves()
-                    bar.update(0, postfix=f"train {row['train_loss']:.3g} test {row.get('test_loss', float('nan')):.3g}")
+                    bar.update(
+                        0,
+                        postfix=f"train {row['train_loss']:.3g} test {row.get('test_loss', float('nan')):.3g}",
+                    )
                 if step % config.checkpoint_every == 0:
                     save(step, elapsed_before + time.perf_counter() - t0)
                 bar.update(1)
@@ -316,4 +346,3 @@ def load_model(path: str | os.PathLike, *, domain: Domain | None = None, device:
     model.load_state_dict(ckpt["model"])
     model.eval()
     return model.to(resolve_device(device)), meta
-

@@ -14,6 +14,8 @@ from collections.abc import Hashable, Mapping
 from heapq import heappop, heappush
 from typing import Any
 
+import numpy as np
+
 from learnheur.domain import Domain, Problem, State
 from learnheur.heuristics.base import as_heuristic
 
@@ -64,9 +66,12 @@ class SearchResult:
     closed_at_target: int | None
     time_s: float
     time_heuristic_s: float
-    g: dict[Hashable, float] = dataclasses.field(repr=False)
-    closed: dict[Hashable, None] = dataclasses.field(repr=False)
+    g: Mapping[Hashable, float] = dataclasses.field(repr=False)
+    closed: Mapping[Hashable, None] = dataclasses.field(repr=False)
     states: Mapping[Hashable, State] = dataclasses.field(repr=False)
+    engine: str = "python"
+    #: Compiled path only: the raw per-node arrays (graph, g, closed mask, orders) for fast consumers.
+    arrays: dict | None = dataclasses.field(default=None, repr=False)
 
     @property
     def found(self) -> bool:
@@ -111,6 +116,7 @@ def best_first(
     prolong: float = 1.0,
     max_expansions: int | None = None,
     reopen: bool = True,
+    engine: str = "auto",
 ) -> SearchResult:
     """Best-first search on ``f = g + weight * h`` with a configurable stopping rule.
 
@@ -125,6 +131,11 @@ def best_first(
 
     Tie-breaking: among equal ``f``, the node with the larger ``g`` first, then the most recently
     generated. On grids, where many nodes share ``f``, this alone saves a large share of expansions.
+
+    Engine: ``"python"`` runs the loop below on any domain. ``"compiled"`` runs the same loop in
+    numba (:mod:`learnheur.search.compiled`) and needs a domain that describes the problem as arrays
+    and a heuristic with an array form; ``"auto"`` (default) takes it whenever both are available.
+    Both give identical results.
     """
     if direction not in ("forward", "backward"):
         raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
@@ -134,11 +145,26 @@ def best_first(
         raise ValueError(f"prolong must be >= 1 (or math.inf), got {prolong!r}")
     if max_expansions is not None and max_expansions < 0:
         raise ValueError(f"max_expansions must be >= 0, got {max_expansions!r}")
+    if engine not in ("auto", "python", "compiled"):
+        raise ValueError(f"engine must be 'auto', 'python' or 'compiled', not {engine!r}")
     domain.validate_state(problem, problem.start, role="start")
     domain.validate_state(problem, problem.goal, role="goal")
 
     t0 = time.perf_counter()
     h_obj = as_heuristic(heuristic)
+    if engine != "python":
+        fast = _compiled(domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0)
+        if fast is not None:
+            return fast
+        if engine == "compiled":
+            from learnheur.search import compiled
+
+            why = (
+                "numba is not installed (pip install 'learnheur[fast]')"
+                if not compiled.available()
+                else f"{type(domain).__name__} gives no array graph or {h_obj!r} has no array form"
+            )
+            raise ValueError(f"engine='compiled' is not available here: {why}")
     h_batch = h_obj.bind(domain, problem, direction=direction)
     t_h = time.perf_counter() - t0
 
@@ -225,7 +251,7 @@ def best_first(
                 hs = iter(h_batch(fresh))
                 t_h += perf() - th
             # Push in neighbour order, as the inline path does, so tie-breaking is the same.
-            for k2, s2, g2, h2 in updated:
+            for k2, _s2, g2, h2 in updated:
                 if h2 is None:
                     h2 = hcache[k2] = next(hs)
                 counter -= 1
@@ -266,6 +292,77 @@ def best_first(
     )
 
 
+def _compiled(
+    domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0
+) -> SearchResult | None:
+    from learnheur.search import compiled
+
+    if not compiled.available():
+        return None
+    graph = domain.array_graph(problem, direction=direction)
+    if graph is None:
+        return None
+    ah = h_obj.array_form(domain, problem, graph, direction=direction)
+    if ah is None:
+        return None
+    t_h = time.perf_counter() - t0  # building the heuristic's array form (a learned field, say)
+    if direction == "forward":
+        root, target = graph.node_of(problem.start), graph.node_of(problem.goal)
+    else:
+        root, target = graph.node_of(problem.goal), graph.node_of(problem.start)
+    status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
+        compiled.run(
+            graph,
+            ah,
+            root,
+            target,
+            weight=weight,
+            prolong=prolong,
+            max_expansions=max_expansions,
+            reopen=reopen,
+            rel_tol=_REL_TOL,
+        )
+    )
+
+    def closed_nodes() -> np.ndarray:
+        return compiled.final_close_order(events, last_close, closed)
+
+    if status == 0:
+        chain = []
+        v = target
+        while v >= 0:
+            chain.append(graph.state_of(int(v)))
+            v = parent[v]
+        path = chain[::-1] if direction == "forward" else chain
+        cost = float(g[target])
+        label = "found"
+    else:
+        path, cost, label = None, math.inf, ("node_limit" if status == 2 else "unreachable")
+    return SearchResult(
+        path=path,
+        cost=cost,
+        status=label,
+        direction=direction,
+        expanded=int(expanded),
+        generated=int(generated),
+        reopened=int(reopened),
+        closed_at_target=int(at_target) if at_target >= 0 else None,
+        time_s=time.perf_counter() - t0,
+        time_heuristic_s=t_h,
+        g=compiled.NodeMap(graph, reached, g),
+        closed=compiled.NodeMap(graph, closed_nodes, "none"),
+        states=compiled.NodeMap(graph, reached, "state"),
+        engine="compiled",
+        arrays={
+            "graph": graph,
+            "g": g,
+            "closed": closed,
+            "closed_order": closed_nodes,
+            "reached_nodes": reached,
+        },
+    )
+
+
 def astar(
     domain: Domain,
     problem: Problem,
@@ -275,6 +372,7 @@ def astar(
     weight: float = 1.0,
     max_expansions: int | None = None,
     reopen: bool = True,
+    engine: str = "auto",
 ) -> SearchResult:
     """A* search from ``problem.start`` to ``problem.goal``.
 
@@ -294,6 +392,8 @@ def astar(
         Node limit; reaching it gives ``status == "node_limit"`` and no path.
     reopen
         Re-open closed nodes when a cheaper path to them appears (needed for inconsistent heuristics).
+    engine
+        ``"auto"``, ``"python"`` or ``"compiled"`` (see :func:`best_first`); results are identical.
 
     Guarantees
     ----------
@@ -327,4 +427,5 @@ def astar(
         prolong=1.0,
         max_expansions=max_expansions,
         reopen=reopen,
+        engine=engine,
     )

@@ -139,7 +139,9 @@ class GridWorld(Domain):
         self.validate_state(p, p.goal, role="goal")
         return p
 
-    def problems_from_scen(self, scen_file: str | os.PathLike, map_file: str | os.PathLike | None = None) -> list[Problem]:
+    def problems_from_scen(
+        self, scen_file: str | os.PathLike, map_file: str | os.PathLike | None = None
+    ) -> list[Problem]:
         """The queries of a MovingAI ``.scen`` file as problems (the map is found beside it by default)."""
         queries: list[MovingAIQuery] = load_movingai_scen(scen_file)
         if not queries:
@@ -151,7 +153,9 @@ class GridWorld(Domain):
         problems = []
         for q in queries:
             if (q.height, q.width) != occ.shape:
-                raise ValueError(f"{scen_file}: query for a {q.height}x{q.width} map, but {map_file} is {occ.shape}")
+                raise ValueError(
+                    f"{scen_file}: query for a {q.height}x{q.width} map, but {map_file} is {occ.shape}"
+                )
             p = base.with_endpoints(q.start, q.goal)
             self.validate_state(p, p.start, role="start")
             self.validate_state(p, p.goal, role="goal")
@@ -244,7 +248,11 @@ class GridWorld(Domain):
 
     def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
         occ = problem.context["occupancy"]
-        if not (isinstance(state, tuple) and len(state) == 2 and all(isinstance(v, (int, np.integer)) for v in state)):
+        if not (
+            isinstance(state, tuple)
+            and len(state) == 2
+            and all(isinstance(v, (int, np.integer)) for v in state)
+        ):
             raise ValueError(f"{role} must be a (row, col) pair of ints, got {state!r}")
         r, c = state
         if not (0 <= r < occ.shape[0] and 0 <= c < occ.shape[1]):
@@ -267,6 +275,58 @@ class GridWorld(Domain):
                     seen.add(s)
                     frontier.append(s)
         return False
+
+    # ------------------------------------------------------------------ compiled fast path
+    def array_graph(self, problem: Problem, *, direction: str = "forward"):
+        """CSR graph of the free cells, row-major node ids, neighbours in :meth:`successors` order.
+
+        Built once per map with numpy and cached on the problem (problems made with
+        ``with_endpoints`` share it). Moves are symmetric, so both directions use one graph.
+        """
+        graph = problem.cache.get("gridworld.graph")
+        if graph is not None:
+            return graph
+        from learnheur.search.compiled import ArrayGraph
+
+        occ = problem.context["occupancy"]
+        h, w = occ.shape
+        free = ~occ
+        padded = np.zeros((h + 2, w + 2), dtype=bool)
+        padded[1:-1, 1:-1] = free
+        ids = np.full((h + 2, w + 2), -1, dtype=np.int64)
+        cells = np.argwhere(free)
+        ids[cells[:, 0] + 1, cells[:, 1] + 1] = np.arange(len(cells))
+        pr, pc = cells[:, 0] + 1, cells[:, 1] + 1
+        valid, target, cost = [], [], []
+        for dr, dc, c in self._moves:
+            ok = padded[pr + dr, pc + dc]
+            if dr and dc and not self.corner_cutting:
+                ok &= padded[pr + dr, pc] & padded[pr, pc + dc]
+            valid.append(ok)
+            target.append(ids[pr + dr, pc + dc])
+            cost.append(np.full(len(cells), c))
+        valid_m = np.stack(valid, axis=1)
+        indptr = np.zeros(len(cells) + 1, dtype=np.int64)
+        np.cumsum(valid_m.sum(axis=1), out=indptr[1:])
+        indices = np.stack(target, axis=1)[valid_m]
+        costs = np.stack(cost, axis=1)[valid_m].astype(np.float64)
+        inner_ids = ids[1:-1, 1:-1]
+        cell_list = [(int(r), int(c)) for r, c in cells]
+
+        def node_of(state) -> int:
+            r, c = state
+            return int(inner_ids[r, c]) if 0 <= r < h and 0 <= c < w else -1
+
+        coords = np.ascontiguousarray(cells, dtype=np.float64)
+        graph = ArrayGraph(indptr, indices, costs, coords, node_of, cell_list.__getitem__)
+        problem.cache["gridworld.graph"] = graph
+        return graph
+
+    def lower_bound_array(self, problem: Problem, target: Cell, *, direction: str = "forward"):
+        from learnheur.search.compiled import OCTILE, ArrayHeuristic
+
+        k = 0.0 if self.connectivity == 4 else min(self.diagonal_cost, 2.0) - 2.0  # type: ignore[type-var]
+        return ArrayHeuristic(OCTILE, k=k, target=(float(target[0]), float(target[1])))
 
     # ------------------------------------------------------------------ arrays and encoding
     def states_to_array(self, states: Sequence[Cell]) -> np.ndarray:

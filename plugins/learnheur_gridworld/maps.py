@@ -11,7 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MapFormatError", "MovingAIQuery", "load_movingai_map", "load_movingai_scen", "load_mpd", "load_map"]
+__all__ = [
+    "MapFormatError",
+    "MovingAIQuery",
+    "load_movingai_map",
+    "load_movingai_scen",
+    "load_mpd",
+    "load_map",
+]
 
 #: Characters MovingAI marks passable; everything else (``@ O T W`` ...) is blocked.
 PASSABLE = frozenset(".GS")
@@ -74,7 +81,9 @@ def load_movingai_map(path: str | os.PathLike) -> np.ndarray:
         raise MapFormatError(f"{path}: header says height {height} but the map has {len(rows)} rows")
     for r, row in enumerate(rows):
         if len(row) != width:
-            raise MapFormatError(f"{path}:{i + r + 1}: row {r} has {len(row)} cells, header says width {width}")
+            raise MapFormatError(
+                f"{path}:{i + r + 1}: row {r} has {len(row)} cells, header says width {width}"
+            )
     chars = np.frombuffer("".join(rows).encode("latin-1"), dtype=np.uint8).reshape(height, width)
     passable = np.isin(chars, np.frombuffer("".join(sorted(PASSABLE)).encode(), dtype=np.uint8))
     return ~passable
@@ -135,4 +144,6 @@ def load_map(path: str | os.PathLike, split: str = "train") -> np.ndarray:
         return load_movingai_map(path)[None]
     if suffix == ".npz":
         return load_mpd(path, split)[0]
-    raise MapFormatError(f"{path}: unknown map format {suffix!r}; expected a MovingAI .map or an MP-dataset .npz")
+    raise MapFormatError(
+        f"{path}: unknown map format {suffix!r}; expected a MovingAI .map or an MP-dataset .npz"
+    )

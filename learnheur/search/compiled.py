@@ -1,0 +1,361 @@
+"""The engine's compiled fast path: the same best-first loop over integer node ids, in numba.
+
+A domain opts in by describing a problem as an :class:`ArrayGraph` (CSR adjacency in the same
+neighbour order as its ``successors``, plus node coordinates); a heuristic opts in by giving an
+:class:`ArrayHeuristic` (a closed-form lattice metric on the coordinates, or a precomputed value per
+node). :func:`learnheur.search.best_first` then runs this loop instead of the Python one. The two
+paths implement the same algorithm step for step (same priorities, same tie-breaking, same
+re-opening and stopping rules), so they return identical results; the test suite checks it.
+
+numba is optional (``pip install "learnheur[fast]"``); without it every search takes the Python path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Hashable, Iterator, Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ArrayGraph", "ArrayHeuristic", "available", "run"]
+
+try:  # pragma: no cover - exercised when numba is installed
+    import numba
+
+    _NUMBA = True
+except ImportError:  # pragma: no cover
+    numba = None
+    _NUMBA = False
+
+#: Heuristic kinds understood by the compiled loop.
+ZERO, OCTILE, TABLE = 0, 1, 2
+
+
+def available() -> bool:
+    """Whether the compiled path can run (numba is importable)."""
+    return _NUMBA
+
+
+@dataclasses.dataclass
+class ArrayGraph:
+    """A problem as arrays: nodes ``0..n-1``, CSR transitions, and one coordinate row per node.
+
+    ``indices[indptr[i]:indptr[i+1]]`` are the nodes one transition away from node ``i`` (successors
+    for a forward graph, predecessors for a backward one), in the order the domain yields them, with
+    costs ``costs[...]``. ``coords[i]`` is node ``i`` as the domain's state array; ``node_of`` maps a
+    state key to its node id.
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    costs: np.ndarray
+    coords: np.ndarray
+    node_of: Any  # callable: state -> node id (or -1)
+    state_of: Any  # callable: node id -> state
+
+
+@dataclasses.dataclass
+class ArrayHeuristic:
+    """A heuristic the compiled loop evaluates itself.
+
+    ``kind == ZERO``: 0. ``kind == OCTILE``: ``dx + dy + k * min(dx, dy)`` between a node's first
+    two coordinates and ``target`` (``k = 0`` Manhattan, ``k = sqrt(2) - 2`` octile, ``k = -1``
+    Chebyshev). ``kind == TABLE``: ``table[node]``.
+    """
+
+    kind: int
+    k: float = 0.0
+    target: tuple[float, float] = (0.0, 0.0)
+    table: np.ndarray | None = None
+
+    def values(self, coords: np.ndarray) -> np.ndarray:
+        """The heuristic for every node at once (vectorised)."""
+        if self.kind == ZERO:
+            return np.zeros(len(coords))
+        if self.kind == TABLE:
+            return np.asarray(self.table, dtype=np.float64)
+        dx = np.abs(coords[:, 0] - self.target[0])
+        dy = np.abs(coords[:, 1] - self.target[1])
+        return dx + dy + self.k * np.minimum(dx, dy)
+
+
+if _NUMBA:
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _before(ef, eg, ec, a, b):
+        # Entry a comes off OPEN before entry b: smaller f, then larger g, then pushed later.
+        fa = ef[a]
+        fb = ef[b]
+        if fa != fb:
+            return fa < fb
+        if eg[a] != eg[b]:
+            return eg[a] > eg[b]
+        return ec[a] < ec[b]
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _h(hkind, hk, tx, ty, table, coords, v):
+        if hkind == 0:
+            return 0.0
+        if hkind == 2:
+            return table[v]
+        dx = abs(coords[v, 0] - tx)
+        dy = abs(coords[v, 1] - ty)
+        return dx + dy + hk * (dx if dx < dy else dy)
+
+    @numba.njit(cache=True, nogil=True, error_model="numpy")
+    def _loop(
+        indptr,
+        indices,
+        costs,
+        coords,
+        hkind,
+        hk,
+        tx,
+        ty,
+        table,
+        root,
+        target,
+        weight,
+        prolong,
+        limit,
+        reopen,
+        rel,
+    ):
+        n = len(indptr) - 1
+        g = np.full(n, np.inf)
+        parent = np.full(n, -1, np.int64)
+        closed = np.zeros(n, np.bool_)
+        last_close = np.full(n, -1, np.int64)
+        reach_list = np.empty(n, np.int64)
+        close_list = np.empty(n, np.int64)
+        # Entries live in parallel arrays (f, g, push counter, node); the heap orders entry ids.
+        cap = 1024
+        ef = np.empty(cap)
+        eg = np.empty(cap)
+        ec = np.empty(cap, np.int64)
+        en = np.empty(cap, np.int64)
+        heap = np.empty(cap, np.int64)
+
+        n_entries = 1
+        ef[0] = weight * _h(hkind, hk, tx, ty, table, coords, root)
+        eg[0] = 0.0
+        ec[0] = 0
+        en[0] = root
+        heap[0] = 0
+        size = 1
+        counter = 0
+        g[root] = 0.0
+        reach_list[0] = root
+        n_reached = 1
+        expanded = 0
+        reopened = 0
+        n_closed = 0
+        n_events = 0
+        closed_at_target = -1
+        stop_at = np.inf
+        status = 1  # 0 found, 1 unreachable, 2 node limit
+        while size > 0:
+            top = heap[0]
+            size -= 1
+            if size > 0:  # sift the last entry down from the root (hole method)
+                moving = heap[size]
+                i = 0
+                while True:
+                    c = 2 * i + 1
+                    if c >= size:
+                        break
+                    if c + 1 < size and _before(ef, eg, ec, heap[c + 1], heap[c]):
+                        c += 1
+                    if _before(ef, eg, ec, heap[c], moving):
+                        heap[i] = heap[c]
+                        i = c
+                    else:
+                        break
+                heap[i] = moving
+            k = en[top]
+            if closed[k]:
+                continue
+            gk = g[k]
+            if eg[top] > gk:
+                continue
+            if expanded >= limit:
+                status = 2
+                break
+            closed[k] = True
+            n_closed += 1
+            if n_events == len(close_list):
+                grown = np.empty(2 * len(close_list), np.int64)
+                grown[:n_events] = close_list
+                close_list = grown
+            close_list[n_events] = k
+            last_close[k] = n_events
+            n_events += 1
+            expanded += 1
+            if k == target and closed_at_target < 0:
+                closed_at_target = n_closed
+                stop_at = prolong * closed_at_target
+            if n_closed >= stop_at:
+                break
+            for e in range(indptr[k], indptr[k + 1]):
+                v = indices[e]
+                g2 = gk + costs[e]
+                old = g[v]
+                if old != np.inf:
+                    if g2 >= old - rel * (1.0 + old):
+                        continue
+                    if closed[v]:
+                        if not reopen:
+                            continue
+                        closed[v] = False
+                        n_closed -= 1
+                        reopened += 1
+                else:
+                    reach_list[n_reached] = v
+                    n_reached += 1
+                g[v] = g2
+                parent[v] = k
+                counter -= 1
+                if n_entries == cap:
+                    cap *= 2
+                    ef2 = np.empty(cap)
+                    eg2 = np.empty(cap)
+                    ec2 = np.empty(cap, np.int64)
+                    en2 = np.empty(cap, np.int64)
+                    heap2 = np.empty(cap, np.int64)
+                    ef2[:n_entries] = ef[:n_entries]
+                    eg2[:n_entries] = eg[:n_entries]
+                    ec2[:n_entries] = ec[:n_entries]
+                    en2[:n_entries] = en[:n_entries]
+                    heap2[:size] = heap[:size]
+                    ef, eg, ec, en, heap = ef2, eg2, ec2, en2, heap2
+                new = n_entries
+                n_entries += 1
+                ef[new] = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
+                eg[new] = g2
+                ec[new] = counter
+                en[new] = v
+                i = size
+                size += 1
+                while i > 0:  # sift up (hole method)
+                    p = (i - 1) >> 1
+                    if _before(ef, eg, ec, new, heap[p]):
+                        heap[i] = heap[p]
+                        i = p
+                    else:
+                        break
+                heap[i] = new
+        if closed_at_target >= 0:
+            status = 0
+        return (
+            status,
+            g,
+            parent,
+            closed,
+            reach_list[:n_reached],
+            close_list[:n_events],
+            last_close,
+            expanded,
+            -counter,
+            reopened,
+            closed_at_target,
+        )
+
+
+def run(
+    graph: ArrayGraph,
+    heuristic: ArrayHeuristic,
+    root: int,
+    target: int,
+    *,
+    weight: float,
+    prolong: float,
+    max_expansions: int | None,
+    reopen: bool,
+    rel_tol: float,
+):
+    """Run the compiled loop; returns its raw arrays and counters."""
+    table = heuristic.table if heuristic.table is not None else np.zeros(1)
+    limit = np.inf if max_expansions is None else float(max_expansions)
+    return _loop(
+        graph.indptr,
+        graph.indices,
+        graph.costs,
+        graph.coords,
+        heuristic.kind,
+        float(heuristic.k),
+        float(heuristic.target[0]),
+        float(heuristic.target[1]),
+        np.asarray(table, dtype=np.float64),
+        int(root),
+        int(target),
+        float(weight),
+        float(prolong) if math.isfinite(prolong) else np.inf,
+        limit,
+        bool(reopen),
+        float(rel_tol),
+    )
+
+
+class NodeMap(Mapping):
+    """A read-only ``state -> value`` view over per-node arrays, iterated in a given node order.
+
+    The compiled path returns these instead of dicts, so a search costs no per-node Python work
+    unless its caller reads per-node results.
+    """
+
+    def __init__(self, graph: ArrayGraph, order, values: np.ndarray | str):
+        self._graph = graph
+        self._order_src = order  # an array of node ids, or a function computing it on first use
+        self._values = values  # an array of values, "state" (map to the state) or "none" (map to None)
+        self._members: set | None = None
+
+    @property
+    def _order(self) -> np.ndarray:
+        if callable(self._order_src):
+            self._order_src = self._order_src()
+        return self._order_src
+
+    def _node(self, state: Hashable) -> int:
+        v = self._graph.node_of(state)
+        if v < 0 or not self._member(v):
+            raise KeyError(state)
+        return v
+
+    def _member(self, v: int) -> bool:
+        if self._members is None:
+            self._members = set(self._order.tolist())
+        return v in self._members
+
+    def __getitem__(self, state):
+        v = self._node(state)
+        if isinstance(self._values, str):
+            return self._graph.state_of(v) if self._values == "state" else None
+        return float(self._values[v])
+
+    def __contains__(self, state) -> bool:
+        v = self._graph.node_of(state)
+        return v >= 0 and self._member(v)
+
+    def __iter__(self) -> Iterator:
+        state_of = self._graph.state_of
+        return (state_of(v) for v in self._order.tolist())
+
+    def __len__(self) -> int:
+        return len(self._order)
+
+    def __repr__(self) -> str:
+        return f"NodeMap({len(self)} nodes)"
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """The node ids, in iteration order."""
+        return self._order
+
+
+def final_close_order(close_events: np.ndarray, last_close: np.ndarray, closed: np.ndarray) -> np.ndarray:
+    """Nodes closed at the end, in the order of their last closing (what a dict of CLOSED iterates)."""
+    idx = np.arange(len(close_events))
+    keep = (last_close[close_events] == idx) & closed[close_events]
+    return close_events[keep]

@@ -1,0 +1,121 @@
+"""The compiled engine gives exactly the Python engine's results."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from oracles import shared_file
+
+import learnheur
+from learnheur.explore import BackwardDijkstra, BackwardPHS, OptimalPath
+from learnheur.heuristics import BoundedHeuristic, FunctionHeuristic, ZeroHeuristic
+from learnheur.search import compiled
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+
+
+def same(a, b):
+    assert (a.path, a.cost, a.status, a.expanded, a.generated, a.reopened, a.closed_at_target) == (
+        b.path,
+        b.cost,
+        b.status,
+        b.expanded,
+        b.generated,
+        b.reopened,
+        b.closed_at_target,
+    )
+    assert list(a.closed) == list(b.closed)
+    assert list(a.g) == list(b.g) and [a.g[k] for k in a.g] == [b.g[k] for k in b.g]
+    assert a.open_keys == b.open_keys
+
+
+VARIANTS = [dict(), dict(connectivity=8), dict(connectivity=8, diagonal_cost=1.0, corner_cutting=True)]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    variant=st.sampled_from(VARIANTS),
+    direction=st.sampled_from(["forward", "backward"]),
+    weight=st.sampled_from([1.0, 1.7]),
+    size=st.integers(3, 25),
+    density=st.floats(0.0, 0.5),
+)
+def test_compiled_equals_python_on_random_maps(seed, variant, direction, weight, size, density):
+    grid = learnheur.make("GridWorld-v0", size=size, density=density, **variant)
+    p = grid.sample_problem(np.random.default_rng(seed))
+    a = learnheur.astar(grid, p, direction=direction, weight=weight, engine="python")
+    b = learnheur.astar(grid, p, direction=direction, weight=weight, engine="compiled")
+    assert b.engine == "compiled"
+    same(a, b)
+
+
+@pytest.mark.parametrize("rel", ["dao/den312d.map", "mapf/maze-32-32-2.map", "da2/ht_chantry.map"])
+@pytest.mark.parametrize("connectivity", [4, 8])
+def test_compiled_equals_python_on_movingai_maps(rel, connectivity):
+    grid = learnheur.make("GridWorld-v0", connectivity=connectivity)
+    scen = shared_file(
+        "movingai/" + (rel[:-4] + "-random-1.scen" if rel.startswith("mapf/") else rel + ".scen")
+    )
+    problems = grid.problems_from_scen(scen, shared_file("movingai/" + rel))
+    for p in problems[:: max(1, len(problems) // 12)]:
+        same(learnheur.astar(grid, p, engine="python"), learnheur.astar(grid, p, engine="compiled"))
+
+
+def test_compiled_handles_unreachable_limits_and_reopening(grid):
+    occ = np.zeros((5, 5), bool)
+    occ[:, 2] = True
+    p = grid.problem(occ, (0, 0), (4, 4))
+    same(learnheur.astar(grid, p, engine="python"), learnheur.astar(grid, p, engine="compiled"))
+    q = grid.problem(np.zeros((20, 20), bool), (0, 0), (19, 19))
+    for kw in (dict(max_expansions=7), dict(heuristic=ZeroHeuristic()), dict(reopen=False)):
+        same(
+            learnheur.astar(grid, q, engine="python", **kw), learnheur.astar(grid, q, engine="compiled", **kw)
+        )
+
+    # An inconsistent table heuristic forces re-openings on both paths.
+    rng = np.random.default_rng(0)
+    table = {(r, c): float(rng.uniform(0, 40)) for r in range(20) for c in range(20)}
+
+    class Table(FunctionHeuristic):
+        def array_form(self, domain, problem, graph, *, direction="forward"):
+            return compiled.ArrayHeuristic(
+                compiled.TABLE, table=np.array([table[graph.state_of(v)] for v in range(400)])
+            )
+
+    h = BoundedHeuristic(Table(table.__getitem__), eps=3.0)
+    a, b = (
+        learnheur.astar(grid, q, heuristic=h, engine="python"),
+        learnheur.astar(grid, q, heuristic=h, engine="compiled"),
+    )
+    assert a.reopened > 0
+    same(a, b)
+
+
+def test_explorers_agree_across_engines(grid, monkeypatch):
+    for i in range(10):
+        p = grid.sample_problem(np.random.default_rng([8, i]))
+        for ex in (
+            BackwardPHS(4.25),
+            BackwardPHS(2.0, include_open=False),
+            OptimalPath(),
+            BackwardDijkstra(),
+        ):
+            fast = ex.explore(grid, p)
+            with monkeypatch.context() as m:
+                m.setattr(compiled, "_NUMBA", False)
+                slow = ex.explore(grid, p.with_endpoints(p.start, p.goal))
+            assert fast.search.engine == "compiled" and slow.search.engine == "python"
+            assert fast.states == slow.states
+            np.testing.assert_array_equal(fast.cost_to_go, slow.cost_to_go)
+            np.testing.assert_array_equal(fast.exact, slow.exact)
+
+
+def test_engine_compiled_refuses_what_it_cannot_run(grid):
+    p = grid.problem(np.zeros((4, 4), bool), (0, 0), (3, 3))
+    with pytest.raises(ValueError, match="no array form"):
+        learnheur.astar(grid, p, heuristic=lambda s: 0.0, engine="compiled")
+    with pytest.raises(ValueError, match="engine must be"):
+        learnheur.astar(grid, p, engine="fortran")
