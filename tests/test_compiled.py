@@ -119,3 +119,20 @@ def test_engine_compiled_refuses_what_it_cannot_run(grid):
         learnheur.astar(grid, p, heuristic=lambda s: 0.0, engine="compiled")
     with pytest.raises(ValueError, match="engine must be"):
         learnheur.astar(grid, p, engine="fortran")
+
+
+def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch):
+    # Force a tiny first capacity: the loop must report it and be run again, with the same result.
+    q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
+    real = compiled._loop
+    caps = []
+
+    def spy(*args):
+        caps.append(args[-1])
+        return real(*args[:-1], 8 if len(caps) == 1 else args[-1])
+
+    monkeypatch.setattr(compiled, "_loop", spy)
+    a = learnheur.astar(grid, q, engine="compiled")
+    monkeypatch.setattr(compiled, "_loop", real)
+    same(a, learnheur.astar(grid, q, engine="python"))
+    assert len(caps) == 2

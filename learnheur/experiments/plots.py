@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plot_explored", "plot_losses", "plot_metric_vs_eps", "plot_search_pair"]
+__all__ = ["plot_explored", "plot_losses", "plot_map_panels", "plot_metric_vs_eps", "plot_search_pair"]
 
 
 def _plt():
@@ -84,35 +84,33 @@ def _draw_map(
     ax.set_yticks([])
 
 
+def plot_map_panels(
+    occupancy, start, goal, panels: Sequence[tuple[str, Sequence, Sequence | None]], out: Path
+) -> None:
+    """Side-by-side maps, each ``(title, highlighted cells, path or None)``."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 4.2), squeeze=False)
+    for ax, (title, cells, path) in zip(axes[0], panels):
+        _draw_map(ax, occupancy, cells, start, goal, title, path)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
 def plot_search_pair(
     occupancy, start, goal, left: tuple[str, Any], right: tuple[str, Any], out: Path
 ) -> None:
     """Closed nodes of two searches on one scenario (the paper's h_adm vs h_PHS figure)."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(8, 4.2))
-    for ax, (label, result) in zip(axes, (left, right)):
-        _draw_map(
-            ax,
-            occupancy,
-            list(result.closed),
-            start,
-            goal,
-            f"{label}: {result.expanded} expanded, cost {result.cost:g}",
-            result.path,
-        )
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    panels = [
+        (f"{label}: {r.expanded} expanded, cost {r.cost:g}", list(r.closed), r.path)
+        for label, r in (left, right)
+    ]
+    plot_map_panels(occupancy, start, goal, panels, out)
 
 
 def plot_explored(
     occupancy, start, goal, left: tuple[str, Sequence], right: tuple[str, Sequence], out: Path
 ) -> None:
     """States labelled by two explorers on one scenario (the paper's vanilla vs PHS figure)."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(8, 4.2))
-    for ax, (label, states) in zip(axes, (left, right)):
-        _draw_map(ax, occupancy, states, start, goal, f"{label}: {len(states)} labelled states")
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    panels = [(f"{label}: {len(states)} labelled states", states, None) for label, states in (left, right)]
+    plot_map_panels(occupancy, start, goal, panels, out)

@@ -103,6 +103,7 @@ def reproduce(
         lr=cfg.lr,
         loss_a=cfg.loss_a,
         seed=cfg.train_seed,
+        eval_every=max(1, min(64, cfg.steps // 16)),
     )
     summaries = {}
     for name in explorers:
@@ -152,7 +153,14 @@ def _figures(out: Path, domain, cfg: ReproduceConfig, results: dict, heuristics)
     )
     made += ["loss.png", "path_length.png", "explored_nodes.png"]
     if domain.specs.map_shaped:
-        p = domain.sample_problem(scenario_rng(cfg.test_seed, 0))
+        # The test scenario where h_adm works hardest makes the clearest picture.
+        hardest = int(
+            max(
+                range(len(results["per_scenario"]["h_adm"]["expanded"])),
+                key=results["per_scenario"]["h_adm"]["expanded"].__getitem__,
+            )
+        )
+        p = domain.sample_problem(scenario_rng(cfg.test_seed, hardest))
         eps_show = 2.0 if 2.0 in cfg.eps else max(cfg.eps)
         left = astar(domain, p, AdmissibleHeuristic())
         right = astar(domain, p, BoundedHeuristic(heuristics["h_PHS"], eps_show))

@@ -84,17 +84,6 @@ class ArrayHeuristic:
 if _NUMBA:
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def _before(ef, eg, ec, a, b):
-        # Entry a comes off OPEN before entry b: smaller f, then larger g, then pushed later.
-        fa = ef[a]
-        fb = ef[b]
-        if fa != fb:
-            return fa < fb
-        if eg[a] != eg[b]:
-            return eg[a] > eg[b]
-        return ec[a] < ec[b]
-
-    @numba.njit(cache=True, nogil=True, inline="always")
     def _h(hkind, hk, tx, ty, table, coords, v):
         if hkind == 0:
             return 0.0
@@ -122,6 +111,7 @@ if _NUMBA:
         limit,
         reopen,
         rel,
+        cap,
     ):
         n = len(indptr) - 1
         g = np.full(n, np.inf)
@@ -129,9 +119,11 @@ if _NUMBA:
         closed = np.zeros(n, np.bool_)
         last_close = np.full(n, -1, np.int64)
         reach_list = np.empty(n, np.int64)
-        close_list = np.empty(n, np.int64)
+        close_list = np.empty(cap, np.int64)
         # Entries live in parallel arrays (f, g, push counter, node); the heap orders entry ids.
-        cap = 1024
+        # An entry comes off OPEN before another with smaller f, then larger g, then a later push.
+        # Arrays are sized once (reassigning them inside the loop costs numba dearly); when re-opening
+        # needs more room the loop returns status 3 and the caller runs it again with a larger cap.
         ef = np.empty(cap)
         eg = np.empty(cap)
         ec = np.empty(cap, np.int64)
@@ -159,17 +151,26 @@ if _NUMBA:
         while size > 0:
             top = heap[0]
             size -= 1
-            if size > 0:  # sift the last entry down from the root (hole method)
+            if size > 0:  # sift the last entry down from the root (hole method, its keys in registers)
                 moving = heap[size]
+                fm = ef[moving]
+                gm = eg[moving]
+                cm = ec[moving]
                 i = 0
                 while True:
                     c = 2 * i + 1
                     if c >= size:
                         break
-                    if c + 1 < size and _before(ef, eg, ec, heap[c + 1], heap[c]):
-                        c += 1
-                    if _before(ef, eg, ec, heap[c], moving):
-                        heap[i] = heap[c]
+                    hc = heap[c]
+                    if c + 1 < size:
+                        h2 = heap[c + 1]
+                        if ef[h2] < ef[hc] or (
+                            ef[h2] == ef[hc] and (eg[h2] > eg[hc] or (eg[h2] == eg[hc] and ec[h2] < ec[hc]))
+                        ):
+                            c += 1
+                            hc = h2
+                    if ef[hc] < fm or (ef[hc] == fm and (eg[hc] > gm or (eg[hc] == gm and ec[hc] < cm))):
+                        heap[i] = hc
                         i = c
                     else:
                         break
@@ -185,10 +186,9 @@ if _NUMBA:
                 break
             closed[k] = True
             n_closed += 1
-            if n_events == len(close_list):
-                grown = np.empty(2 * len(close_list), np.int64)
-                grown[:n_events] = close_list
-                close_list = grown
+            if n_events == cap:
+                status = 3
+                break
             close_list[n_events] = k
             last_close[k] = n_events
             n_events += 1
@@ -218,21 +218,12 @@ if _NUMBA:
                 parent[v] = k
                 counter -= 1
                 if n_entries == cap:
-                    cap *= 2
-                    ef2 = np.empty(cap)
-                    eg2 = np.empty(cap)
-                    ec2 = np.empty(cap, np.int64)
-                    en2 = np.empty(cap, np.int64)
-                    heap2 = np.empty(cap, np.int64)
-                    ef2[:n_entries] = ef[:n_entries]
-                    eg2[:n_entries] = eg[:n_entries]
-                    ec2[:n_entries] = ec[:n_entries]
-                    en2[:n_entries] = en[:n_entries]
-                    heap2[:size] = heap[:size]
-                    ef, eg, ec, en, heap = ef2, eg2, ec2, en2, heap2
+                    status = 3
+                    break
                 new = n_entries
                 n_entries += 1
-                ef[new] = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
+                f = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
+                ef[new] = f
                 eg[new] = g2
                 ec[new] = counter
                 en[new] = v
@@ -240,13 +231,16 @@ if _NUMBA:
                 size += 1
                 while i > 0:  # sift up (hole method)
                     p = (i - 1) >> 1
-                    if _before(ef, eg, ec, new, heap[p]):
-                        heap[i] = heap[p]
+                    hp = heap[p]
+                    if f < ef[hp] or (f == ef[hp] and (g2 > eg[hp] or (g2 == eg[hp] and counter < ec[hp]))):
+                        heap[i] = hp
                         i = p
                     else:
                         break
                 heap[i] = new
-        if closed_at_target >= 0:
+            if status == 3:
+                break
+        if closed_at_target >= 0 and status != 3:
             status = 0
         return (
             status,
@@ -278,24 +272,31 @@ def run(
     """Run the compiled loop; returns its raw arrays and counters."""
     table = heuristic.table if heuristic.table is not None else np.zeros(1)
     limit = np.inf if max_expansions is None else float(max_expansions)
-    return _loop(
-        graph.indptr,
-        graph.indices,
-        graph.costs,
-        graph.coords,
-        heuristic.kind,
-        float(heuristic.k),
-        float(heuristic.target[0]),
-        float(heuristic.target[1]),
-        np.asarray(table, dtype=np.float64),
-        int(root),
-        int(target),
-        float(weight),
-        float(prolong) if math.isfinite(prolong) else np.inf,
-        limit,
-        bool(reopen),
-        float(rel_tol),
-    )
+    # Without re-opening a node is pushed at most once per incoming edge and closed once.
+    cap = len(graph.indices) + len(graph.indptr) + 1
+    while True:
+        out = _loop(
+            graph.indptr,
+            graph.indices,
+            graph.costs,
+            graph.coords,
+            heuristic.kind,
+            float(heuristic.k),
+            float(heuristic.target[0]),
+            float(heuristic.target[1]),
+            np.asarray(table, dtype=np.float64),
+            int(root),
+            int(target),
+            float(weight),
+            float(prolong) if math.isfinite(prolong) else np.inf,
+            limit,
+            bool(reopen),
+            float(rel_tol),
+            cap,
+        )
+        if out[0] != 3:
+            return out
+        cap *= 4
 
 
 class NodeMap(Mapping):
