@@ -124,16 +124,14 @@ if _NUMBA:
         # An entry comes off OPEN before another with smaller f, then larger g, then a later push.
         # Arrays are sized once (reassigning them inside the loop costs numba dearly); when re-opening
         # needs more room the loop returns status 3 and the caller runs it again with a larger cap.
-        ef = np.empty(cap)
-        eg = np.empty(cap)
-        ec = np.empty(cap, np.int64)
+        ent = np.empty((cap, 3))  # f, g, push counter of each entry, side by side in memory
         en = np.empty(cap, np.int64)
         heap = np.empty(cap, np.int64)
 
         n_entries = 1
-        ef[0] = weight * _h(hkind, hk, tx, ty, table, coords, root)
-        eg[0] = 0.0
-        ec[0] = 0
+        ent[0, 0] = weight * _h(hkind, hk, tx, ty, table, coords, root)
+        ent[0, 1] = 0.0
+        ent[0, 2] = 0.0
         en[0] = root
         heap[0] = 0
         size = 1
@@ -153,9 +151,9 @@ if _NUMBA:
             size -= 1
             if size > 0:  # sift the last entry down from the root (hole method, its keys in registers)
                 moving = heap[size]
-                fm = ef[moving]
-                gm = eg[moving]
-                cm = ec[moving]
+                fm = ent[moving, 0]
+                gm = ent[moving, 1]
+                cm = ent[moving, 2]
                 i = 0
                 while True:
                     c = 2 * i + 1
@@ -164,12 +162,18 @@ if _NUMBA:
                     hc = heap[c]
                     if c + 1 < size:
                         h2 = heap[c + 1]
-                        if ef[h2] < ef[hc] or (
-                            ef[h2] == ef[hc] and (eg[h2] > eg[hc] or (eg[h2] == eg[hc] and ec[h2] < ec[hc]))
+                        if ent[h2, 0] < ent[hc, 0] or (
+                            ent[h2, 0] == ent[hc, 0]
+                            and (
+                                ent[h2, 1] > ent[hc, 1]
+                                or (ent[h2, 1] == ent[hc, 1] and ent[h2, 2] < ent[hc, 2])
+                            )
                         ):
                             c += 1
                             hc = h2
-                    if ef[hc] < fm or (ef[hc] == fm and (eg[hc] > gm or (eg[hc] == gm and ec[hc] < cm))):
+                    if ent[hc, 0] < fm or (
+                        ent[hc, 0] == fm and (ent[hc, 1] > gm or (ent[hc, 1] == gm and ent[hc, 2] < cm))
+                    ):
                         heap[i] = hc
                         i = c
                     else:
@@ -179,7 +183,7 @@ if _NUMBA:
             if closed[k]:
                 continue
             gk = g[k]
-            if eg[top] > gk:
+            if ent[top, 1] > gk:
                 continue
             if expanded >= limit:
                 status = 2
@@ -223,16 +227,18 @@ if _NUMBA:
                 new = n_entries
                 n_entries += 1
                 f = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
-                ef[new] = f
-                eg[new] = g2
-                ec[new] = counter
+                ent[new, 0] = f
+                ent[new, 1] = g2
+                ent[new, 2] = counter
                 en[new] = v
                 i = size
                 size += 1
                 while i > 0:  # sift up (hole method)
                     p = (i - 1) >> 1
                     hp = heap[p]
-                    if f < ef[hp] or (f == ef[hp] and (g2 > eg[hp] or (g2 == eg[hp] and counter < ec[hp]))):
+                    if f < ent[hp, 0] or (
+                        f == ent[hp, 0] and (g2 > ent[hp, 1] or (g2 == ent[hp, 1] and counter < ent[hp, 2]))
+                    ):
                         heap[i] = hp
                         i = p
                     else:
