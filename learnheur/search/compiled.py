@@ -120,18 +120,18 @@ if _NUMBA:
         last_close = np.full(n, -1, np.int64)
         reach_list = np.empty(n, np.int64)
         close_list = np.empty(cap, np.int64)
-        # Entries live in parallel arrays (f, g, push counter, node); the heap orders entry ids.
+        # Entries (f, g) live side by side, nodes apart; the heap orders entry ids. Entry ids grow with
+        # every push, so "pushed later" is "larger id": the tie-break needs no counter of its own.
         # An entry comes off OPEN before another with smaller f, then larger g, then a later push.
         # Arrays are sized once (reassigning them inside the loop costs numba dearly); when re-opening
         # needs more room the loop returns status 3 and the caller runs it again with a larger cap.
-        ent = np.empty((cap, 3))  # f, g, push counter of each entry, side by side in memory
+        ent = np.empty((cap, 2))
         en = np.empty(cap, np.int64)
         heap = np.empty(cap, np.int64)
 
         n_entries = 1
         ent[0, 0] = weight * _h(hkind, hk, tx, ty, table, coords, root)
         ent[0, 1] = 0.0
-        ent[0, 2] = 0.0
         en[0] = root
         heap[0] = 0
         size = 1
@@ -153,7 +153,6 @@ if _NUMBA:
                 moving = heap[size]
                 fm = ent[moving, 0]
                 gm = ent[moving, 1]
-                cm = ent[moving, 2]
                 i = 0
                 while True:
                     c = 2 * i + 1
@@ -164,15 +163,12 @@ if _NUMBA:
                         h2 = heap[c + 1]
                         if ent[h2, 0] < ent[hc, 0] or (
                             ent[h2, 0] == ent[hc, 0]
-                            and (
-                                ent[h2, 1] > ent[hc, 1]
-                                or (ent[h2, 1] == ent[hc, 1] and ent[h2, 2] < ent[hc, 2])
-                            )
+                            and (ent[h2, 1] > ent[hc, 1] or (ent[h2, 1] == ent[hc, 1] and h2 > hc))
                         ):
                             c += 1
                             hc = h2
                     if ent[hc, 0] < fm or (
-                        ent[hc, 0] == fm and (ent[hc, 1] > gm or (ent[hc, 1] == gm and ent[hc, 2] < cm))
+                        ent[hc, 0] == fm and (ent[hc, 1] > gm or (ent[hc, 1] == gm and hc > moving))
                     ):
                         heap[i] = hc
                         i = c
@@ -229,7 +225,6 @@ if _NUMBA:
                 f = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
                 ent[new, 0] = f
                 ent[new, 1] = g2
-                ent[new, 2] = counter
                 en[new] = v
                 i = size
                 size += 1
@@ -237,7 +232,7 @@ if _NUMBA:
                     p = (i - 1) >> 1
                     hp = heap[p]
                     if f < ent[hp, 0] or (
-                        f == ent[hp, 0] and (g2 > ent[hp, 1] or (g2 == ent[hp, 1] and counter < ent[hp, 2]))
+                        f == ent[hp, 0] and g2 >= ent[hp, 1]  # on equal f and g the newer entry wins
                     ):
                         heap[i] = hp
                         i = p
