@@ -99,9 +99,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     domain = make_domain(args)
     params: dict[str, Any] = {}
     if args.explorer == "phs":
-        params = {"k_expl": args.k_expl, "include_open": not args.no_open}
-    elif args.k_expl is not None and args.k_expl != 4.25:
-        raise CLIError(f"--k-expl applies to --explorer phs only, not {args.explorer!r}")
+        params = {"k_expl": 4.25 if args.k_expl is None else args.k_expl, "include_open": not args.no_open}
+    elif args.k_expl is not None or args.no_open:
+        raise CLIError(f"--k-expl and --no-open apply to --explorer phs only, not {args.explorer!r}")
     explorer = make_explorer(args.explorer, **params)
     t0 = time.perf_counter()
     generate(
@@ -143,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("generate", help="explore sampled problems and write a dataset")
     add_domain_options(p)
     p.add_argument("--explorer", default="phs", choices=["phs", "optimal-path", "dijkstra"])
-    p.add_argument("--k-expl", type=float, default=4.25, help="PHS prolongation factor (default 4.25)")
+    p.add_argument("--k-expl", type=float, default=None, help="PHS prolongation factor (default 4.25)")
     p.add_argument("--no-open", action="store_true", help="PHS: drop OPEN nodes (upper-bound labels)")
     p.add_argument("--scenarios", type=int, default=531, help="number of problems (default 531, the paper's)")
     p.add_argument("--seed", type=int, default=1)
@@ -277,14 +277,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from learnheur._io import write_json_atomic
     from learnheur.experiments.evaluate import evaluate
     from learnheur.heuristics.learned import LearnedHeuristic
+    from learnheur.models.checkpoint import check_compatible
 
     domain = make_domain(args)
     heuristics = {}
     for ck in args.checkpoint:
         h = LearnedHeuristic(ck, precompute=args.precompute, device=args.device)
-        from learnheur.models.checkpoint import check_compatible
-
-        check_compatible(h.metadata, domain, where=ck)
+        check_compatible(h.metadata, domain, where=ck)  # fail before any search, naming the checkpoint
         if h.name in heuristics:
             raise CLIError(f"two checkpoints are named {h.name!r}; give their run folders different names")
         heuristics[h.name] = h

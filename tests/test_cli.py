@@ -61,7 +61,10 @@ def test_generate_writes_a_manifest_and_prints_a_summary(tmp_path, capsys):
         (["--domain", "Nope-v0"], "unknown domain 'Nope-v0'"),
         (["--density", "2"], "density must be in [0, 1)"),
         (["--connectivity", "5"], "connectivity must be 4 or 8"),
-        (["--explorer", "dijkstra", "--k-expl", "3"], "--k-expl applies to --explorer phs only"),
+        (
+            ["--explorer", "dijkstra", "--k-expl", "4.25"],
+            "--k-expl and --no-open apply to --explorer phs only",
+        ),
         (["--scenarios", "0"], "scenarios must be >= 1"),
         (["-p", "colour=red"], "takes no parameter 'colour'"),
         (["--size", "4", "--density", "0.97", "-p", "max_resample=5"], "could not sample"),
