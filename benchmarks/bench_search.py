@@ -30,6 +30,7 @@ import numpy as np
 
 import learnheur
 from learnheur.explore import BackwardPHS
+from learnheur_gridworld import load_movingai_scen
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "movingai"
@@ -69,6 +70,30 @@ def _phs_python(grid, problem, k_expl):
     return _from_search(problem, search, exact_closed=True, include_open=True)
 
 
+def manhattan(a, b):
+    return abs(a[0] - b[0]) + abs(a[1] - b[1])
+
+
+def octile(a, b):
+    dr, dc = abs(a[0] - b[0]), abs(a[1] - b[1])
+    return dr + dc + (2**0.5 - 2) * min(dr, dc)
+
+
+def nx_graph8(occ):
+    """8-connected, sqrt(2) diagonals, no corner cutting (MovingAI's model)."""
+    graph = nx_graph(occ)
+    nx.set_edge_attributes(graph, 1.0, "weight")
+    h, w = occ.shape
+    free = ~occ
+    for r in range(h - 1):
+        for c in range(w):
+            for dc in (-1, 1):
+                c2 = c + dc
+                if 0 <= c2 < w and free[r, c] and free[r + 1, c2] and free[r + 1, c] and free[r, c2]:
+                    graph.add_edge((r, c), (r + 1, c2), weight=2**0.5)
+    return graph
+
+
 def nx_graph(occ):
     graph = nx.grid_2d_graph(*occ.shape)
     graph.remove_nodes_from([tuple(map(int, rc)) for rc in np.argwhere(occ)])
@@ -80,10 +105,18 @@ def main(argv=None):
     ap.add_argument("--queries", type=int, default=32, help="queries per map, spread over the .scen buckets")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--k-expl", type=float, default=4.25)
+    ap.add_argument(
+        "--connectivity",
+        type=int,
+        choices=[4, 8],
+        default=4,
+        help="8: octile costs, no corner cutting (checked against the .scen optimal lengths)",
+    )
     args = ap.parse_args(argv)
     if not DATA.exists():
         sys.exit(f"shared data not found at {DATA}")
-    grid = learnheur.make("GridWorld-v0")
+    eight = args.connectivity == 8
+    grid = learnheur.make("GridWorld-v0", connectivity=args.connectivity)
     try:
         import nano_astar
     except ImportError:
@@ -95,10 +128,12 @@ def main(argv=None):
     rows = []
     for m in MAPS:
         problems = grid.problems_from_scen(DATA / SCEN[m], DATA / m)
+        reference = [q.optimal_length for q in load_movingai_scen(DATA / SCEN[m])]
         pick = np.linspace(0, len(problems) - 1, args.queries).round().astype(int)
         problems = [problems[i] for i in pick]
+        reference = [reference[i] for i in pick]
         occ = problems[0].context["occupancy"]
-        graph = nx_graph(occ)
+        graph = nx_graph8(occ) if eight else nx_graph(occ)
         occ_u8 = occ.astype(np.uint8)
         weights = np.where(occ, np.inf, 1.0).astype(np.float32)
         learnheur.astar(grid, problems[0], engine="compiled")  # JIT warm-up and graph build, not timed
@@ -106,27 +141,27 @@ def main(argv=None):
             ["python", "compiled", "networkx", "nano_astar", "pyastar2d", "phs_python", "phs_compiled"], 0.0
         )
         expansions = phs_samples = checked = 0
-        for p in problems:
-            exact = bfs(occ, p.start).get(p.goal)
+        for p, ref in zip(problems, reference):
+            exact = ref if eight else bfs(occ, p.start).get(p.goal)
             t0 = time.perf_counter()
             res = learnheur.astar(grid, p, engine="python")
             t1 = time.perf_counter()
             fast = learnheur.astar(grid, p, engine="compiled")
             t2 = time.perf_counter()
-            path = nx.astar_path(
-                graph, p.start, p.goal, heuristic=lambda a, b: abs(a[0] - b[0]) + abs(a[1] - b[1])
-            )
+            nx_cost = nx.astar_path_length(graph, p.start, p.goal, heuristic=octile if eight else manhattan)
             t3 = time.perf_counter()
             t["python"] += t1 - t0
             t["compiled"] += t2 - t1
             t["networkx"] += t3 - t2
-            costs = {"python": res.cost, "compiled": fast.cost, "networkx": len(path) - 1}
+            costs = {"python": res.cost, "compiled": fast.cost, "networkx": nx_cost}
             if nano_astar is not None:
                 t4 = time.perf_counter()
-                nano = nano_astar.astar(occ_u8, p.start, p.goal, heuristic="manhattan", diagonal=False)
+                nano = nano_astar.astar(
+                    occ_u8, p.start, p.goal, heuristic="octile" if eight else "manhattan", diagonal=eight
+                )
                 t["nano_astar"] += time.perf_counter() - t4
                 costs["nano_astar"] = nano[1]
-            if pyastar2d is not None:
+            if pyastar2d is not None and not eight:  # its diagonal move model is not ours: 4-connected only
                 t4 = time.perf_counter()
                 pa = pyastar2d.astar_path(weights, p.start, p.goal, allow_diagonal=False)
                 t["pyastar2d"] += time.perf_counter() - t4
@@ -140,7 +175,9 @@ def main(argv=None):
                 )
                 t[f"phs_{eng}"] += time.perf_counter() - t4
             phs_samples += len(x)
-            assert exact is not None and all(c == exact for c in costs.values()), (
+            # .scen lengths carry about six significant digits; the peers must agree among themselves exactly
+            spread = max(costs.values()) - min(costs.values())
+            assert exact is not None and spread < 1e-9 and abs(res.cost - exact) <= 1e-3 + 1e-5 * exact, (
                 m,
                 p.start,
                 p.goal,
@@ -154,7 +191,7 @@ def main(argv=None):
             "map": m,
             "shape": list(occ.shape),
             "queries": len(problems),
-            "costs_checked_against_bfs": checked,
+            "costs_checked": checked,
             "expansions": expansions,
         }
         for k, v in t.items():
@@ -183,7 +220,8 @@ def main(argv=None):
         "networkx": nx.__version__,
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    (out / "search.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
+    stem = "search" if not eight else "search8"
+    (out / f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     cols = [
         "map",
         "queries",
@@ -220,7 +258,7 @@ def main(argv=None):
             f"python / compiled = {totals['python'] / totals['compiled']:.1f}; "
             f"median per-map compiled / nano-astar = {statistics.median(r['compiled_over_nano_astar'] for r in rows):.2f}."
         )
-    (out / "search.md").write_text("\n".join(lines) + "\n")
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from learnheur_gridworld import GridWorld
 
 import learnheur
 from learnheur.domain import Problem
 from learnheur.testing import DomainCheckError, check_domain
+from learnheur_gridworld import GridWorld
 
 
 @pytest.mark.parametrize("domain_id", learnheur.list_domains())

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from learnheur_gridworld import MapFormatError, load_movingai_map, load_movingai_scen, load_mpd
 from oracles import bfs_distances, shared_file
 
 import learnheur
 from learnheur.explore import BackwardDijkstra
+from learnheur_gridworld import MapFormatError, load_movingai_map, load_movingai_scen, load_mpd
 
 
 def test_defaults_are_the_papers():
