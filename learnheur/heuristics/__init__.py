@@ -1,4 +1,4 @@
-"""Heuristics for the search engine: admissible, bounded and (with torch) learned."""
+"""Heuristics for the search engine: admissible, bounded, learned (needs torch when used) and the oracle."""
 
 from learnheur.heuristics.base import (
     AdmissibleHeuristic,
@@ -10,6 +10,10 @@ from learnheur.heuristics.base import (
     ZeroHeuristic,
     as_heuristic,
 )
+from learnheur.heuristics.learned import (  # torch is imported on first use only
+    LearnedHeuristic,
+    OracleHeuristic,
+)
 
 __all__ = [
     "AdmissibleHeuristic",
@@ -17,7 +21,9 @@ __all__ = [
     "BoundedHeuristic",
     "FunctionHeuristic",
     "Heuristic",
+    "LearnedHeuristic",
     "NonFiniteHeuristicError",
+    "OracleHeuristic",
     "ZeroHeuristic",
     "as_heuristic",
 ]
