@@ -181,24 +181,26 @@ class BoundedHeuristic(Heuristic):
     def admissible(self) -> bool:  # type: ignore[override]
         return self.eps == 1.0
 
+    def _clip(self, val: np.ndarray, lo: np.ndarray, state_of: Callable[[int], State]) -> np.ndarray:
+        """The guarantee itself, shared by the batch and the array forms."""
+        broken = np.isnan(val) | (val == -np.inf)
+        if broken.any():
+            bad = int(np.flatnonzero(broken)[0])
+            raise NonFiniteHeuristicError(
+                f"heuristic {getattr(self.inner, 'name', self.inner)!r} returned {val[bad]} for state {state_of(bad)!r}"
+            )
+        return np.minimum(np.maximum(val, lo), self.eps * lo)
+
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
         lo_fn = self.lower.bind(domain, problem, direction=direction)
         if self.eps == 1.0:
             return lo_fn
         in_fn = self.inner.bind(domain, problem, direction=direction)
-        eps = self.eps
 
         def bounded(states: Sequence[State]) -> Sequence[float]:
             lo = np.asarray(lo_fn(states), dtype=np.float64)
             val = np.asarray(in_fn(states), dtype=np.float64)
-            broken = np.isnan(val) | (val == -np.inf)
-            if broken.any():
-                bad = int(np.flatnonzero(broken)[0])
-                raise NonFiniteHeuristicError(
-                    f"heuristic {getattr(self.inner, 'name', self.inner)!r} returned {val[bad]} "
-                    f"for state {states[bad]!r}"
-                )
-            return np.minimum(np.maximum(val, lo), eps * lo).tolist()
+            return self._clip(val, lo, states.__getitem__).tolist()
 
         return bounded
 
@@ -211,15 +213,8 @@ class BoundedHeuristic(Heuristic):
             return None
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
-        lo = lo_form.values(graph.coords)
-        val = inner.values(graph.coords)
-        broken = np.isnan(val) | (val == -np.inf)
-        if broken.any():
-            bad = int(np.flatnonzero(broken)[0])
-            raise NonFiniteHeuristicError(
-                f"heuristic {getattr(self.inner, 'name', self.inner)!r} returned {val[bad]} for state {graph.state_of(bad)!r}"
-            )
-        return ArrayHeuristic(TABLE, table=np.minimum(np.maximum(val, lo), self.eps * lo))
+        table = self._clip(inner.values(graph.coords), lo_form.values(graph.coords), graph.state_of)
+        return ArrayHeuristic(TABLE, table=table)
 
     def __repr__(self) -> str:
         return f"BoundedHeuristic({self.inner!r}, eps={self.eps:g})"

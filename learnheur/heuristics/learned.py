@@ -75,15 +75,19 @@ class LearnedHeuristic(Heuristic):
             raise NonFiniteHeuristicError(f"model {self.name!r} returned {values[i]} for state {states[i]!r}")
         return values
 
-    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
-        if direction != "forward":
-            raise ValueError("a learned cost-to-go estimates the cost to the goal: use it in forward search")
+    def _check(self, domain: Domain) -> None:
+        """Refuse a domain the checkpoint was not made for (once per domain configuration)."""
         ident = (domain.id, repr(domain.params()))
         if ident not in self._checked:
             from learnheur.models.checkpoint import check_compatible
 
             check_compatible(self.metadata, domain, where=self.checkpoint)
             self._checked.add(ident)
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        if direction != "forward":
+            raise ValueError("a learned cost-to-go estimates the cost to the goal: use it in forward search")
+        self._check(domain)
         key = domain.key
         cache: dict[Any, float] = {}
         if self.precompute:
@@ -102,10 +106,9 @@ class LearnedHeuristic(Heuristic):
         """A field over every node of ``graph`` (one batched evaluation per problem)."""
         if direction != "forward":
             return None
-        from learnheur.models.checkpoint import check_compatible
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
-        check_compatible(self.metadata, domain, where=self.checkpoint)
+        self._check(domain)
         states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
         return ArrayHeuristic(TABLE, table=self.predict(domain, problem, states))
 

@@ -113,6 +113,9 @@ class GridWorld(Domain):
         if self.connectivity == 8:
             moves += [(dr, dc, self.diagonal_cost) for dr, dc in _DIAG]
         self._moves = tuple(moves)
+        # Every bound below is dr + dc + k * min(dr, dc): Manhattan (k = 0), octile (sqrt 2 - 2),
+        # Chebyshev (-1). A diagonal dearer than two straight moves is never worth taking.
+        self._k = 0.0 if self.connectivity == 4 else min(self.diagonal_cost, 2.0) - 2.0  # type: ignore[type-var]
 
     # ------------------------------------------------------------------ problems
     def params(self) -> dict[str, Any]:
@@ -228,14 +231,13 @@ class GridWorld(Domain):
         dc = abs(state[1] - target[1])
         if self.connectivity == 4:
             return float(dr + dc)
-        d = min(self.diagonal_cost, 2.0)  # type: ignore[type-var]
-        return dr + dc + (d - 2.0) * min(dr, dc)
+        return dr + dc + self._k * min(dr, dc)
 
     def lower_bound_to(self, problem: Problem, target: Cell):
         tr, tc = target
         if self.connectivity == 4:
             return lambda s: float(abs(s[0] - tr) + abs(s[1] - tc))
-        k = min(self.diagonal_cost, 2.0) - 2.0  # type: ignore[type-var]
+        k = self._k
 
         def octile(s: Cell) -> float:
             dr, dc = abs(s[0] - tr), abs(s[1] - tc)
@@ -325,8 +327,7 @@ class GridWorld(Domain):
     def lower_bound_array(self, problem: Problem, target: Cell, *, direction: str = "forward"):
         from learnheur.search.compiled import OCTILE, ArrayHeuristic
 
-        k = 0.0 if self.connectivity == 4 else min(self.diagonal_cost, 2.0) - 2.0  # type: ignore[type-var]
-        return ArrayHeuristic(OCTILE, k=k, target=(float(target[0]), float(target[1])))
+        return ArrayHeuristic(OCTILE, k=self._k, target=(float(target[0]), float(target[1])))
 
     # ------------------------------------------------------------------ arrays and encoding
     def states_to_array(self, states: Sequence[Cell]) -> np.ndarray:
