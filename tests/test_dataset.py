@@ -134,7 +134,17 @@ def test_interrupted_generation_resumes_with_nothing_lost_or_duplicated(tmp_path
     assert_same(tmp_path / "ref", tmp_path / "run")
 
 
-def test_a_shard_written_before_the_manifest_is_adopted(tmp_path, small):
+def test_a_shard_written_before_the_manifest_is_adopted(tmp_path, small, monkeypatch):
+    generate(
+        small,
+        BackwardPHS(),
+        scenarios=8,
+        seed=1,
+        out=tmp_path / "ref",
+        workers=1,
+        shard_size=4,
+        progress=False,
+    )
     out = tmp_path / "d"
     generate(small, BackwardPHS(), scenarios=8, seed=1, out=out, workers=1, shard_size=4, progress=False)
     m = json.loads((out / "manifest.json").read_text())
@@ -142,9 +152,13 @@ def test_a_shard_written_before_the_manifest_is_adopted(tmp_path, small):
     m["complete"] = False
     (out / "manifest.json").write_text(json.dumps(m))
     (out / ".shard-00009.npz.abc.tmp").write_bytes(b"half a file")
+    ran = []
+    real = gen._run_shard
+    monkeypatch.setattr(gen, "_run_shard", lambda *a: ran.append(a[3]) or real(*a))
     generate(small, BackwardPHS(), scenarios=8, seed=1, out=out, workers=1, shard_size=4, progress=False)
+    assert ran == []  # the orphan shard was adopted, not recomputed
     assert not list(out.glob("*.tmp"))
-    assert_same(out, out)
+    assert_same(out, tmp_path / "ref")
     assert load_dataset(out).num_problems == 8
 
 
