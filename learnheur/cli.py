@@ -195,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("reproduce", help="the paper's experiment end to end (needs torch and matplotlib)")
+    add_domain_options(p)
     p.add_argument("--out", required=True)
     p.add_argument(
         "--quick", action="store_true", help="the same pipeline at a small scale (minutes on 2 cores)"
@@ -318,6 +319,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from learnheur.experiments.reproduce import QUICK, ReproduceConfig, reproduce
 
     over: dict[str, Any] = dict(QUICK) if args.quick else {}
+    over["domain"] = args.domain
+    over["domain_params"] = domain_overrides(args)
+    make_domain(args)  # a bad domain option fails here, before any work
     for name in (
         "scenarios",
         "steps",

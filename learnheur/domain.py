@@ -46,8 +46,9 @@ class DomainSpecs:
         ``h(s, t) <= c(s, s') + h(s', t)`` and ``h(s, t) <= h(s, t') + c(t', t)``. Backward search then
         closes every node with its exact cost-to-go, so explorers mark CLOSED samples as exact.
     map_shaped
-        Problems carry a 2-D occupancy context and :meth:`Domain.encode` yields images, so map-shaped
-        (fully convolutional) models apply.
+        Problems carry a 2-D occupancy context (``context["occupancy"]``), :meth:`Domain.encode` yields
+        images, and every state begins with its ``(row, col)`` cell, so map-shaped (convolutional)
+        models apply and tools can draw states on the map.
     state_dim
         Length of the vector :meth:`Domain.states_to_array` makes of one state.
     """

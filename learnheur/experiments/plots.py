@@ -71,11 +71,12 @@ def _draw_map(
     ax, occupancy: np.ndarray, cells: Sequence[tuple[int, int]], start, goal, title: str, path=None
 ) -> None:
     img = np.where(occupancy, 0.15, 1.0)[..., None].repeat(3, axis=2)
-    for r, c in cells:
-        img[r, c] = (0.55, 0.75, 1.0)
+    # States of a map-shaped domain begin with their (row, col) cell (DomainSpecs.map_shaped).
+    for s in cells:
+        img[s[0], s[1]] = (0.55, 0.75, 1.0)
     if path:
-        for r, c in path:
-            img[r, c] = (1.0, 0.8, 0.2)
+        for s in path:
+            img[s[0], s[1]] = (1.0, 0.8, 0.2)
     ax.imshow(img, interpolation="nearest")
     ax.plot(start[1], start[0], "o", color="tab:green", ms=7)
     ax.plot(goal[1], goal[0], "*", color="tab:red", ms=10)

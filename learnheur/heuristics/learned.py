@@ -56,6 +56,7 @@ class LearnedHeuristic(Heuristic):
         self.batch_size = int(batch_size)
         self.name = name or os.path.basename(os.path.normpath(self.checkpoint))
         self._checked: set[Any] = set()
+        self._token = object()  # this heuristic's key in a problem's cache
         self.forward_passes = 0  # batches run, for tests and reports
 
     def predict(self, domain: Domain, problem: Problem, states: Sequence[State]) -> np.ndarray:
@@ -89,8 +90,9 @@ class LearnedHeuristic(Heuristic):
             raise ValueError("a learned cost-to-go estimates the cost to the goal: use it in forward search")
         self._check(domain)
         key = domain.key
-        cache: dict[Any, float] = {}
-        if self.precompute:
+        # Values live in the problem's cache: searches of one problem at several eps share them.
+        cache: dict[Any, float] = problem.cache.setdefault((self._token, "values"), {})
+        if self.precompute and not cache:
             states = domain.enumerate_states(problem)
             cache.update(zip(map(key, states), self.predict(domain, problem, states).tolist()))
 
@@ -103,14 +105,18 @@ class LearnedHeuristic(Heuristic):
         return values
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
-        """A field over every node of ``graph`` (one batched evaluation per problem)."""
+        """A field over every node of ``graph``: one batched evaluation per problem, cached on it."""
         if direction != "forward":
             return None
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
         self._check(domain)
-        states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
-        return ArrayHeuristic(TABLE, table=self.predict(domain, problem, states))
+        field = problem.cache.get((self._token, "field", id(graph)))
+        if field is None:
+            states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
+            field = self.predict(domain, problem, states)
+            problem.cache[(self._token, "field", id(graph))] = field
+        return ArrayHeuristic(TABLE, table=field)
 
 
 class OracleHeuristic(Heuristic):

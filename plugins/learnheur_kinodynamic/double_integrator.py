@@ -1,0 +1,513 @@
+"""``DoubleIntegrator-v0``: a point mass on an obstacle map with bounded speed and acceleration.
+
+The dynamics are the discrete double integrator of the racetrack problems, on a lattice:
+
+.. math::
+
+    v_{k+1} = v_k + a_k, \\qquad p_{k+1} = p_k + v_{k+1}, \\qquad
+    a_k \\in \\{-a_{max}, \\dots, a_{max}\\}^2, \\quad \\|v_{k+1}\\|_\\infty \\le v_{max}
+
+A state is ``(row, col, v_row, v_col)`` (ints); one step lasts one time unit. A step is allowed only
+if the whole swept segment from ``p_k`` to ``p_{k+1}`` stays in free cells: every cell whose closed
+square the segment touches must be free, so a motion never cuts a blocked corner, even at speed.
+An action that would exceed the speed limit is not available (it is never clipped), which keeps the
+dynamics exactly invertible: the predecessors of ``(p, v)`` are ``(p - v, v - a)`` for every action
+``a`` that leaves ``v - a`` within the speed limit, when the segment from ``p - v`` to ``p`` is free.
+The dynamics are not reversible (``successors != predecessors``), and backward PHS uses the
+predecessors.
+
+Problems start at rest and end at rest: ``start = (r, c, 0, 0)``, ``goal = (r', c', 0, 0)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable, Mapping, Sequence
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from learnheur.domain import Domain, DomainSpecs, Problem, Transition
+
+__all__ = ["DoubleIntegrator", "min_time_table", "swept_offsets"]
+
+State = tuple[int, int, int, int]
+ENCODER_NAME = "map-position-goal-velocity"
+ENCODER_VERSION = 1
+
+
+def swept_offsets(dr: int, dc: int) -> tuple[tuple[int, int], ...]:
+    """Cells (relative to the start cell) whose closed unit square the segment ``(0,0) -> (dr,dc)`` touches.
+
+    Cell ``(i, j)`` is the square ``[i - 1/2, i + 1/2] x [j - 1/2, j + 1/2]``; the test is exact
+    (rational arithmetic). Touching a corner counts, so a diagonal step needs both side cells free.
+
+    >>> swept_offsets(0, 2)
+    ((0, 0), (0, 1), (0, 2))
+    >>> swept_offsets(1, 1)
+    ((0, 0), (0, 1), (1, 0), (1, 1))
+    """
+    half = Fraction(1, 2)
+
+    def interval(d: int, i: int) -> tuple[Fraction, Fraction] | None:
+        if d == 0:
+            return (Fraction(0), Fraction(1)) if abs(i) <= half else None
+        a, b = (i - half) / d, (i + half) / d
+        return (min(a, b), max(a, b))
+
+    cells = []
+    for i in range(min(0, dr), max(0, dr) + 1):
+        for j in range(min(0, dc), max(0, dc) + 1):
+            ri, cj = interval(dr, i), interval(dc, j)
+            if ri is None or cj is None:
+                continue
+            lo, hi = max(ri[0], cj[0], Fraction(0)), min(ri[1], cj[1], Fraction(1))
+            if lo <= hi:
+                cells.append((i, j))
+    return tuple(cells)
+
+
+def min_time_table(max_speed: int, max_accel: int, reach: int) -> np.ndarray:
+    """Exact minimum step counts of the 1-D double integrator on an obstacle-free line.
+
+    ``T[v1, d, v0]`` (indices shifted by ``max_speed`` for velocities and by ``R`` for offsets, with
+    ``R = reach + max_speed * (max_speed + 1)``) is the least number of steps that takes the 1-D state
+    ``(offset d, velocity v0)`` to ``(0, v1)`` while ``|v| <= max_speed``, ``|a| <= max_accel`` and
+    ``|offset| <= R``. Computed by breadth-first search backwards from each ``(0, v1)``; ``inf`` where
+    no such motion exists.
+    """
+    nv = 2 * max_speed + 1
+    big = reach + max_speed * (max_speed + 1)
+    nd = 2 * big + 1
+    table = np.full((nv, nd, nv), np.inf)
+    accels = range(-max_accel, max_accel + 1)
+    for v1 in range(-max_speed, max_speed + 1):
+        t = table[v1 + max_speed]
+        t[big, v1 + max_speed] = 0.0
+        frontier = deque([(0, v1)])
+        while frontier:
+            d, v = frontier.popleft()
+            # predecessors of (d, v): (d - v, v - a)
+            pd = d - v
+            if abs(pd) > big:
+                continue
+            step = t[d + big, v + max_speed] + 1.0
+            for a in accels:
+                pv = v - a
+                if abs(pv) <= max_speed and t[pd + big, pv + max_speed] == np.inf:
+                    t[pd + big, pv + max_speed] = step
+                    frontier.append((pd, pv))
+    return table
+
+
+class DoubleIntegrator(Domain):
+    """A point mass with bounded speed and acceleration on an occupancy grid (cost = time).
+
+    Parameters
+    ----------
+    size
+        ``n`` for an ``n x n`` map, or ``(height, width)``. 30 keeps the paper's CNN applicable.
+    density
+        Probability that a cell of a sampled map is blocked, in ``[0, 1)``.
+    max_speed
+        Speed limit per axis (cells per step), ``>= 1``.
+    max_accel
+        Acceleration limit per axis (cells per step per step), ``>= 1``.
+    effort_weight
+        Cost of a step is ``1 + effort_weight * |a|^2`` (time plus control effort); 0 by default.
+    max_resample
+        Maps drawn before :meth:`sample_problem` gives up finding a connected start and goal.
+
+    Heuristic
+    ---------
+    :meth:`lower_bound` is a *minimum-time* bound that knows the speed and acceleration limits:
+    ``max(T_row, T_col)``, where ``T_axis`` is the exact least number of steps of the 1-D double
+    integrator along that axis with no obstacles (:func:`min_time_table`). Any path of ``N`` steps
+    projects onto each axis as a 1-D motion of ``N`` steps, so ``N >= max(T_row, T_col)``: the bound
+    is **admissible**, and the time part of the cost already pays ``N``. Each ``T_axis`` is an exact
+    distance of a relaxation that contains every real transition, so it satisfies the triangle
+    inequality over single steps in both arguments, and so does the maximum: the bound is
+    **consistent in both directions**. It is tighter than distance over top speed: it charges for
+    accelerating from rest and braking to a stop.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from learnheur_kinodynamic import DoubleIntegrator
+    >>> di = DoubleIntegrator(size=6, max_speed=2)
+    >>> p = di.problem(np.zeros((6, 6), bool), (0, 0), (0, 5))
+    >>> p.start, p.goal
+    ((0, 0, 0, 0), (0, 5, 0, 0))
+    >>> di.lower_bound(p, p.start, p.goal)  # velocities 1, 2, 1, 1, 0: five steps to stop 5 cells away
+    5.0
+    """
+
+    specs = DomainSpecs(reversible=False, consistent_lower_bound=True, map_shaped=True, state_dim=4)
+
+    def __init__(
+        self,
+        size: int | Sequence[int] = 30,
+        density: float = 0.2,
+        max_speed: int = 2,
+        max_accel: int = 1,
+        effort_weight: float = 0.0,
+        max_resample: int = 10_000,
+    ):
+        self.size = _parse_size(size)
+        if not (isinstance(density, (int, float)) and 0.0 <= density < 1.0):
+            raise ValueError(f"density must be in [0, 1), got {density!r}")
+        for name, v in (("max_speed", max_speed), ("max_accel", max_accel)):
+            if not (isinstance(v, (int, np.integer)) and v >= 1):
+                raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+        if not (math.isfinite(effort_weight) and effort_weight >= 0):
+            raise ValueError(f"effort_weight must be a finite number >= 0, got {effort_weight!r}")
+        if int(max_resample) < 1:
+            raise ValueError("max_resample must be >= 1")
+        self.density = float(density)
+        self.max_speed = int(max_speed)
+        self.max_accel = int(max_accel)
+        self.effort_weight = float(effort_weight)
+        self.max_resample = int(max_resample)
+        vm, am = self.max_speed, self.max_accel
+        self._velocities = [(vr, vc) for vr in range(-vm, vm + 1) for vc in range(-vm, vm + 1)]
+        self._accels = [(ar, ac) for ar in range(-am, am + 1) for ac in range(-am, am + 1)]
+        self._action_cost = [1.0 + self.effort_weight * (ar * ar + ac * ac) for ar, ac in self._accels]
+        self._offsets = {v: swept_offsets(*v) for v in self._velocities}
+        self._nv = 2 * vm + 1
+        reach = max(self.size) - 1
+        self._table = min_time_table(vm, am, reach)
+        self._big = reach + vm * (vm + 1)
+        if not np.all(np.isfinite(self._table[:, self._big - reach : self._big + reach + 1])):
+            raise AssertionError("internal: the 1-D minimum-time table has holes inside the map")  # pragma: no cover
+        self._tlist = self._table.tolist()  # nested lists: the fastest lookup pure Python has
+
+    # ------------------------------------------------------------------ problems
+    def params(self) -> dict[str, Any]:
+        return {
+            "size": list(self.size),
+            "density": self.density,
+            "max_speed": self.max_speed,
+            "max_accel": self.max_accel,
+            "effort_weight": self.effort_weight,
+        }
+
+    def problem(self, occupancy: Any, start: Sequence[int], goal: Sequence[int]) -> Problem:
+        """A problem from user data: ``occupancy`` a 2-D bool array (``True`` = blocked).
+
+        ``start`` and ``goal`` are ``(row, col)`` cells (at rest) or full ``(row, col, v_row, v_col)``
+        states. Raises :class:`ValueError` naming the problem for a malformed map, a wrong map size, or
+        a start or goal that is out of range, blocked or too fast.
+        """
+        occ = np.asarray(occupancy)
+        if occ.ndim != 2 or occ.dtype != bool and not np.all((occ == 0) | (occ == 1)):
+            raise ValueError(f"occupancy must be a 2-D bool array (True = blocked), got shape {occ.shape}")
+        occ = occ.astype(bool)
+        if occ.shape != self.size:
+            raise ValueError(f"occupancy is {occ.shape[0]}x{occ.shape[1]} but this domain is {self.size[0]}x{self.size[1]}")
+        p = Problem(_as_state(start, "start"), _as_state(goal, "goal"), {"occupancy": occ})
+        self.validate_state(p, p.start, role="start")
+        self.validate_state(p, p.goal, role="goal")
+        return p
+
+    def sample_problem(self, rng: np.random.Generator) -> Problem:
+        """A random map with free start and goal cells, both at rest, the goal reachable.
+
+        The point mass can always creep cell to cell (speed 1, stopping in each cell), and no motion
+        passes a blocked cell, so the goal is reachable exactly when it is 4-connected to the start.
+        """
+        h, w = self.size
+        for _ in range(self.max_resample):
+            occ = rng.random(self.size) < self.density
+            free = np.flatnonzero(~occ.ravel())
+            if len(free) < 2:
+                continue
+            i, j = rng.choice(len(free), size=2, replace=False)
+            start = (int(free[i] // w), int(free[i] % w), 0, 0)
+            goal = (int(free[j] // w), int(free[j] % w), 0, 0)
+            if _connected4(occ, start[:2], goal[:2]):
+                return Problem(start, goal, {"occupancy": occ})
+        raise ValueError(
+            f"could not sample a problem with a reachable goal in {self.max_resample} tries "
+            f"(size {self.size}, density {self.density})"
+        )
+
+    # ------------------------------------------------------------------ model
+    def _motion_ok(self, problem: Problem) -> list:
+        """``ok[r][c][k]``: the step with velocity ``velocities[k]`` from cell ``(r, c)`` stays free.
+
+        Computed once per map with numpy (one shifted AND per swept cell) and cached on the problem.
+        """
+        ok = problem.cache.get("double_integrator.ok")
+        if ok is None:
+            ok = self._motion_ok_array(problem).tolist()
+            problem.cache["double_integrator.ok"] = ok
+        return ok
+
+    def _motion_ok_array(self, problem: Problem) -> np.ndarray:
+        arr = problem.cache.get("double_integrator.ok_array")
+        if arr is None:
+            occ = problem.context["occupancy"]
+            h, w = occ.shape
+            pad = self.max_speed
+            free = np.zeros((h + 2 * pad, w + 2 * pad), dtype=bool)
+            free[pad:-pad, pad:-pad] = ~occ
+            arr = np.ones((h, w, len(self._velocities)), dtype=bool)
+            for k, v in enumerate(self._velocities):
+                for dr, dc in self._offsets[v]:
+                    arr[:, :, k] &= free[pad + dr : pad + dr + h, pad + dc : pad + dc + w]
+            problem.cache["double_integrator.ok_array"] = arr
+        return arr
+
+    def successors(self, problem: Problem, state: State) -> Iterable[Transition]:
+        r, c, vr, vc = state
+        ok = self._motion_ok(problem)[r][c]
+        vm, nv = self.max_speed, self._nv
+        out = []
+        for (ar, ac), cost in zip(self._accels, self._action_cost):
+            nvr, nvc = vr + ar, vc + ac
+            if -vm <= nvr <= vm and -vm <= nvc <= vm and ok[(nvr + vm) * nv + nvc + vm]:
+                out.append(((r + nvr, c + nvc, nvr, nvc), cost))
+        return out
+
+    def predecessors(self, problem: Problem, state: State) -> Iterable[Transition]:
+        """Inverse dynamics: ``(p - v, v - a)`` for every admissible ``a``, if the segment is free."""
+        r, c, vr, vc = state
+        pr, pc = r - vr, c - vc
+        h, w = self.size
+        vm, nv = self.max_speed, self._nv
+        if not (0 <= pr < h and 0 <= pc < w) or not self._motion_ok(problem)[pr][pc][(vr + vm) * nv + vc + vm]:
+            return []
+        out = []
+        for (ar, ac), cost in zip(self._accels, self._action_cost):
+            pvr, pvc = vr - ar, vc - ac
+            if -vm <= pvr <= vm and -vm <= pvc <= vm:
+                out.append(((pr, pc, pvr, pvc), cost))
+        return out
+
+    def _bound(self, s: State, t: State) -> float:
+        tl, big, vm = self._tlist, self._big, self.max_speed
+        tr_ = tl[t[2] + vm][s[0] - t[0] + big][s[2] + vm]
+        tc_ = tl[t[3] + vm][s[1] - t[1] + big][s[3] + vm]
+        return tr_ if tr_ > tc_ else tc_
+
+    def lower_bound(self, problem: Problem, state: State, target: State) -> float:
+        return self._bound(state, target)
+
+    def lower_bound_to(self, problem: Problem, target: State):
+        tl, big, vm = self._tlist, self._big, self.max_speed
+        rows, cols = tl[target[2] + vm], tl[target[3] + vm]
+        r0, c0 = big - target[0], big - target[1]
+
+        def to_target(s: State) -> float:
+            a = rows[s[0] + r0][s[2] + vm]
+            b = cols[s[1] + c0][s[3] + vm]
+            return a if a > b else b
+
+        return to_target
+
+    def lower_bound_from(self, problem: Problem, source: State):
+        bound = self._bound
+        return lambda s: bound(source, s)
+
+    def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
+        if not (
+            isinstance(state, tuple) and len(state) == 4 and all(isinstance(v, (int, np.integer)) for v in state)
+        ):
+            raise ValueError(f"{role} must be a (row, col, v_row, v_col) tuple of ints, got {state!r}")
+        occ = problem.context["occupancy"]
+        r, c, vr, vc = state
+        if not (0 <= r < occ.shape[0] and 0 <= c < occ.shape[1]):
+            raise ValueError(f"{role} {state} is outside the {occ.shape[0]}x{occ.shape[1]} map")
+        if occ[r, c]:
+            raise ValueError(f"{role} {state} is on a blocked cell")
+        if max(abs(vr), abs(vc)) > self.max_speed:
+            raise ValueError(f"{role} {state} is faster than max_speed={self.max_speed}")
+
+    # ------------------------------------------------------------------ compiled fast path
+    def _node_ids(self, problem: Problem):
+        """Node ``i * nv^2 + k`` is free cell ``i`` (row-major) with velocity ``velocities[k]``."""
+        occ = problem.context["occupancy"]
+        cells = np.argwhere(~occ)
+        cell_id = np.full(occ.shape, -1, dtype=np.int64)
+        cell_id[cells[:, 0], cells[:, 1]] = np.arange(len(cells))
+        return cells, cell_id
+
+    def array_graph(self, problem: Problem, *, direction: str = "forward"):
+        """CSR over every (free cell, velocity), rows in :meth:`successors` / :meth:`predecessors` order.
+
+        Built with numpy once per map and direction and cached on the problem.
+        """
+        cache_key = f"double_integrator.graph.{direction}"
+        graph = problem.cache.get(cache_key)
+        if graph is not None:
+            return graph
+        from learnheur.search.compiled import ArrayGraph
+
+        h, w = self.size
+        vm, nv = self.max_speed, self._nv
+        nvel = len(self._velocities)
+        cells, cell_id = self._node_ids(problem)
+        ok = self._motion_ok_array(problem)  # (h, w, nvel)
+        n = len(cells) * nvel
+        node = np.arange(n)
+        r = np.repeat(cells[:, 0], nvel)
+        c = np.repeat(cells[:, 1], nvel)
+        vel = np.asarray(self._velocities, dtype=np.int64)
+        vr = np.tile(vel[:, 0], len(cells))
+        vc = np.tile(vel[:, 1], len(cells))
+        valid, target, cost = [], [], []
+        if direction == "forward":
+            for (ar, ac), cst in zip(self._accels, self._action_cost):
+                nvr, nvc = vr + ar, vc + ac
+                inside = (np.abs(nvr) <= vm) & (np.abs(nvc) <= vm)
+                k = np.where(inside, (nvr + vm) * nv + nvc + vm, 0)
+                good = inside & ok[r, c, k]
+                tr_, tc_ = np.where(good, r + nvr, 0), np.where(good, c + nvc, 0)
+                valid.append(good)
+                target.append(np.where(good, cell_id[tr_, tc_] * nvel + k, -1))
+                cost.append(np.full(n, cst))
+        else:
+            pr, pc = r - vr, c - vc
+            inside_map = (pr >= 0) & (pr < h) & (pc >= 0) & (pc < w)
+            kv = (vr + vm) * nv + vc + vm
+            seg = inside_map & ok[np.clip(pr, 0, h - 1), np.clip(pc, 0, w - 1), kv]
+            for (ar, ac), cst in zip(self._accels, self._action_cost):
+                pvr, pvc = vr - ar, vc - ac
+                good = seg & (np.abs(pvr) <= vm) & (np.abs(pvc) <= vm)
+                k = np.where(good, (pvr + vm) * nv + pvc + vm, 0)
+                src = cell_id[np.where(good, pr, 0), np.where(good, pc, 0)]
+                valid.append(good)
+                target.append(np.where(good, src * nvel + k, -1))
+                cost.append(np.full(n, cst))
+        valid_m = np.stack(valid, axis=1)
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(valid_m.sum(axis=1), out=indptr[1:])
+        indices = np.stack(target, axis=1)[valid_m].astype(np.int64)
+        costs = np.stack(cost, axis=1)[valid_m].astype(np.float64)
+        coords = np.stack([r, c, vr, vc], axis=1).astype(np.float64)
+        vel_index = {v: i for i, v in enumerate(self._velocities)}
+        del node
+
+        def node_of(state) -> int:
+            rr, cc, a, b = state
+            if not (0 <= rr < h and 0 <= cc < w) or (a, b) not in vel_index:
+                return -1
+            i = cell_id[rr, cc]
+            return -1 if i < 0 else int(i) * nvel + vel_index[(a, b)]
+
+        def state_of(v: int) -> State:
+            i, k = divmod(int(v), nvel)
+            return (int(cells[i, 0]), int(cells[i, 1]), *self._velocities[k])
+
+        graph = ArrayGraph(indptr, indices, costs, coords, node_of, state_of)
+        problem.cache[cache_key] = graph
+        return graph
+
+    def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
+        """:meth:`lower_bound` to ``target`` (forward) or from it (backward) for every node, as a table."""
+        from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+        coords = self.array_graph(problem, direction=direction).coords.astype(np.int64)
+        return ArrayHeuristic(TABLE, table=self.bounds_array(coords, target, direction=direction))
+
+    def bounds_array(self, states: np.ndarray, other: State, *, direction: str = "forward") -> np.ndarray:
+        """Vectorised :meth:`lower_bound`: from each row of ``states`` to ``other`` (``"forward"``) or
+        from ``other`` to each row (``"backward"``)."""
+        s = np.asarray(states, dtype=np.int64)
+        big, vm, tab = self._big, self.max_speed, self._table
+        o = np.asarray(other, dtype=np.int64)
+        if direction == "forward":
+            a = tab[o[2] + vm, s[:, 0] - o[0] + big, s[:, 2] + vm]
+            b = tab[o[3] + vm, s[:, 1] - o[1] + big, s[:, 3] + vm]
+        else:
+            a = tab[s[:, 2] + vm, o[0] - s[:, 0] + big, o[2] + vm]
+            b = tab[s[:, 3] + vm, o[1] - s[:, 1] + big, o[3] + vm]
+        return np.maximum(a, b)
+
+    # ------------------------------------------------------------------ arrays and encoding
+    def states_to_array(self, states: Sequence[State]) -> np.ndarray:
+        return np.asarray(states, dtype=np.int32).reshape(len(states), 4)
+
+    def array_to_states(self, array: np.ndarray) -> list[State]:
+        return [tuple(int(v) for v in row) for row in np.asarray(array).tolist()]
+
+    def enumerate_states(self, problem: Problem) -> list[State]:
+        """Every free cell with every velocity (the node set of :meth:`array_graph`)."""
+        cells = np.argwhere(~problem.context["occupancy"])
+        return [(int(r), int(c), vr, vc) for r, c in cells for vr, vc in self._velocities]
+
+    def encoder_info(self) -> dict[str, Any]:
+        return {
+            "name": ENCODER_NAME,
+            "version": ENCODER_VERSION,
+            "channels": ["obstacle", "current", "goal", "v_row / max_speed", "v_col / max_speed"],
+            "shape": [5, *self.size],
+        }
+
+    def encode_arrays(self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """``(n, 5, H, W)`` float32: obstacles, one-hot position, one-hot goal, and the velocity as two
+        constant planes scaled to ``[-1, 1]`` (a convolution sees them wherever it looks)."""
+        occ = np.asarray(context["occupancy"])
+        n = len(state)
+        x = np.zeros((n, 5) + occ.shape[1:], dtype=np.float32)
+        x[:, 0] = occ
+        rows = np.arange(n)
+        st = np.asarray(state, dtype=np.int64).reshape(n, 4)
+        gl = np.asarray(goal, dtype=np.int64).reshape(n, 4)
+        x[rows, 1, st[:, 0], st[:, 1]] = 1.0
+        x[rows, 2, gl[:, 0], gl[:, 1]] = 1.0
+        x[:, 3] = (st[:, 2] / self.max_speed).astype(np.float32)[:, None, None]
+        x[:, 4] = (st[:, 3] / self.max_speed).astype(np.float32)[:, None, None]
+        return x
+
+    def encode(self, problem: Problem, states: Sequence[State]) -> np.ndarray:
+        n = len(states)
+        occ = problem.context["occupancy"]
+        return self.encode_arrays(
+            {"occupancy": np.broadcast_to(occ, (n, *occ.shape))},
+            np.broadcast_to(np.asarray(problem.goal), (n, 4)),
+            self.states_to_array(states) if n else np.zeros((0, 4), np.int32),
+        )
+
+
+def _connected4(occ: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    if a == b:
+        return True
+    h, w = occ.shape
+    seen = np.zeros_like(occ)
+    seen[a] = True
+    frontier = deque([a])
+    while frontier:
+        r, c = frontier.popleft()
+        for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= nr < h and 0 <= nc < w and not occ[nr, nc] and not seen[nr, nc]:
+                if (nr, nc) == b:
+                    return True
+                seen[nr, nc] = True
+                frontier.append((nr, nc))
+    return False
+
+
+def _parse_size(size: int | Sequence[int]) -> tuple[int, int]:
+    if isinstance(size, (int, np.integer)):
+        size = (int(size), int(size))
+    try:
+        h, w = (int(v) for v in size)
+    except (TypeError, ValueError):
+        raise ValueError(f"size must be an int or a (height, width) pair, got {size!r}") from None
+    if h < 1 or w < 1 or h * w < 2:
+        raise ValueError(f"size must leave room for a start and a goal, got {h}x{w}")
+    return (h, w)
+
+
+def _as_state(state: Any, role: str) -> State:
+    try:
+        vals = [int(v) for v in state]
+        if any(int(v) != v for v in state) or len(vals) not in (2, 4):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ValueError(f"{role} must be (row, col) or (row, col, v_row, v_col) ints, got {state!r}") from None
+    return tuple(vals + [0, 0]) if len(vals) == 2 else tuple(vals)  # type: ignore[return-value]
+
