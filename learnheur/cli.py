@@ -188,7 +188,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=1000, help="scenario seed: use one no training set used")
     p.add_argument("--eps", default="1,1.5,2,2.5,3,3.5", help="comma-separated eps values >= 1")
     p.add_argument("--no-oracle", action="store_true", help="skip the exact-cost-to-go row")
-    p.add_argument("--precompute", action="store_true", help="evaluate the model on every state at bind time")
+    p.add_argument(
+        "--precompute",
+        choices=["auto", "always", "never"],
+        default="auto",
+        help="evaluate the model on every state of a problem at once: auto (when it has at most 10,000 "
+        "states), always, or never (one batch per expansion)",
+    )
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", required=True)
     p.add_argument("--quiet", action="store_true")
@@ -283,7 +289,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     domain = make_domain(args)
     heuristics = {}
     for ck in args.checkpoint:
-        h = LearnedHeuristic(ck, precompute=args.precompute, device=args.device)
+        h = LearnedHeuristic(
+            ck, precompute={"auto": None, "always": True, "never": False}[args.precompute], device=args.device
+        )
         check_compatible(h.metadata, domain, where=ck)  # fail before any search, naming the checkpoint
         if h.name in heuristics:
             raise CLIError(f"two checkpoints are named {h.name!r}; give their run folders different names")

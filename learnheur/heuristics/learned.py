@@ -26,9 +26,13 @@ class LearnedHeuristic(Heuristic):
     checkpoint
         A run folder or checkpoint file from ``learnheur train``.
     precompute
-        ``True``: when bound to a problem, evaluate every state the domain can enumerate (a map's free
-        cells) in batches of ``batch_size`` and answer the search from that table. ``False`` (default):
-        evaluate the new states of each expansion in one batch, cached by state.
+        ``True``: evaluate every state of the problem (a map's free cells) in batches of ``batch_size``
+        once, and answer the search from that field (the compiled engine reads it directly).
+        ``False``: evaluate the new states of each expansion in one batch, cached by state.
+        ``None`` (default): the field when the problem has at most ``field_limit`` states, else
+        per-expansion batches (a search touches a small part of a large state space).
+    field_limit
+        The state count up to which ``precompute=None`` computes the whole field.
     device
         ``"cpu"``, ``"cuda"`` or ``"auto"``.
 
@@ -41,7 +45,8 @@ class LearnedHeuristic(Heuristic):
         self,
         checkpoint: str | os.PathLike,
         *,
-        precompute: bool = False,
+        precompute: bool | None = None,
+        field_limit: int = 10_000,
         batch_size: int = 2048,
         device: str = "cpu",
         name: str | None = None,
@@ -53,6 +58,7 @@ class LearnedHeuristic(Heuristic):
         self.device = next(self.model.parameters()).device
         self.scale = float(self.metadata["target"]["scale"])
         self.precompute = precompute
+        self.field_limit = int(field_limit)
         self.batch_size = int(batch_size)
         self.name = name or os.path.basename(os.path.normpath(self.checkpoint))
         self._checked: set[Any] = set()
@@ -92,7 +98,7 @@ class LearnedHeuristic(Heuristic):
         key = domain.key
         # Values live in the problem's cache: searches of one problem at several eps share them.
         cache: dict[Any, float] = problem.cache.setdefault((self._token, "values"), {})
-        if self.precompute and not cache:
+        if self.precompute is True and not cache:
             states = domain.enumerate_states(problem)
             cache.update(zip(map(key, states), self.predict(domain, problem, states).tolist()))
 
@@ -106,8 +112,11 @@ class LearnedHeuristic(Heuristic):
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
         """A field over every node of ``graph``: one batched evaluation per problem, cached on it."""
-        if direction != "forward":
-            return None
+        nodes = len(graph.indptr) - 1
+        if direction != "forward" or self.precompute is False or (
+            self.precompute is None and nodes > self.field_limit
+        ):
+            return None  # per-expansion batches in the Python engine
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
         self._check(domain)
