@@ -1,0 +1,203 @@
+"""The OMPL integration: planners call the field, admissible values stay admissible, nothing crashes."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ompl")
+
+import learnheur  # noqa: E402
+from learnheur.data.generation import scenario_rng  # noqa: E402
+from learnheur.heuristics.learned import OracleHeuristic  # noqa: E402
+from learnheur.integrations import ompl as lo  # noqa: E402
+
+pytestmark = pytest.mark.ompl
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return learnheur.make("GridWorld-v0")
+
+
+@pytest.fixture(scope="module")
+def calibrated(grid):
+    held_out = [grid.sample_problem(scenario_rng(5000, i)) for i in range(4)]
+    return lo.GridCostToGo.calibrate(grid, OracleHeuristic(), held_out)
+
+
+def test_calibration_leaves_no_held_out_cell_over_estimated(calibrated):
+    info = calibrated.calibration
+    assert info["overestimated_fraction"] == 0.0
+    assert 0 < calibrated.scale < 1.5 and calibrated.offset >= 0
+
+
+def test_reference_field_is_below_what_ompl_finds(grid):
+    """The oracle's field never exceeds the cost of any path BIT* finds (an upper bound of the exact cost)."""
+    for i in range(3):
+        p = grid.sample_problem(scenario_rng(6100, i))
+        res = lo.plan_with_ompl(grid, p, "BITstar", None, time=1.5, first_solution=False)
+        assert res.solved and res.exact
+        ref = lo.reference_field(p.context["occupancy"], res.world.goal)
+        assert ref.lookup()(*res.world.start) <= res.cost + 1e-9
+        # every path vertex: the field stays below the remaining path length
+        seg = [np.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(res.path, res.path[1:])]
+        remaining = [sum(seg[i:]) for i in range(len(res.path))]
+        at = ref.lookup()
+        for (x, y), rest in zip(res.path, remaining):
+            assert at(x, y) - res.world.goal_tolerance <= rest + 1e-9
+
+
+@pytest.mark.parametrize("planner", ["BITstar", "FMT", "BFMT"])
+def test_planners_call_the_field_and_it_stays_below_the_reference(grid, calibrated, planner):
+    for i in range(2):
+        p = grid.sample_problem(scenario_rng(6200, i))
+        res = lo.plan_with_ompl(grid, p, planner, calibrated, time=2.0, samples=500, record=True)
+        assert res.solved
+        assert res.heuristic_calls > 0  # the planner really asked for the learned cost-to-go
+        ref = lo.reference_field(p.context["occupancy"], res.world.goal)
+        returned = res.world.objective.returned
+        assert returned and all(v <= ref.values[k] + 1e-9 for k, v in returned.items())
+
+
+def test_cpp_objective_and_euclidean_baseline(grid):
+    p = grid.sample_problem(scenario_rng(6300, 0))
+    for h in ("cpp", None, "oracle"):
+        res = lo.plan_with_ompl(grid, p, "BITstar", h, time=2.0)
+        assert res.solved and res.cost >= np.hypot(*np.subtract(res.world.start, res.world.goal)) - 0.5
+
+
+@pytest.mark.parametrize("name", ["PRM", "PRMstar", "LazyPRMstar"])
+def test_deadlocking_planners_are_refused(grid, name):
+    p = grid.sample_problem(scenario_rng(6300, 0))
+    with pytest.raises(ValueError, match="deadlocks with a Python objective"):
+        lo.plan_with_ompl(grid, p, name)
+
+
+def test_unknown_planner_and_wrong_domain(grid):
+    p = grid.sample_problem(scenario_rng(6300, 0))
+    with pytest.raises(ValueError, match="unknown OMPL planner"):
+        lo.plan_with_ompl(grid, p, "NoSuchPlanner")
+    di = learnheur.make("DoubleIntegrator-v0")
+    with pytest.raises(ValueError, match="2-D map domains"):
+        lo.plan_with_ompl(di, di.sample_problem(np.random.default_rng(0)))
+
+
+class _Boom(lo.GridCostToGo):
+    def fields(self, domain, problem):
+        lower, est = super().fields(domain, problem)
+
+        class Exploding(lo.Field):
+            def lookup(self):
+                calls = [0]
+
+                def at(x, y):
+                    calls[0] += 1
+                    if calls[0] > 20:
+                        raise RuntimeError("boom in the field")
+                    return 0.0
+
+                return at
+
+        return Exploding(lower.values, 1.0), est
+
+
+def test_an_exception_in_a_callback_is_reraised_after_the_planner_stops(grid, calibrated):
+    p = grid.sample_problem(scenario_rng(6300, 1))
+    boom = _Boom(calibrated.heuristic, calibrated.scale, calibrated.offset)
+    with pytest.raises(RuntimeError, match="boom in the field"):
+        lo.plan_with_ompl(grid, p, "BITstar", boom, time=5.0)
+    # the interpreter and OMPL are fine afterwards
+    assert lo.plan_with_ompl(grid, p, "BITstar", calibrated, time=2.0).solved
+
+
+def test_without_ompl_learnheur_imports_and_the_integration_names_the_extra():
+    code = textwrap.dedent(
+        """
+        import sys
+        sys.modules["ompl"] = None  # as if it were not installed
+        import learnheur, learnheur.integrations
+        try:
+            import learnheur.integrations.ompl
+        except ImportError as exc:
+            assert 'learnheur[ompl]' in str(exc), exc
+            print("ok")
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_path):
+    """In a subprocess, so that a crash or a hang fails this test instead of killing the test run."""
+    pytest.importorskip("torch")
+    script = tmp_path / "stress.py"
+    script.write_text(
+        textwrap.dedent(
+            f"""
+            import resource, time
+            import learnheur
+            from learnheur.data import generate
+            from learnheur.data.generation import scenario_rng
+            from learnheur.explore import BackwardPHS
+            from learnheur.heuristics.learned import LearnedHeuristic
+            from learnheur.integrations import ompl as lo
+            from learnheur.models import TrainConfig, train
+
+            grid = learnheur.make("GridWorld-v0")
+            generate(grid, BackwardPHS(2.0), scenarios=8, seed=3, out=r"{tmp_path}/d", workers=1, progress=False)
+            train(r"{tmp_path}/d", r"{tmp_path}/r", TrainConfig(steps=4, batch_size=32, eval_every=2), progress=False)
+            learned = LearnedHeuristic(r"{tmp_path}/r")
+            ctg = lo.GridCostToGo.calibrate(grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(3)])
+            problems = [grid.sample_problem(scenario_rng(7000, i)) for i in range(10)]
+            rss = []
+            worst = 0.0
+            for n in range(300):
+                p = problems[n % len(problems)]
+                mode = n % 3  # pruning on, pruning off, eps-bounded value in motionCostHeuristic
+                t0 = time.perf_counter()
+                res = lo.plan_with_ompl(grid, p, "BITstar", ctg, time=0.05, samples=200,
+                                        prune=(mode == 0), inadmissible=(mode == 2), first_solution=False)
+                worst = max(worst, time.perf_counter() - t0)
+                if n in (50, 299):
+                    rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+            print("worst", worst, "rss", rss)
+            assert worst < 5.0, worst             # a solve of 0.05 s never hangs
+            assert rss[1] - rss[0] < 50_000, rss  # kB: no growth beyond noise over 250 solves
+            print("ok")
+            """
+        )
+    )
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert "ok" in out.stdout
+
+
+def test_reference_dijkstra_matches_networkx():
+    import math
+
+    import networkx as nx
+
+    from learnheur.integrations.ompl import _dijkstra8
+
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        occ = rng.random((12, 15)) < 0.3
+        free = [tuple(map(int, rc)) for rc in np.argwhere(~occ)]
+        g = nx.Graph()
+        g.add_nodes_from(free)
+        for r, c in free:
+            for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < 12 and 0 <= cc < 15 and not occ[rr, cc]:
+                    if dr and dc and (occ[r + dr, c] or occ[r, c + dc]):
+                        continue  # no corner cutting
+                    g.add_edge((r, c), (rr, cc), weight=math.hypot(dr, dc))
+        exact = nx.single_source_dijkstra_path_length(g, free[0])
+        d = _dijkstra8(occ, free[0])
+        for cell in free:
+            assert d[cell] == pytest.approx(exact.get(cell, math.inf))
