@@ -1,0 +1,157 @@
+"""OMPL planners with the default, the learned and the oracle cost-to-go, on 50+ grid problems.
+
+Problems: random 30x30 scenarios of GridWorld-v0 (seed 8000) and 30x30 crops of the shared MovingAI
+MAPF maps (random, maze, room, empty: the centre 30x30 of each 32x32 map, random free start and goal).
+Heuristics: ``cpp`` (OMPL's C++ path-length objective: the wall-clock reference), ``euclid`` (the same
+Euclidean heuristic through learnheur's Python objective), ``learned`` (a checkpoint's field with the
+margin calibrated on 6 held-out scenarios, seed 5000), ``oracle`` (the reference field).
+
+Per planner and heuristic: success rate and iterations / state checks / time to the first solution
+(limit ``--first-limit`` s), cost after ``--time`` s (relative to the best cost any heuristic reached
+on that problem), heuristic calls, and the fraction of quarter-cells where the value given to
+``motionCostHeuristic`` exceeded the reference field (over-estimates; the target is zero).
+
+Usage::
+
+    python benchmarks/bench_ompl.py --checkpoint runs/paper/runs/phs [--random 34 --per-map 4 --time 0.5]
+
+Writes ``bench_ompl.json`` and ``bench_ompl.md`` under ``--out`` (default ``benchmarks/results``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import learnheur
+from learnheur.data.generation import scenario_rng
+from learnheur.heuristics.learned import LearnedHeuristic
+from learnheur.integrations import ompl as lo
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("LEARNHEUR_SHARED_DATA", REPO.parent / "shared" / "data"))
+MAPF = ["random-32-32-20", "maze-32-32-2", "room-32-32-4", "empty-32-32"]
+
+
+def movingai_problems(grid, per_map: int, seed: int):
+    from learnheur_gridworld import load_movingai_map
+
+    out = []
+    for name in MAPF:
+        path = SHARED / "movingai" / "mapf" / f"{name}.map"
+        if not path.exists():
+            print(f"skipping {name}: {path} not found", file=sys.stderr)
+            continue
+        occ = load_movingai_map(path)[1:31, 1:31]
+        free = np.argwhere(~occ)
+        rng = np.random.default_rng([seed, len(out)])
+        made = 0
+        while made < per_map:
+            a, b = free[rng.choice(len(free), 2, replace=False)]
+            p = grid.problem(occ, tuple(map(int, a)), tuple(map(int, b)))
+            if learnheur.astar(grid, p).found and abs(a - b).sum() >= 10:
+                out.append((f"movingai/{name}", p))
+                made += 1
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", required=True, help="a GridWorld-v0 30x30 training run folder")
+    ap.add_argument("--random", type=int, default=34)
+    ap.add_argument("--per-map", type=int, default=4)
+    ap.add_argument("--planners", default="BITstar,FMT")
+    ap.add_argument("--time", type=float, default=0.5, help="fixed budget for the cost comparison (s)")
+    ap.add_argument("--first-limit", type=float, default=5.0, help="limit to the first solution (s)")
+    ap.add_argument("--samples", type=int, default=1000)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
+    args = ap.parse_args(argv)
+    lo.seed(args.seed)
+    grid = learnheur.make("GridWorld-v0")
+    problems = [("random", grid.sample_problem(scenario_rng(8000, i))) for i in range(args.random)]
+    problems += movingai_problems(grid, args.per_map, args.seed)
+    learned = LearnedHeuristic(args.checkpoint, name="learned")
+    ctg = lo.GridCostToGo.calibrate(grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(6)])
+    heuristics = {"cpp": "cpp", "euclid": None, "learned": ctg, "oracle": "oracle"}
+    runs = []
+    for pi, (source, p) in enumerate(problems):
+        ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
+        for planner in args.planners.split(","):
+            for hname, h in heuristics.items():
+                first = lo.plan_with_ompl(grid, p, planner, h, time=args.first_limit, samples=args.samples,
+                                          first_solution=True, record=(hname != "cpp"))
+                obj = first.world.objective
+                returned = getattr(obj, "returned", {})
+                over = sum(v > ref.values[k] + 1e-9 for k, v in returned.items())
+                fixed = lo.plan_with_ompl(grid, p, planner, h, time=args.time, samples=args.samples,
+                                          first_solution=False)
+                runs.append({
+                    "problem": pi, "source": source, "planner": planner, "heuristic": hname,
+                    "solved": first.exact, "iterations": first.iterations, "state_checks": first.state_checks,
+                    "time_first_s": first.time_s + first.field_time_s, "field_time_s": first.field_time_s,
+                    "heuristic_calls": first.heuristic_calls, "checked_cells": len(returned),
+                    "overestimated_cells": int(over), "cost_fixed": fixed.cost if fixed.exact else None,
+                })
+        print(f"problem {pi + 1}/{len(problems)} ({source}) done", flush=True)
+
+    rows = []
+    for planner in args.planners.split(","):
+        mine = [r for r in runs if r["planner"] == planner]
+        best = {}
+        for r in mine:
+            if r["cost_fixed"] is not None:
+                best[r["problem"]] = min(best.get(r["problem"], np.inf), r["cost_fixed"])
+        base_it = {r["problem"]: r["iterations"] for r in mine if r["heuristic"] == "euclid" and r["solved"]}
+        for hname in heuristics:
+            rs = [r for r in mine if r["heuristic"] == hname]
+            ok = [r for r in rs if r["solved"]]
+            fixed = [r["cost_fixed"] / best[r["problem"]] for r in rs if r["cost_fixed"] is not None]
+            it_ratio = [r["iterations"] / base_it[r["problem"]] for r in ok
+                        if r["iterations"] is not None and base_it.get(r["problem"])]
+            both = [r for r in ok if r["problem"] in base_it and r["iterations"] is not None]
+            rows.append({
+                "planner": planner, "heuristic": hname, "problems": len(rs),
+                "success_rate": len(ok) / len(rs),
+                "iterations_median": statistics.median([r["iterations"] for r in ok]) if ok and ok[0]["iterations"] is not None else None,
+                "iterations_ratio_total": (sum(r["iterations"] for r in both) / sum(base_it[r["problem"]] for r in both)) if both else None,
+                "iterations_ratio_median": statistics.median(it_ratio) if it_ratio else None,
+                "state_checks_median": statistics.median([r["state_checks"] for r in ok]) if ok else None,
+                "time_first_median_s": statistics.median([r["time_first_s"] for r in ok]) if ok else None,
+                "cost_fixed_vs_best_mean": float(np.mean(fixed)) if fixed else None,
+                "fixed_solved_rate": len(fixed) / len(rs),
+                "heuristic_calls_median": statistics.median([r["heuristic_calls"] for r in rs]),
+                "overestimated_cells": sum(r["overestimated_cells"] for r in rs),
+                "checked_cells": sum(r["checked_cells"] for r in rs),
+            })
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {"command": "python benchmarks/bench_ompl.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+            "problems": len(problems), "calibration": ctg.calibration, "time": args.time,
+            "first_limit": args.first_limit, "samples": args.samples}
+    (out / "bench_ompl.json").write_text(json.dumps({"meta": meta, "rows": rows, "runs": runs}, indent=2) + "\n")
+
+    def f(v, nd=3):
+        return "-" if v is None else (f"{v:.{nd}f}" if isinstance(v, float) else str(v))
+
+    lines = [f"# OMPL with learned cost-to-go ({len(problems)} problems)", "", f"`{meta['command']}`", "",
+             f"Calibration (6 held-out scenarios): `{json.dumps(ctg.calibration)}`", "",
+             "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['planner']} | {r['heuristic']} | {100 * r['success_rate']:.0f} % | {f(r['iterations_median'], 0)} | "
+                     f"{f(r['iterations_ratio_total'])} | {f(r['iterations_ratio_median'])} | {f(r['state_checks_median'], 0)} | "
+                     f"{f(r['time_first_median_s'])} | {f(r['cost_fixed_vs_best_mean'], 4)} | {f(r['heuristic_calls_median'], 0)} | "
+                     f"{r['overestimated_cells']} / {r['checked_cells']} |")
+    (out / "bench_ompl.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
