@@ -78,27 +78,48 @@ def main(argv=None):
     problems = [("random", grid.sample_problem(scenario_rng(8000, i))) for i in range(args.random)]
     problems += movingai_problems(grid, args.per_map, args.seed)
     learned = LearnedHeuristic(args.checkpoint, name="learned")
-    ctg = lo.GridCostToGo.calibrate(grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(6)])
+    ctg = lo.GridCostToGo.calibrate(
+        grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(6)]
+    )
     heuristics = {"cpp": "cpp", "euclid": None, "learned": ctg, "oracle": "oracle"}
     runs = []
     for pi, (source, p) in enumerate(problems):
         ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
         for planner in args.planners.split(","):
             for hname, h in heuristics.items():
-                first = lo.plan_with_ompl(grid, p, planner, h, time=args.first_limit, samples=args.samples,
-                                          first_solution=True, record=(hname != "cpp"))
+                first = lo.plan_with_ompl(
+                    grid,
+                    p,
+                    planner,
+                    h,
+                    time=args.first_limit,
+                    samples=args.samples,
+                    first_solution=True,
+                    record=(hname != "cpp"),
+                )
                 obj = first.world.objective
                 returned = getattr(obj, "returned", {})
                 over = sum(v > ref.values[k] + 1e-9 for k, v in returned.items())
-                fixed = lo.plan_with_ompl(grid, p, planner, h, time=args.time, samples=args.samples,
-                                          first_solution=False)
-                runs.append({
-                    "problem": pi, "source": source, "planner": planner, "heuristic": hname,
-                    "solved": first.exact, "iterations": first.iterations, "state_checks": first.state_checks,
-                    "time_first_s": first.time_s + first.field_time_s, "field_time_s": first.field_time_s,
-                    "heuristic_calls": first.heuristic_calls, "checked_cells": len(returned),
-                    "overestimated_cells": int(over), "cost_fixed": fixed.cost if fixed.exact else None,
-                })
+                fixed = lo.plan_with_ompl(
+                    grid, p, planner, h, time=args.time, samples=args.samples, first_solution=False
+                )
+                runs.append(
+                    {
+                        "problem": pi,
+                        "source": source,
+                        "planner": planner,
+                        "heuristic": hname,
+                        "solved": first.exact,
+                        "iterations": first.iterations,
+                        "state_checks": first.state_checks,
+                        "time_first_s": first.time_s + first.field_time_s,
+                        "field_time_s": first.field_time_s,
+                        "heuristic_calls": first.heuristic_calls,
+                        "checked_cells": len(returned),
+                        "overestimated_cells": int(over),
+                        "cost_fixed": fixed.cost if fixed.exact else None,
+                    }
+                )
         print(f"problem {pi + 1}/{len(problems)} ({source}) done", flush=True)
 
     rows = []
@@ -113,42 +134,70 @@ def main(argv=None):
             rs = [r for r in mine if r["heuristic"] == hname]
             ok = [r for r in rs if r["solved"]]
             fixed = [r["cost_fixed"] / best[r["problem"]] for r in rs if r["cost_fixed"] is not None]
-            it_ratio = [r["iterations"] / base_it[r["problem"]] for r in ok
-                        if r["iterations"] is not None and base_it.get(r["problem"])]
+            it_ratio = [
+                r["iterations"] / base_it[r["problem"]]
+                for r in ok
+                if r["iterations"] is not None and base_it.get(r["problem"])
+            ]
             both = [r for r in ok if r["problem"] in base_it and r["iterations"] is not None]
-            rows.append({
-                "planner": planner, "heuristic": hname, "problems": len(rs),
-                "success_rate": len(ok) / len(rs),
-                "iterations_median": statistics.median([r["iterations"] for r in ok]) if ok and ok[0]["iterations"] is not None else None,
-                "iterations_ratio_total": (sum(r["iterations"] for r in both) / sum(base_it[r["problem"]] for r in both)) if both else None,
-                "iterations_ratio_median": statistics.median(it_ratio) if it_ratio else None,
-                "state_checks_median": statistics.median([r["state_checks"] for r in ok]) if ok else None,
-                "time_first_median_s": statistics.median([r["time_first_s"] for r in ok]) if ok else None,
-                "cost_fixed_vs_best_mean": float(np.mean(fixed)) if fixed else None,
-                "fixed_solved_rate": len(fixed) / len(rs),
-                "heuristic_calls_median": statistics.median([r["heuristic_calls"] for r in rs]),
-                "overestimated_cells": sum(r["overestimated_cells"] for r in rs),
-                "checked_cells": sum(r["checked_cells"] for r in rs),
-            })
+            rows.append(
+                {
+                    "planner": planner,
+                    "heuristic": hname,
+                    "problems": len(rs),
+                    "success_rate": len(ok) / len(rs),
+                    "iterations_median": statistics.median([r["iterations"] for r in ok])
+                    if ok and ok[0]["iterations"] is not None
+                    else None,
+                    "iterations_ratio_total": (
+                        sum(r["iterations"] for r in both) / sum(base_it[r["problem"]] for r in both)
+                    )
+                    if both
+                    else None,
+                    "iterations_ratio_median": statistics.median(it_ratio) if it_ratio else None,
+                    "state_checks_median": statistics.median([r["state_checks"] for r in ok]) if ok else None,
+                    "time_first_median_s": statistics.median([r["time_first_s"] for r in ok]) if ok else None,
+                    "cost_fixed_vs_best_mean": float(np.mean(fixed)) if fixed else None,
+                    "fixed_solved_rate": len(fixed) / len(rs),
+                    "heuristic_calls_median": statistics.median([r["heuristic_calls"] for r in rs]),
+                    "overestimated_cells": sum(r["overestimated_cells"] for r in rs),
+                    "checked_cells": sum(r["checked_cells"] for r in rs),
+                }
+            )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    meta = {"command": "python benchmarks/bench_ompl.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-            "problems": len(problems), "calibration": ctg.calibration, "time": args.time,
-            "first_limit": args.first_limit, "samples": args.samples}
-    (out / "bench_ompl.json").write_text(json.dumps({"meta": meta, "rows": rows, "runs": runs}, indent=2) + "\n")
+    meta = {
+        "command": "python benchmarks/bench_ompl.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "problems": len(problems),
+        "calibration": ctg.calibration,
+        "time": args.time,
+        "first_limit": args.first_limit,
+        "samples": args.samples,
+    }
+    (out / "bench_ompl.json").write_text(
+        json.dumps({"meta": meta, "rows": rows, "runs": runs}, indent=2) + "\n"
+    )
 
     def f(v, nd=3):
         return "-" if v is None else (f"{v:.{nd}f}" if isinstance(v, float) else str(v))
 
-    lines = [f"# OMPL with learned cost-to-go ({len(problems)} problems)", "", f"`{meta['command']}`", "",
-             f"Calibration (6 held-out scenarios): `{json.dumps(ctg.calibration)}`", "",
-             "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# OMPL with learned cost-to-go ({len(problems)} problems)",
+        "",
+        f"`{meta['command']}`",
+        "",
+        f"Calibration (6 held-out scenarios): `{json.dumps(ctg.calibration)}`",
+        "",
+        "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| {r['planner']} | {r['heuristic']} | {100 * r['success_rate']:.0f} % | {f(r['iterations_median'], 0)} | "
-                     f"{f(r['iterations_ratio_total'])} | {f(r['iterations_ratio_median'])} | {f(r['state_checks_median'], 0)} | "
-                     f"{f(r['time_first_median_s'])} | {f(r['cost_fixed_vs_best_mean'], 4)} | {f(r['heuristic_calls_median'], 0)} | "
-                     f"{r['overestimated_cells']} / {r['checked_cells']} |")
+        lines.append(
+            f"| {r['planner']} | {r['heuristic']} | {100 * r['success_rate']:.0f} % | {f(r['iterations_median'], 0)} | "
+            f"{f(r['iterations_ratio_total'])} | {f(r['iterations_ratio_median'])} | {f(r['state_checks_median'], 0)} | "
+            f"{f(r['time_first_median_s'])} | {f(r['cost_fixed_vs_best_mean'], 4)} | {f(r['heuristic_calls_median'], 0)} | "
+            f"{r['overestimated_cells']} / {r['checked_cells']} |"
+        )
     (out / "bench_ompl.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -65,16 +65,29 @@ def main(argv=None):
         print(json.dumps(row), flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    meta = {"command": "python benchmarks/phs_ratio_by_dimension.py " + " ".join(argv or sys.argv[1:]),
-            "scenarios": args.scenarios, "density": args.density, "seed": args.seed}
-    (out / "phs_ratio_by_dimension.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
-    lines = [f"# |D_PHS| / |D_VAN| by dimension ({args.scenarios} shared scenarios, 30x30, density {args.density})", "",
-             f"`{meta['command']}`", "",
-             "| domain | D_VAN | " + " | ".join(f"D_PHS k={k:g} (ratio)" for k in ks) + " |",
-             "|---|---|" + "---|" * len(ks)]
+    meta = {
+        "command": "python benchmarks/phs_ratio_by_dimension.py " + " ".join(argv or sys.argv[1:]),
+        "scenarios": args.scenarios,
+        "density": args.density,
+        "seed": args.seed,
+    }
+    (out / "phs_ratio_by_dimension.json").write_text(
+        json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n"
+    )
+    lines = [
+        f"# |D_PHS| / |D_VAN| by dimension ({args.scenarios} shared scenarios, 30x30, density {args.density})",
+        "",
+        f"`{meta['command']}`",
+        "",
+        "| domain | D_VAN | " + " | ".join(f"D_PHS k={k:g} (ratio)" for k in ks) + " |",
+        "|---|---|" + "---|" * len(ks),
+    ]
     for r in rows:
-        lines.append(f"| {r['domain']} | {r['D_VAN']:,} | "
-                     + " | ".join(f"{r[f'D_PHS k={k:g}']:,} ({r[f'ratio k={k:g}']:.1f}x)" for k in ks) + " |")
+        lines.append(
+            f"| {r['domain']} | {r['D_VAN']:,} | "
+            + " | ".join(f"{r[f'D_PHS k={k:g}']:,} ({r[f'ratio k={k:g}']:.1f}x)" for k in ks)
+            + " |"
+        )
     (out / "phs_ratio_by_dimension.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

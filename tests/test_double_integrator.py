@@ -28,8 +28,12 @@ def _touched_by_sampling(dr: int, dc: int, n: int = 120) -> set[tuple[int, int]]
     for k in range(n + 1):
         t = Fraction(k, n)
         x, y = t * dr, t * dc
-        rows = {math.floor(x + Fraction(1, 2))} | ({int(x - Fraction(1, 2))} if (x + Fraction(1, 2)).denominator == 1 else set())
-        cols = {math.floor(y + Fraction(1, 2))} | ({int(y - Fraction(1, 2))} if (y + Fraction(1, 2)).denominator == 1 else set())
+        rows = {math.floor(x + Fraction(1, 2))} | (
+            {int(x - Fraction(1, 2))} if (x + Fraction(1, 2)).denominator == 1 else set()
+        )
+        cols = {math.floor(y + Fraction(1, 2))} | (
+            {int(y - Fraction(1, 2))} if (y + Fraction(1, 2)).denominator == 1 else set()
+        )
         cells |= {(r, c) for r in rows for c in cols}
     return cells
 
@@ -66,7 +70,8 @@ def test_dynamics_are_not_reversible_and_predecessors_are_the_inverse():
 
 
 @pytest.mark.parametrize(
-    "params", [{}, {"max_speed": 3}, {"max_accel": 2, "density": 0.1}, {"effort_weight": 0.5, "size": [12, 20]}]
+    "params",
+    [{}, {"max_speed": 3}, {"max_accel": 2, "density": 0.1}, {"effort_weight": 0.5, "size": [12, 20]}],
 )
 def test_check_domain_passes(params):
     check_domain(learnheur.make("DoubleIntegrator-v0", **params), problems=3, max_states=2000)
@@ -170,18 +175,78 @@ def test_learning_pipeline_runs_unchanged(tmp_path):
     from learnheur.cli import main
 
     dom = ["--domain", "DoubleIntegrator-v0", "--density", "0.3"]
-    assert main(["generate", *dom, "--scenarios", "6", "--k-expl", "2", "--workers", "1", "--quiet", "--out", str(tmp_path / "d")]) == 0
-    assert main(
-        ["train", "--data", str(tmp_path / "d"), "--steps", "4", "--batch-size", "32", "--eval-every", "2",
-         "--quiet", "--out", str(tmp_path / "r")]
-    ) == 0
-    assert main(
-        ["evaluate", *dom, "--checkpoint", str(tmp_path / "r"), "--scenarios", "2", "--eps", "1,2",
-         "--quiet", "--out", str(tmp_path / "e")]
-    ) == 0
+    assert (
+        main(
+            [
+                "generate",
+                *dom,
+                "--scenarios",
+                "6",
+                "--k-expl",
+                "2",
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(tmp_path / "d"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "train",
+                "--data",
+                str(tmp_path / "d"),
+                "--steps",
+                "4",
+                "--batch-size",
+                "32",
+                "--eval-every",
+                "2",
+                "--quiet",
+                "--out",
+                str(tmp_path / "r"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "evaluate",
+                *dom,
+                "--checkpoint",
+                str(tmp_path / "r"),
+                "--scenarios",
+                "2",
+                "--eps",
+                "1,2",
+                "--quiet",
+                "--out",
+                str(tmp_path / "e"),
+            ]
+        )
+        == 0
+    )
     rows = json.loads((tmp_path / "e" / "results.json").read_text())["rows"]
     learned = [r for r in rows if r["heuristic"] == "r"]
     assert [r["eps"] for r in learned] == [1.0, 2.0]
     assert all(r["cost_ratio_max"] <= r["eps"] + 1e-9 for r in rows)
     # a grid-world checkpoint is refused on this domain, naming what differs
-    assert main(["evaluate", "--checkpoint", str(tmp_path / "r"), "--scenarios", "1", "--quiet", "--out", str(tmp_path / "x")]) == 2
+    assert (
+        main(
+            [
+                "evaluate",
+                "--checkpoint",
+                str(tmp_path / "r"),
+                "--scenarios",
+                "1",
+                "--quiet",
+                "--out",
+                str(tmp_path / "x"),
+            ]
+        )
+        == 2
+    )

@@ -57,7 +57,14 @@ fig, (ax_map, ax_v) = plt.subplots(1, 2, figsize=(11, 4.8))
 ax_map.imshow(problem.context["occupancy"], cmap="Greys", interpolation="nearest")
 for label, res, color in (("h_adm", base, "tab:blue"), (f"learned, eps={args.eps:g}", fast, "tab:orange")):
     path = np.asarray(res.path)
-    ax_map.plot(path[:, 1], path[:, 0], "-o", ms=3, color=color, label=f"{label}: {res.cost:g} steps, {res.expanded} exp.")
+    ax_map.plot(
+        path[:, 1],
+        path[:, 0],
+        "-o",
+        ms=3,
+        color=color,
+        label=f"{label}: {res.cost:g} steps, {res.expanded} exp.",
+    )
 ax_map.plot(problem.start[1], problem.start[0], "o", color="tab:green", ms=9)
 ax_map.plot(problem.goal[1], problem.goal[0], "*", color="tab:red", ms=13)
 ax_map.legend(fontsize=8, loc="lower left")

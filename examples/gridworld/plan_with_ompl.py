@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from ompl import base as ob
 
 import learnheur
 from learnheur.data import generate
@@ -23,11 +24,13 @@ from learnheur.integrations import ompl as lo
 from learnheur.models import TrainConfig, train
 from learnheur.search.astar import best_first
 from learnheur_gridworld import load_movingai_map
-from ompl import base as ob
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--checkpoint", help="a GridWorld-v0 training run (default: train a small one)")
-ap.add_argument("--map", default=str(Path(__file__).resolve().parents[2].parent / "shared/data/movingai/mapf/room-32-32-4.map"))
+ap.add_argument(
+    "--map",
+    default=str(Path(__file__).resolve().parents[2].parent / "shared/data/movingai/mapf/room-32-32-4.map"),
+)
 ap.add_argument("--out", default="runs/ompl_example.png")
 ap.add_argument("--time", type=float, default=1.0)
 args = ap.parse_args()
@@ -67,8 +70,12 @@ for row, planner in enumerate(("BITstar", "FMT")):
         res = lo.plan_with_ompl(grid, problem, planner, h, time=args.time, samples=1000)
         data = ob.PlannerData(res.world.si)
         res.world.planner.getPlannerData(data)
-        samples = np.array([(data.getVertex(i).getState()[0], data.getVertex(i).getState()[1])
-                            for i in range(data.numVertices())])
+        samples = np.array(
+            [
+                (data.getVertex(i).getState()[0], data.getVertex(i).getState()[1])
+                for i in range(data.numVertices())
+            ]
+        )
         ax = axes[row, col]
         ax.imshow(occ, cmap="Greys", extent=(0, occ.shape[1], occ.shape[0], 0), interpolation="nearest")
         if len(samples):
@@ -79,11 +86,16 @@ for row, planner in enumerate(("BITstar", "FMT")):
         ax.plot(start[1] + 0.5, start[0] + 0.5, "o", color="tab:green", ms=8)
         ax.plot(goal[1] + 0.5, goal[0] + 0.5, "*", color="tab:red", ms=12)
         it = f", {res.iterations} iterations" if res.iterations is not None else ""
-        ax.set_title(f"{planner}, {label}\ncost {res.cost:.2f}{it}, {res.state_checks} checks, "
-                     f"{res.heuristic_calls} field reads", fontsize=9)
+        ax.set_title(
+            f"{planner}, {label}\ncost {res.cost:.2f}{it}, {res.state_checks} checks, "
+            f"{res.heuristic_calls} field reads",
+            fontsize=9,
+        )
         ax.set_xticks([])
         ax.set_yticks([])
-        print(f"{planner:8s} {label:22s} cost {res.cost:.2f} checks {res.state_checks} time {res.time_s:.2f} s")
+        print(
+            f"{planner:8s} {label:22s} cost {res.cost:.2f} checks {res.state_checks} time {res.time_s:.2f} s"
+        )
 fig.tight_layout()
 os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
 fig.savefig(args.out, dpi=110)

@@ -113,8 +113,10 @@ class LearnedHeuristic(Heuristic):
     def array_form(self, domain, problem, graph, *, direction="forward"):
         """A field over every node of ``graph``: one batched evaluation per problem, cached on it."""
         nodes = len(graph.indptr) - 1
-        if direction != "forward" or self.precompute is False or (
-            self.precompute is None and nodes > self.field_limit
+        if (
+            direction != "forward"
+            or self.precompute is False
+            or (self.precompute is None and nodes > self.field_limit)
         ):
             return None  # per-expansion batches in the Python engine
         from learnheur.search.compiled import TABLE, ArrayHeuristic

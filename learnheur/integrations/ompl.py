@@ -165,7 +165,12 @@ def _dijkstra8(blocked: np.ndarray, source: tuple[int, int]) -> np.ndarray:
     dist[s] = 0.0
     r2 = math.sqrt(2.0)
     straight = (-stride, stride, -1, 1)
-    diagonal = ((-stride - 1, -stride, -1), (-stride + 1, -stride, 1), (stride - 1, stride, -1), (stride + 1, stride, 1))
+    diagonal = (
+        (-stride - 1, -stride, -1),
+        (-stride + 1, -stride, 1),
+        (stride - 1, stride, -1),
+        (stride + 1, stride, 1),
+    )
     heap = [(0.0, s)]
     pop, push = heapq.heappop, heapq.heappush
     while heap:
@@ -272,7 +277,9 @@ class GridCostToGo:
             "offset": offset,
             "median_ratio": float(np.median(ratio)),
             "overestimated_fraction": float(np.mean(scale * raw - offset > lower + 1e-9)),
-            "mean_fraction_of_reference": float(np.mean(np.maximum(scale * raw - offset, 0.0) / np.maximum(lower, 1e-9))),
+            "mean_fraction_of_reference": float(
+                np.mean(np.maximum(scale * raw - offset, 0.0) / np.maximum(lower, 1e-9))
+            ),
         }
         return cls(heuristic, scale, offset, float(np.median(ratio)), eps, info)
 
@@ -393,7 +400,12 @@ class OMPLWorld:
     """
 
     def __init__(
-        self, problem: Problem, *, resolution: float = 0.1, goal_tolerance: float = 0.5, clearance: float = 0.05
+        self,
+        problem: Problem,
+        *,
+        resolution: float = 0.1,
+        goal_tolerance: float = 0.5,
+        clearance: float = 0.05,
     ):
         if not (0.0 < clearance < 0.5):
             raise ValueError(f"clearance must be in (0, 0.5) cells, got {clearance!r}")
@@ -553,15 +565,22 @@ def plan_with_ompl(
             raise TypeError(f"heuristic must be None, 'cpp', 'oracle' or a GridCostToGo, got {heuristic!r}")
         world.set_objective(
             CostToGoObjective(
-                world.si, world.goal, goal_tolerance, lower, estimate, eps=eps,
-                inadmissible=inadmissible, record=record,
+                world.si,
+                world.goal,
+                goal_tolerance,
+                lower,
+                estimate,
+                eps=eps,
+                inadmissible=inadmissible,
+                record=record,
             )
         )
     else:
         world.set_objective(ob.PathLengthOptimizationObjective(world.si))
     field_time = _now() - t0
-    p = make_planner(planner, world.si, samples=samples, prune=prune and not inadmissible,
-                     first_solution=first_solution)
+    p = make_planner(
+        planner, world.si, samples=samples, prune=prune and not inadmissible, first_solution=first_solution
+    )
     world.set_planner(p)
     obj = world.objective
     stop = ob.PlannerTerminationCondition(

@@ -180,7 +180,9 @@ class DoubleIntegrator(Domain):
         self._table = min_time_table(vm, am, reach)
         self._big = reach + vm * (vm + 1)
         if not np.all(np.isfinite(self._table[:, self._big - reach : self._big + reach + 1])):
-            raise AssertionError("internal: the 1-D minimum-time table has holes inside the map")  # pragma: no cover
+            raise AssertionError(
+                "internal: the 1-D minimum-time table has holes inside the map"
+            )  # pragma: no cover
         self._tlist = self._table.tolist()  # nested lists: the fastest lookup pure Python has
 
     # ------------------------------------------------------------------ problems
@@ -205,7 +207,9 @@ class DoubleIntegrator(Domain):
             raise ValueError(f"occupancy must be a 2-D bool array (True = blocked), got shape {occ.shape}")
         occ = occ.astype(bool)
         if occ.shape != self.size:
-            raise ValueError(f"occupancy is {occ.shape[0]}x{occ.shape[1]} but this domain is {self.size[0]}x{self.size[1]}")
+            raise ValueError(
+                f"occupancy is {occ.shape[0]}x{occ.shape[1]} but this domain is {self.size[0]}x{self.size[1]}"
+            )
         p = Problem(_as_state(start, "start"), _as_state(goal, "goal"), {"occupancy": occ})
         self.validate_state(p, p.start, role="start")
         self.validate_state(p, p.goal, role="goal")
@@ -277,7 +281,10 @@ class DoubleIntegrator(Domain):
         pr, pc = r - vr, c - vc
         h, w = self.size
         vm, nv = self.max_speed, self._nv
-        if not (0 <= pr < h and 0 <= pc < w) or not self._motion_ok(problem)[pr][pc][(vr + vm) * nv + vc + vm]:
+        if (
+            not (0 <= pr < h and 0 <= pc < w)
+            or not self._motion_ok(problem)[pr][pc][(vr + vm) * nv + vc + vm]
+        ):
             return []
         out = []
         for (ar, ac), cost in zip(self._accels, self._action_cost):
@@ -313,7 +320,9 @@ class DoubleIntegrator(Domain):
 
     def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
         if not (
-            isinstance(state, tuple) and len(state) == 4 and all(isinstance(v, (int, np.integer)) for v in state)
+            isinstance(state, tuple)
+            and len(state) == 4
+            and all(isinstance(v, (int, np.integer)) for v in state)
         ):
             raise ValueError(f"{role} must be a (row, col, v_row, v_col) tuple of ints, got {state!r}")
         occ = problem.context["occupancy"]
@@ -446,7 +455,9 @@ class DoubleIntegrator(Domain):
             "shape": [5, *self.size],
         }
 
-    def encode_arrays(self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray) -> np.ndarray:
+    def encode_arrays(
+        self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray
+    ) -> np.ndarray:
         """``(n, 5, H, W)`` float32: obstacles, one-hot position, one-hot goal, and the velocity as two
         constant planes scaled to ``[-1, 1]`` (a convolution sees them wherever it looks)."""
         occ = np.asarray(context["occupancy"])
@@ -508,6 +519,7 @@ def _as_state(state: Any, role: str) -> State:
         if any(int(v) != v for v in state) or len(vals) not in (2, 4):
             raise ValueError
     except (TypeError, ValueError):
-        raise ValueError(f"{role} must be (row, col) or (row, col, v_row, v_col) ints, got {state!r}") from None
+        raise ValueError(
+            f"{role} must be (row, col) or (row, col, v_row, v_col) ints, got {state!r}"
+        ) from None
     return tuple(vals + [0, 0]) if len(vals) == 2 else tuple(vals)  # type: ignore[return-value]
-
