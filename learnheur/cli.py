@@ -159,9 +159,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--data-test", help="test dataset folder; default: hold out --test-fraction of the scenarios"
     )
-    p.add_argument("--model", default="paper-cnn")
+    p.add_argument("--model", default="paper-cnn", help="paper-cnn (per state) or field-cnn (map-shaped)")
     p.add_argument("--steps", type=int, default=4096)
-    p.add_argument("--batch-size", type=int, default=1024)
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        help="samples per step (default 1024); field-cnn: problems (default 32)",
+    )
+    p.add_argument(
+        "--param",
+        default="factor",
+        choices=["factor", "ratio", "absolute"],
+        help="field-cnn output parametrisation",
+    )
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument(
         "--loss-a", type=float, default=-2.5, help="asymmetry of the loss (a < 0 punishes over-estimates)"
@@ -236,11 +247,14 @@ def _eps_list(text: str) -> list[float]:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from learnheur.models.training import TrainConfig, train
+    from learnheur.models.zoo import MODEL_KINDS
 
+    batch = args.batch_size or (32 if MODEL_KINDS.get(args.model) == "field" else 1024)
     config = TrainConfig(
         model=args.model,
         steps=args.steps,
-        batch_size=args.batch_size,
+        batch_size=batch,
+        param=args.param,
         lr=args.lr,
         loss_a=args.loss_a,
         seed=args.seed,

@@ -208,6 +208,26 @@ class Domain(ABC):
         """Name, version and shape of :meth:`encode`'s output; checkpoints record and check it."""
         raise NotImplementedError(f"{type(self).__name__} does not define an encoder")
 
+    # ------------------------------------------------------------------ map-shaped models (optional)
+    def field_encoder_info(self) -> dict[str, Any]:
+        """Name, version, ``channels`` and ``values_per_cell`` of :meth:`encode_fields` (no map size:
+        map-shaped models run on any size). Checkpoints of map-shaped models record and check it."""
+        raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")
+
+    def encode_fields(self, context: Mapping[str, np.ndarray], goal: np.ndarray) -> np.ndarray:
+        """Inputs of a map-shaped model, ``(n, C, H, W)`` float32: one image per row of
+        ``context[name]`` (``(n, ...)``) and ``goal`` (``(n, state_dim)``)."""
+        raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")
+
+    def lower_bound_fields(self, context: Mapping[str, np.ndarray], goal: np.ndarray) -> np.ndarray:
+        """``h_adm`` to each row's goal from every state slot of the field, ``(n, V, H, W)`` float32
+        (any value where no state exists: it is never read)."""
+        raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")
+
+    def field_index(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(slot, row, col)`` of each row of a state array in a ``(V, H, W)`` field."""
+        raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")
+
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
         return f"{type(self).__name__}({args})"

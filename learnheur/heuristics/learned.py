@@ -21,6 +21,10 @@ __all__ = ["LearnedHeuristic", "OracleHeuristic"]
 class LearnedHeuristic(Heuristic):
     """The cost-to-go a trained model predicts (no guarantee: wrap it in ``BoundedHeuristic``).
 
+    A per-state model (``paper-cnn``) is evaluated on batches of states; a map-shaped model
+    (``field-cnn``) once per context and goal, its field then read by lookup (``precompute`` does not
+    apply to it: the field is always whole).
+
     Parameters
     ----------
     checkpoint
@@ -57,6 +61,8 @@ class LearnedHeuristic(Heuristic):
         self.model, self.metadata = load_model(checkpoint, device=device)
         self.device = next(self.model.parameters()).device
         self.scale = float(self.metadata["target"]["scale"])
+        #: "state" (one forward pass per batch of states) or "field" (one per context and goal).
+        self.kind = self.metadata["model"].get("kind", "state")
         self.precompute = precompute
         self.field_limit = int(field_limit)
         self.batch_size = int(batch_size)
@@ -65,17 +71,47 @@ class LearnedHeuristic(Heuristic):
         self._token = object()  # this heuristic's key in a problem's cache
         self.forward_passes = 0  # batches run, for tests and reports
 
-    def predict(self, domain: Domain, problem: Problem, states: Sequence[State]) -> np.ndarray:
-        """Model values for ``states`` of ``problem``, in batches of ``batch_size``."""
+    def field(self, domain: Domain, problem: Problem) -> np.ndarray:
+        """A map-shaped model's ``(V, H, W)`` field for ``problem``'s context and goal.
+
+        One forward pass, cached on the problem per goal: every query to that goal on that map
+        (problems made with ``Problem.with_endpoints`` share the cache) reuses it.
+        """
         import torch
 
-        out = []
-        with torch.no_grad():
-            for i in range(0, len(states), self.batch_size):
-                x = torch.from_numpy(domain.encode(problem, states[i : i + self.batch_size])).to(self.device)
-                out.append(self.model(x).double().cpu().numpy() * self.scale)
-                self.forward_passes += 1
-        values = np.concatenate(out) if out else np.zeros(0)
+        key = (self._token, "field", domain.key(problem.goal))
+        values = problem.cache.get(key)
+        if values is None:
+            ctx = {k: np.asarray(v)[None] for k, v in problem.context.items()}
+            goal = domain.states_to_array([problem.goal])
+            x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
+            h = torch.from_numpy(np.ascontiguousarray(domain.lower_bound_fields(ctx, goal), dtype=np.float32))
+            with torch.no_grad():
+                values = self.model(x.to(self.device), h.to(self.device))[0].double().cpu().numpy()
+            self.forward_passes += 1
+            problem.cache[key] = values
+        return values
+
+    def predict(self, domain: Domain, problem: Problem, states: Sequence[State]) -> np.ndarray:
+        """Model values for ``states`` of ``problem``: batches of ``batch_size`` states, or a lookup
+        in the field of a map-shaped model."""
+        if self.kind == "field":
+            if len(states) == 0:
+                return np.zeros(0)
+            slot, r, c = domain.field_index(domain.states_to_array(states))
+            values = self.field(domain, problem)[slot, r, c]
+        else:
+            import torch
+
+            out = []
+            with torch.no_grad():
+                for i in range(0, len(states), self.batch_size):
+                    x = torch.from_numpy(domain.encode(problem, states[i : i + self.batch_size])).to(
+                        self.device
+                    )
+                    out.append(self.model(x).double().cpu().numpy() * self.scale)
+                    self.forward_passes += 1
+            values = np.concatenate(out) if out else np.zeros(0)
         bad = ~np.isfinite(values)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
@@ -116,17 +152,17 @@ class LearnedHeuristic(Heuristic):
         if (
             direction != "forward"
             or self.precompute is False
-            or (self.precompute is None and nodes > self.field_limit)
+            or (self.precompute is None and nodes > self.field_limit and self.kind != "field")
         ):
             return None  # per-expansion batches in the Python engine
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
         self._check(domain)
-        field = problem.cache.get((self._token, "field", id(graph)))
+        field = problem.cache.get((self._token, "table", id(graph)))
         if field is None:
             states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
             field = self.predict(domain, problem, states)
-            problem.cache[(self._token, "field", id(graph))] = field
+            problem.cache[(self._token, "table", id(graph))] = field
         return ArrayHeuristic(TABLE, table=field)
 
 

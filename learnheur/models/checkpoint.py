@@ -68,8 +68,9 @@ def check_compatible(metadata: dict[str, Any], domain: Domain, *, where: str = "
     diffs = []
     if metadata["domain"]["id"] != domain.id:
         diffs.append(f"domain {metadata['domain']['id']!r} vs {domain.id!r}")
+    field = metadata.get("encoder_kind") == "field"
     try:
-        enc = domain.encoder_info()
+        enc = domain.field_encoder_info() if field else domain.encoder_info()
     except NotImplementedError:
         raise CheckpointError(
             f"{where}: domain {domain.id!r} has no encoder, so no learned model can serve it"
@@ -85,9 +86,10 @@ def check_compatible(metadata: dict[str, Any], domain: Domain, *, where: str = "
         )
 
 
-def base_metadata(domain: Domain) -> dict[str, Any]:
+def base_metadata(domain: Domain, *, kind: str = "state") -> dict[str, Any]:
     return {
         "learnheur_version": learnheur.__version__,
         "domain": {"id": domain.id, "params": domain.params()},
-        "encoder": domain.encoder_info(),
+        "encoder_kind": kind,
+        "encoder": domain.field_encoder_info() if kind == "field" else domain.encoder_info(),
     }

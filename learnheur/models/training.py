@@ -32,7 +32,7 @@ from learnheur.data.dataset import Dataset, load_dataset
 from learnheur.domain import Domain
 from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
 from learnheur.models.losses import asymmetric_loss
-from learnheur.models.zoo import build_model
+from learnheur.models.zoo import MODEL_KINDS, build_model
 from learnheur.registry import make
 
 __all__ = ["TrainConfig", "best_constant", "load_model", "resolve_device", "train"]
@@ -56,6 +56,9 @@ class TrainConfig:
     checkpoint_every: int = 256
     #: Drop upper-bound (OPEN) labels and train on exact ones only.
     exact_only: bool = False
+    #: Map-shaped models only: output parametrisation, ``factor``, ``ratio`` or ``absolute``
+    #: (:mod:`learnheur.models.field`). For them ``batch_size`` counts problems (images), not samples.
+    param: str = "factor"
 
     def validate(self) -> None:
         for name in ("steps", "batch_size", "eval_every", "eval_samples", "checkpoint_every"):
@@ -65,6 +68,10 @@ class TrainConfig:
             raise ValueError(f"lr must be > 0, got {self.lr}")
         if not 0 <= self.test_fraction < 1:
             raise ValueError(f"test_fraction must be in [0, 1), got {self.test_fraction}")
+        from learnheur.models.field import PARAMS
+
+        if self.param not in PARAMS:
+            raise ValueError(f"param must be one of {', '.join(PARAMS)}, got {self.param!r}")
 
 
 def resolve_device(device: str) -> torch.device:
@@ -96,24 +103,115 @@ def best_constant(y: np.ndarray, a: float) -> float:
     return 0.5 * (lo + hi)
 
 
-class _Encoded:
-    """Turns sample rows of a dataset into network inputs, through the domain's encoder."""
+class _StateTask:
+    """Per-state models: each sample row is one input (the domain's encoder) and one target."""
+
+    kind = "state"
 
     def __init__(self, domain: Domain, data: Dataset, exact_only: bool):
         self.domain = domain
         self.data = data
         rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))
         self.rows = rows
-        self.y = data.cost_to_go[rows].astype(np.float32)
+        self.y = data.cost_to_go[rows].astype(np.float32)  # every label, for the best constant
+        self.scale = float(max(np.mean(self.y), 1e-6)) if len(self.y) else 1.0
 
     def __len__(self) -> int:
         return len(self.rows)
+
+    @staticmethod
+    def input_shape(domain: Domain) -> tuple[int, ...]:
+        return tuple(domain.encoder_info()["shape"])
 
     def inputs(self, idx: np.ndarray) -> np.ndarray:
         r = self.rows[idx]
         sp = self.data.sample_problem[r]
         ctx = {k: v[sp] for k, v in self.data.context.items()}
         return self.domain.encode_arrays(ctx, self.data.goal[sp], self.data.state[r])
+
+    def target_metadata(self, scale: float) -> dict[str, Any]:
+        return {"transform": "divide", "scale": scale}
+
+    def draw(self, rng: np.random.Generator, batch_size: int) -> np.ndarray:
+        return rng.integers(0, len(self), batch_size)
+
+    def loss(self, model, idx, scale, a, dev, memory_format) -> torch.Tensor:
+        xb = torch.from_numpy(self.inputs(idx)).to(dev, memory_format=memory_format)
+        yb = torch.from_numpy(self.y[idx] / scale).to(dev)
+        return asymmetric_loss(model(xb), yb, a)
+
+    def test_set(self, seed: int, limit: int):
+        pick = np.sort(np.random.default_rng([seed, 104729]).permutation(len(self))[:limit])
+        return torch.from_numpy(self.inputs(pick)), torch.from_numpy(self.y[pick])
+
+    def predict(self, model, test, scale, dev, memory_format) -> tuple[torch.Tensor, torch.Tensor]:
+        x, y = test
+        preds = []
+        for i in range(0, len(x), 2048):
+            preds.append(model(x[i : i + 2048].to(dev, memory_format=memory_format)).float().cpu() * scale)
+        return torch.cat(preds), y
+
+
+class _FieldTask:
+    """Map-shaped models: each problem is one input image, its labelled states a masked target image."""
+
+    kind = "field"
+
+    def __init__(self, domain: Domain, data: Dataset, exact_only: bool):
+        self.domain = domain
+        ctx = {k: np.asarray(v) for k, v in data.context.items()}
+        goal = np.asarray(data.goal)
+        self.x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
+        self.h_adm = torch.from_numpy(
+            np.ascontiguousarray(domain.lower_bound_fields(ctx, goal), dtype=np.float32)
+        )
+        y = np.zeros(self.h_adm.shape, dtype=np.float32)
+        mask = np.zeros(self.h_adm.shape, dtype=bool)
+        rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))
+        slot, r, c = domain.field_index(data.state[rows])
+        p = data.sample_problem[rows]
+        y[p, slot, r, c] = data.cost_to_go[rows]
+        mask[p, slot, r, c] = True
+        self.target = torch.from_numpy(y)
+        self.mask = torch.from_numpy(mask)
+        self.y = y[mask]  # every label, for the best constant
+        self.scale = float(max(np.mean(self.y), 1e-6)) if len(self.y) else 1.0
+        self.problems = len(goal)
+
+    def __len__(self) -> int:
+        return int(self.mask.sum())
+
+    @staticmethod
+    def input_shape(domain: Domain) -> tuple[int, ...]:
+        info = domain.field_encoder_info()
+        return (len(info["channels"]), int(info["values_per_cell"]))
+
+    def target_metadata(self, scale: float) -> dict[str, Any]:
+        return {"transform": "none", "scale": 1.0, "label_scale": scale}
+
+    def draw(self, rng: np.random.Generator, batch_size: int) -> np.ndarray:
+        return rng.integers(0, self.problems, batch_size)
+
+    def loss(self, model, idx, scale, a, dev, memory_format) -> torch.Tensor:
+        t = torch.from_numpy(idx)
+        pred = model(self.x[t].to(dev, memory_format=memory_format), self.h_adm[t].to(dev))
+        m = self.mask[t].to(dev)
+        return asymmetric_loss(pred[m] / scale, self.target[t].to(dev)[m] / scale, a)
+
+    def test_set(self, seed: int, limit: int):
+        return None
+
+    def predict(self, model, test, scale, dev, memory_format) -> tuple[torch.Tensor, torch.Tensor]:
+        preds, ys = [], []
+        for i in range(0, self.problems, 64):
+            sl = slice(i, i + 64)
+            pred = (
+                model(self.x[sl].to(dev, memory_format=memory_format), self.h_adm[sl].to(dev)).float().cpu()
+            )
+            m = self.mask[sl]
+            preds.append(pred[m])
+            ys.append(self.target[sl][m])
+        return torch.cat(preds), torch.cat(ys)
 
 
 def _split(data: Dataset, fraction: float, seed: int) -> tuple[Dataset, Dataset | None]:
@@ -173,18 +271,27 @@ def train(
             raise ValueError(f"{data_test} holds data of another domain than {data}")
     else:
         train_data, test_data = _split(full, config.test_fraction, config.seed)
-    tr = _Encoded(domain, train_data, config.exact_only)
-    te = _Encoded(domain, test_data, config.exact_only) if test_data is not None else None
+    if config.model not in MODEL_KINDS:
+        raise ValueError(f"unknown model {config.model!r}; choose one of {', '.join(MODEL_KINDS)}")
+    kind = MODEL_KINDS[config.model]
+    task_cls = _FieldTask if kind == "field" else _StateTask
+    try:
+        input_shape = task_cls.input_shape(domain)
+    except NotImplementedError:
+        what = "a field encoder (map-shaped models)" if kind == "field" else "an encoder"
+        raise ValueError(f"{config.model} needs {what}, and domain {domain.id!r} has none") from None
+    tr = task_cls(domain, train_data, config.exact_only)
+    te = task_cls(domain, test_data, config.exact_only) if test_data is not None else None
     if len(tr) == 0:
         raise ValueError(f"{data}: no training samples")
-    input_shape = tuple(domain.encoder_info()["shape"])
 
-    scale = float(max(np.mean(tr.y), 1e-6))  # targets are learned as cost / scale
+    scale = tr.scale  # targets are learned as cost / scale
+    model_params = {"param": config.param, "scale": scale} if kind == "field" else {}
     metadata = {
-        **base_metadata(domain),
+        **base_metadata(domain, kind=kind),
         "input_shape": list(input_shape),
-        "model": {"name": config.model, "params": {}},
-        "target": {"transform": "divide", "scale": scale},
+        "model": {"name": config.model, "kind": kind, "params": model_params},
+        "target": tr.target_metadata(scale),
         "training": dataclasses.asdict(config),
         "dataset": _dataset_ident(full),
         "dataset_test": _dataset_ident(test_data) if data_test is not None else None,
@@ -195,8 +302,9 @@ def train(
     }
 
     torch.manual_seed(config.seed)
-    model = build_model(config.model, input_shape)
-    channels_last = dev.type == "cpu" and len(input_shape) == 3  # ~1.8x faster convolutions on CPU
+    model = build_model(config.model, input_shape, **model_params)
+    # ~1.8x faster convolutions on CPU for the paper's CNN (measured); map-shaped inputs are images too
+    channels_last = dev.type == "cpu" and (len(input_shape) == 3 or kind == "field")
     memory_format = torch.channels_last if channels_last else torch.contiguous_format
     model = model.to(dev, memory_format=memory_format)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
@@ -208,8 +316,10 @@ def train(
     if ckpt_path.exists():
         ckpt = load_checkpoint(ckpt_path)
         old = ckpt["metadata"]
+        # Options added after a run began take their defaults: such a run resumes unchanged.
+        old_training = {**dataclasses.asdict(TrainConfig()), **old["training"]}
         if (
-            old["training"] != metadata["training"]
+            old_training != metadata["training"]
             or old["dataset"] != metadata["dataset"]
             or old["dataset_test"] != metadata["dataset_test"]
         ):
@@ -222,28 +332,22 @@ def train(
         rows = list(ckpt["curves"])
         elapsed_before = float(ckpt["seconds"])
 
-    # A fixed subset of held-out samples, encoded once.
+    # A fixed subset of held-out samples, encoded once (map-shaped models: every held-out problem).
+    const = best_constant(tr.y, config.loss_a)
+    const_test_loss = None
+    test = None
     if te is not None and len(te):
-        pick = np.random.default_rng([config.seed, 104729]).permutation(len(te))[: config.eval_samples]
-        x_test = torch.from_numpy(te.inputs(np.sort(pick)))
-        y_test = torch.from_numpy(te.y[np.sort(pick)])
-        const = best_constant(tr.y, config.loss_a)
-        const_test_loss = float(asymmetric_loss(torch.full_like(y_test, const), y_test, config.loss_a))
-    else:
-        x_test = y_test = None
-        const, const_test_loss = best_constant(tr.y, config.loss_a), None
+        test = te.test_set(config.seed, config.eval_samples)
+        y_all = test[1] if test is not None else torch.from_numpy(te.y)
+        const_test_loss = float(asymmetric_loss(torch.full_like(y_all, const), y_all, config.loss_a))
 
     def evaluate_test() -> dict[str, float]:
-        if x_test is None:
+        if te is None or not len(te):
             return {}
         model.eval()
-        preds = []
         with torch.no_grad():
-            for i in range(0, len(x_test), 2048):
-                xb = x_test[i : i + 2048].to(dev, memory_format=memory_format)
-                preds.append(model(xb).float().cpu() * scale)
+            pred, y_test = te.predict(model, test, scale, dev, memory_format)
         model.train()
-        pred = torch.cat(preds)
         if not torch.isfinite(pred).all():
             raise FloatingPointError("the model produced NaN or infinite values on the test set; lower --lr")
         return {
@@ -281,11 +385,9 @@ def train(
         bar.update(start_step)
         try:
             while step < config.steps:
-                idx = np.random.default_rng([config.seed, step]).integers(0, len(tr), config.batch_size)
-                xb = torch.from_numpy(tr.inputs(idx)).to(dev, memory_format=memory_format)
-                yb = torch.from_numpy(tr.y[idx] / scale).to(dev)
+                idx = tr.draw(np.random.default_rng([config.seed, step]), config.batch_size)
                 opt.zero_grad(set_to_none=True)
-                loss = asymmetric_loss(model(xb), yb, config.loss_a)
+                loss = tr.loss(model, idx, scale, config.loss_a, dev, memory_format)
                 if not torch.isfinite(loss):
                     raise FloatingPointError(f"training loss became {loss.item()} at step {step}; lower --lr")
                 loss.backward()

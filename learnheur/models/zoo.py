@@ -7,14 +7,22 @@ from typing import Any
 
 from torch import nn
 
+from learnheur.models.field import FieldCNN
 from learnheur.models.networks import PaperCNN
 
-__all__ = ["MODELS", "build_model"]
+__all__ = ["MODELS", "MODEL_KINDS", "build_model"]
 
-#: name -> builder taking the encoder's per-state input shape and the model's own parameters.
+#: name -> builder taking the encoder's input shape and the model's own parameters. Per-state models
+#: get the per-state input shape ``(C, H, W)``; map-shaped ("field") models get
+#: ``(C, values_per_cell)`` (they take any map size).
 MODELS: dict[str, Callable[..., nn.Module]] = {
     "paper-cnn": lambda input_shape, **params: PaperCNN(in_channels=int(input_shape[0]), **params),
+    "field-cnn": lambda input_shape, **params: FieldCNN(
+        in_channels=int(input_shape[0]), values_per_cell=int(input_shape[1]), **params
+    ),
 }
+#: ``"state"``: one value per encoded state; ``"field"``: one forward pass per (context, goal).
+MODEL_KINDS: dict[str, str] = {"paper-cnn": "state", "field-cnn": "field"}
 
 
 def build_model(name: str, input_shape: tuple[int, ...], **params: Any) -> nn.Module:

@@ -21,6 +21,9 @@ _FOUR = ((-1, 0), (1, 0), (0, -1), (0, 1))
 _DIAG = ((-1, -1), (-1, 1), (1, -1), (1, 1))
 ENCODER_NAME = "grid-obstacle-current-goal"
 ENCODER_VERSION = 1
+FIELD_ENCODER_NAME = "grid-obstacle-goal-hadm"
+FIELD_ENCODER_VERSION = 1
+FIELD_SCALE = 32.0
 
 
 class GridWorld(Domain):
@@ -355,6 +358,39 @@ class GridWorld(Domain):
         x[rows, 1, st[:, 0], st[:, 1]] = 1.0
         x[rows, 2, gl[:, 0], gl[:, 1]] = 1.0
         return x
+
+    def field_encoder_info(self) -> dict[str, Any]:
+        return {
+            "name": FIELD_ENCODER_NAME,
+            "version": FIELD_ENCODER_VERSION,
+            "channels": ["obstacle", "goal", f"h_adm / {FIELD_SCALE:g}"],
+            "values_per_cell": 1,
+            "connectivity": self.connectivity,
+        }
+
+    def lower_bound_fields(self, context, goal) -> np.ndarray:
+        """``h_adm`` from every cell to each row's goal, ``(n, 1, H, W)``."""
+        occ = np.asarray(context["occupancy"])
+        n, h, w = occ.shape
+        gl = np.asarray(goal, dtype=np.float64).reshape(n, 2)
+        dr = np.abs(np.arange(h)[None, :, None] - gl[:, 0, None, None])
+        dc = np.abs(np.arange(w)[None, None, :] - gl[:, 1, None, None])
+        return (dr + dc + self._k * np.minimum(dr, dc)).astype(np.float32)[:, None]
+
+    def encode_fields(self, context, goal) -> np.ndarray:
+        """``(n, 3, H, W)``: obstacles, a one-hot of the goal, and ``h_adm`` to the goal / 32."""
+        occ = np.asarray(context["occupancy"])
+        n = occ.shape[0]
+        gl = np.asarray(goal, dtype=np.int64).reshape(n, 2)
+        x = np.zeros((n, 3) + occ.shape[1:], dtype=np.float32)
+        x[:, 0] = occ
+        x[np.arange(n), 1, gl[:, 0], gl[:, 1]] = 1.0
+        x[:, 2] = self.lower_bound_fields(context, goal)[:, 0] / FIELD_SCALE
+        return x
+
+    def field_index(self, states: np.ndarray):
+        st = np.asarray(states, dtype=np.int64).reshape(-1, 2)
+        return np.zeros(len(st), dtype=np.int64), st[:, 0], st[:, 1]
 
     def enumerate_states(self, problem: Problem) -> list[Cell]:
         return [(int(r), int(c)) for r, c in np.argwhere(~problem.context["occupancy"])]

@@ -1,0 +1,150 @@
+"""Map-shaped models: one forward pass per (map, goal), masked training, any map size."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+import learnheur  # noqa: E402
+from learnheur.data import generate, load_dataset  # noqa: E402
+from learnheur.experiments.evaluate import evaluate  # noqa: E402
+from learnheur.explore import BackwardPHS  # noqa: E402
+from learnheur.heuristics import BoundedHeuristic  # noqa: E402
+from learnheur.heuristics.learned import LearnedHeuristic  # noqa: E402
+from learnheur.models import CheckpointError, TrainConfig, train  # noqa: E402
+from learnheur.models.field import FieldCNN  # noqa: E402
+from learnheur.models.training import _FieldTask  # noqa: E402
+
+TINY = dict(model="field-cnn", steps=6, batch_size=4, eval_every=3, checkpoint_every=2)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fdata") / "phs"
+    generate(
+        learnheur.make("GridWorld-v0"),
+        BackwardPHS(2.0),
+        scenarios=12,
+        seed=3,
+        out=out,
+        workers=1,
+        progress=False,
+    )
+    return out
+
+
+@pytest.fixture(scope="module")
+def run(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("frun") / "field"
+    train(dataset, out, TrainConfig(**TINY), progress=False)
+    return out
+
+
+@pytest.mark.parametrize("param", ["factor", "ratio", "absolute"])
+def test_field_cnn_is_fully_convolutional(param):
+    net = FieldCNN(3, 1, width=8, param=param)
+    for h, w in ((30, 30), (17, 23)):
+        x = torch.rand(2, 3, h, w)
+        hadm = torch.rand(2, 1, h, w) * 10
+        out = net(x, hadm)
+        assert out.shape == (2, 1, h, w)
+        if param == "factor":
+            assert torch.all(out >= hadm - 1e-6)  # a correction factor >= 1 on h_adm
+
+
+def test_field_targets_are_the_labels_of_each_problem(dataset):
+    grid = learnheur.make("GridWorld-v0")
+    data = load_dataset(dataset)
+    task = _FieldTask(grid, data, exact_only=False)
+    assert task.target.shape == (data.num_problems, 1, 30, 30)
+    assert int(task.mask.sum()) == len(data)
+    for i in (0, len(data) // 2, len(data) - 1):
+        p = int(data.sample_problem[i])
+        r, c = (int(v) for v in data.state[i])
+        assert task.target[p, 0, r, c] == pytest.approx(data.cost_to_go[i])
+    # the encoder: obstacles, the goal, h_adm / 32
+    g = data.goal[0]
+    assert task.x[0, 1, g[0], g[1]] == 1 and task.x[0, 1].sum() == 1
+    assert torch.equal(task.x[0, 0].bool(), torch.from_numpy(data.context["occupancy"][0]))
+
+
+def test_training_is_deterministic_and_resumes(dataset, tmp_path):
+    a = train(dataset, tmp_path / "a", TrainConfig(**TINY), progress=False)
+    wa = torch.load(tmp_path / "a" / "model.pt", weights_only=True)["model"]
+
+    def interrupt(step):
+        if step == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(dataset, tmp_path / "b", TrainConfig(**TINY), progress=False, _on_step=interrupt)
+    train(dataset, tmp_path / "b", TrainConfig(**TINY), progress=False)
+    wb = torch.load(tmp_path / "b" / "model.pt", weights_only=True)["model"]
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert a["train_samples"] == len(load_dataset(dataset)) - a["test_samples"]
+
+
+def test_one_forward_pass_per_map_and_goal(run):
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(5))
+    h = LearnedHeuristic(run)
+    assert h.kind == "field"
+    r1 = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0))
+    free = [s for s in grid.enumerate_states(p) if s != p.goal]
+    q = p.with_endpoints(free[0], p.goal)  # another query to the same goal on the same map
+    learnheur.astar(grid, q, heuristic=BoundedHeuristic(h, 2.0), engine="python")
+    assert h.forward_passes == 1
+    base = learnheur.astar(grid, p)
+    assert r1.cost <= 2.0 * base.cost + 1e-9
+
+
+def test_a_field_model_runs_on_another_map_size_but_not_another_domain(run):
+    big = learnheur.make("GridWorld-v0", size=41)
+    p = big.sample_problem(np.random.default_rng(1))
+    h = LearnedHeuristic(run)
+    res = learnheur.astar(big, p, heuristic=BoundedHeuristic(h, 1.5))
+    assert res.found and res.cost <= 1.5 * learnheur.astar(big, p).cost + 1e-9
+    eight = learnheur.make("GridWorld-v0", connectivity=8)
+    with pytest.raises(CheckpointError, match="connectivity"):
+        learnheur.astar(
+            eight, eight.sample_problem(np.random.default_rng(1)), heuristic=BoundedHeuristic(h, 1.5)
+        )
+
+
+def test_evaluate_with_a_field_model(run):
+    grid = learnheur.make("GridWorld-v0")
+    res = evaluate(
+        grid, {"field": LearnedHeuristic(run)}, scenarios=3, seed=77, eps=(1.0, 2.0), progress=False
+    )
+    rows = {(r["heuristic"], r["eps"]): r for r in res["rows"]}
+    assert rows[("field", 1.0)]["expanded_total"] == rows[("h_adm", 1.0)]["expanded_total"]
+    assert rows[("field", 2.0)]["cost_ratio_max"] <= 2.0 + 1e-9
+
+
+def test_cli_trains_a_field_model(dataset, tmp_path):
+    from learnheur.cli import main
+
+    assert (
+        main(
+            [
+                "train",
+                "--data",
+                str(dataset),
+                "--model",
+                "field-cnn",
+                "--steps",
+                "2",
+                "--eval-every",
+                "1",
+                "--quiet",
+                "--out",
+                str(tmp_path / "r"),
+            ]
+        )
+        == 0
+    )
+    meta = torch.load(tmp_path / "r" / "model.pt", weights_only=True)["metadata"]
+    assert meta["model"]["kind"] == "field" and meta["training"]["batch_size"] == 32
+    assert meta["encoder_kind"] == "field"
