@@ -18,6 +18,8 @@ Output parametrisations (``param``), chosen per run and recorded in the checkpoi
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -67,8 +69,11 @@ class FieldCNN(nn.Module):
         self.stem = nn.Conv2d(self.in_channels, width, 3, padding=1)
         self.blocks = nn.Sequential(*(_Block(width, d) for d in dilations))
         self.head = nn.Conv2d(width, self.values_per_cell, 1)
-        nn.init.zeros_(self.head.weight)  # start from h = h_adm * (1 + log 2) (or its analogue)
-        nn.init.zeros_(self.head.bias)
+        # Start near the admissible bound from above (factor 1.1, ratio 1.1, or the mean cost): a start
+        # that over-estimates everywhere drives softplus into its flat region under the asymmetric loss.
+        start = {"factor": 0.1, "ratio": 1.1, "absolute": 1.0}[param]
+        nn.init.zeros_(self.head.weight)
+        nn.init.constant_(self.head.bias, math.log(math.expm1(start)))
 
     def forward(self, x: torch.Tensor, h_adm: torch.Tensor) -> torch.Tensor:
         if x.ndim != 4 or x.shape[1] != self.in_channels:
