@@ -584,7 +584,7 @@ def plan_with_ompl(
     world.set_planner(p)
     obj = world.objective
     stop = ob.PlannerTerminationCondition(
-        lambda: world.error is not None or (isinstance(obj, CostToGoObjective) and obj.error is not None)
+        lambda: world.error is not None or (isinstance(obj, CostToGoObjective) and obj.should_stop())
     )
     ptc = ob.plannerOrTerminationCondition(ob.timedPlannerTerminationCondition(float(time)), stop)
     t1 = _now()

@@ -360,7 +360,6 @@ class DoubleIntegrator(Domain):
         cells, cell_id = self._node_ids(problem)
         ok = self._motion_ok_array(problem)  # (h, w, nvel)
         n = len(cells) * nvel
-        node = np.arange(n)
         r = np.repeat(cells[:, 0], nvel)
         c = np.repeat(cells[:, 1], nvel)
         vel = np.asarray(self._velocities, dtype=np.int64)
@@ -397,7 +396,6 @@ class DoubleIntegrator(Domain):
         costs = np.stack(cost, axis=1)[valid_m].astype(np.float64)
         coords = np.stack([r, c, vr, vc], axis=1).astype(np.float64)
         vel_index = {v: i for i, v in enumerate(self._velocities)}
-        del node
 
         def node_of(state) -> int:
             rr, cc, a, b = state
