@@ -11,7 +11,7 @@ from oracles import shared_file
 import learnheur
 from learnheur.explore import BackwardDijkstra, BackwardPHS, OptimalPath
 from learnheur.heuristics import BoundedHeuristic, FunctionHeuristic, ZeroHeuristic
-from learnheur.search import compiled
+from learnheur.search import best_first, compiled
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
 
@@ -132,7 +132,53 @@ def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypat
         return real(*args[:-1], 8 if len(caps) == 1 else args[-1])
 
     monkeypatch.setattr(compiled, "_loop", spy)
-    a = learnheur.astar(grid, q, engine="compiled")
+    # Weight 1.5 keeps the bucket queue out (it serves weight 1 only): this exercises the heap loop.
+    a = best_first(grid, q, weight=1.5, engine="compiled")
     monkeypatch.setattr(compiled, "_loop", real)
-    same(a, learnheur.astar(grid, q, engine="python"))
+    same(a, best_first(grid, q, weight=1.5, engine="python"))
     assert len(caps) == 2
+
+
+def _random_int_graph(rng, n, zero_costs):
+    """A random directed graph with whole-number costs and integer 2-D coordinates."""
+    deg = rng.integers(0, 5, n)
+    indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
+    indices = rng.integers(0, n, indptr[-1]).astype(np.int64)
+    costs = rng.integers(0 if zero_costs else 1, 4, indptr[-1]).astype(np.float64)
+    coords = rng.integers(0, 4, (n, 2)).astype(np.float64)
+    return compiled.ArrayGraph(indptr, indices, costs, coords, node_of=None, state_of=None)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(1, 40),
+    zero_costs=st.booleans(),
+    manhattan=st.booleans(),
+    prolong=st.sampled_from([1.0, 2.0, 4.25, float("inf")]),
+)
+def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
+    # Random graphs make Manhattan inconsistent (and zero costs make it worse): the bucket loop must
+    # then hand over to the heap loop; where it finishes itself, every array must be the heap loop's.
+    rng = np.random.default_rng(seed)
+    graph = _random_int_graph(rng, n, zero_costs)
+    root, target = (int(x) for x in rng.integers(0, n, 2))
+    tx, ty = (float(x) for x in rng.integers(0, 4, 2))
+    h = compiled.ArrayHeuristic(compiled.OCTILE, 0.0, (tx, ty)) if manhattan else compiled.ArrayHeuristic(compiled.ZERO)
+    kw = dict(weight=1.0, prolong=prolong, max_expansions=None, reopen=True, rel_tol=0.0)
+    fast = compiled.run(graph, h, root, target, **kw)
+    ref = compiled._loop(
+        graph.indptr, graph.indices, graph.costs, graph.coords, h.kind, 0.0, tx, ty, np.zeros(1),
+        root, target, 1.0, prolong, np.inf, True, 0.0, len(graph.indices) + n + 1,
+    )
+    for a, b in zip(fast, ref):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_bucket_queue_serves_integer_manhattan_searches(grid, monkeypatch):
+    q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
+    calls = []
+    real = compiled._bucket_loop
+    monkeypatch.setattr(compiled, "_bucket_loop", lambda *a: calls.append(1) or real(*a))
+    same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
+    assert calls, "a 4-connected Manhattan search should take the bucket queue"

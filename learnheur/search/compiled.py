@@ -257,6 +257,201 @@ if _NUMBA:
             closed_at_target,
         )
 
+    @numba.njit(cache=True, nogil=True)
+    def _bucket_sort(head, bucket, eg, nxt, keys):
+        """Order one bucket's list by g descending, then entry id descending (the heap's tie rule)."""
+        m = 0
+        e = head[bucket]
+        while e >= 0:
+            keys[m] = (np.int64(eg[e]) << 31) | e  # g and id in one key: both are < 2**31
+            m += 1
+            e = nxt[e]
+        if m < 2:
+            return
+        part = keys[:m]
+        part.sort()
+        prev = np.int32(-1)
+        for i in range(m):  # ascending keys, linked so the largest ends up at the head
+            e = np.int32(part[i] & 0x7FFFFFFF)
+            nxt[e] = prev
+            prev = e
+        head[bucket] = prev
+
+    @numba.njit(cache=True, nogil=True)
+    def _bucket_loop(indptr, indices, icosts, icoords, hkind, tx, ty, root, target, prolong, limit, cap, fcap):
+        """The same search as ``_loop`` for whole-number costs and a whole-number consistent heuristic
+        (zero or Manhattan on integer coordinates) at weight 1, with a bucket queue (Dial) on f.
+
+        Pop order is ``_loop``'s exactly: f ascending, then g descending, then the later push. A bucket is
+        sorted once when it becomes current; afterwards a push into it has a g at least that of every
+        entry it held (g does not fall along an edge), so it is inserted among the few entries pushed
+        by the same expansion, at its place in the order. Returns status 4 when a child's f falls below the current bucket or a closed node gets
+        cheaper (the heuristic is inconsistent here): the caller then runs ``_loop``, which re-opens.
+        Costs, f values and entry ids must stay below 2**31 (the caller checks); all per-node and
+        per-entry arrays are int32, half the memory traffic of the heap loop.
+        """
+        n = len(indptr) - 1
+        BIG = np.int32(2**31 - 1)
+        gi = np.full(n, BIG, np.int32)
+        parent = np.full(n, -1, np.int32)
+        last_close = np.full(n, -1, np.int32)
+        reach_list = np.empty(n, np.int32)
+        close_list = np.empty(cap, np.int32)
+        eg = np.empty(cap, np.int32)
+        en = np.empty(cap, np.int32)
+        nxt = np.empty(cap, np.int32)
+        keys = np.empty(cap, np.int64)
+        head = np.full(fcap, -1, np.int32)
+        closed_at_target = -1
+        f0 = 0 if hkind == 0 else abs(icoords[root, 0] - tx) + abs(icoords[root, 1] - ty)
+        if f0 >= fcap:
+            return (4, np.zeros(0), parent, last_close >= 0, reach_list[:0], close_list[:0], last_close, 0, 0, 0, -1)
+        eg[0] = 0
+        en[0] = root
+        nxt[0] = -1
+        head[f0] = 0
+        n_entries = 1
+        cur = f0
+        remaining = 1
+        gi[root] = 0
+        reach_list[0] = root
+        n_reached = 1
+        expanded = 0
+        n_events = 0
+        stop_at = np.inf
+        status = 1
+        sorted_cur = -1
+        while remaining > 0:
+            while head[cur] < 0:
+                cur += 1
+            if sorted_cur != cur:
+                _bucket_sort(head, cur, eg, nxt, keys)
+                sorted_cur = cur
+            top = head[cur]
+            head[cur] = nxt[top]
+            remaining -= 1
+            k = en[top]
+            if last_close[k] >= 0:  # closed (this loop never re-opens)
+                continue
+            gk = gi[k]
+            if eg[top] > gk:
+                continue
+            if expanded >= limit:
+                status = 2
+                break
+            if n_events == cap:
+                status = 3
+                break
+            close_list[n_events] = k
+            last_close[k] = n_events
+            n_events += 1
+            expanded += 1
+            if k == target and closed_at_target < 0:
+                closed_at_target = expanded
+                stop_at = prolong * closed_at_target
+            if expanded >= stop_at:
+                break
+            for e in range(indptr[k], indptr[k + 1]):
+                v = indices[e]
+                g2 = gk + icosts[e]
+                old = gi[v]
+                if old != BIG:
+                    if g2 >= old:
+                        continue
+                    if last_close[v] >= 0:
+                        status = 4  # a closed node got cheaper: leave it to _loop, which re-opens
+                        break
+                else:
+                    reach_list[n_reached] = v
+                    n_reached += 1
+                gi[v] = g2
+                parent[v] = k
+                if n_entries == cap:
+                    status = 3
+                    break
+                if hkind == 0:
+                    f = g2
+                else:
+                    f = g2 + abs(icoords[v, 0] - tx) + abs(icoords[v, 1] - ty)
+                if f < cur or f >= fcap:
+                    status = 4
+                    break
+                new = n_entries
+                n_entries += 1
+                eg[new] = g2
+                en[new] = v
+                remaining += 1
+                if f != cur:  # a later bucket: sorted when it becomes current
+                    nxt[new] = head[f]
+                    head[f] = new
+                    continue
+                # The current bucket is sorted; the new entry goes before the first entry with g <= g2
+                # (on equal g the later push wins). Only this expansion's earlier children can have a
+                # larger g, so the walk is at most the node's degree long.
+                prev = np.int32(-1)
+                e2 = head[f]
+                while e2 >= 0 and eg[e2] > g2:
+                    prev = e2
+                    e2 = nxt[e2]
+                nxt[new] = e2
+                if prev < 0:
+                    head[f] = new
+                else:
+                    nxt[prev] = new
+            if status >= 3:
+                break
+        if closed_at_target >= 0 and status < 3:
+            status = 0
+        g = np.full(n, np.inf)
+        for i in range(n_reached):
+            v = reach_list[i]
+            g[v] = float(gi[v])
+        return (
+            status,
+            g,
+            parent,
+            last_close >= 0,
+            reach_list[:n_reached],
+            close_list[:n_events],
+            last_close,
+            expanded,
+            n_entries - 1,
+            0,
+            closed_at_target,
+        )
+
+
+def _bucket_form(graph: ArrayGraph, heuristic: ArrayHeuristic):
+    """``(int32 costs, int32 coordinates, f capacity)`` when the bucket queue can run this search, else None.
+
+    It can when every cost is a non-negative whole number, the heuristic is zero or Manhattan
+    (``OCTILE`` with ``k = 0``) on whole-number coordinates and target, and every f value, g value and
+    entry id fits in 31 bits (then ``h <= 2 * span``, so ``f < fcap``). The graph-side arrays are computed once per graph and cached on it.
+    """
+    if heuristic.kind == OCTILE:
+        if heuristic.k != 0.0 or not all(float(t).is_integer() for t in heuristic.target):
+            return None
+    elif heuristic.kind != ZERO:
+        return None
+    form = graph.__dict__.get("_bucket_form", False)
+    if form is False:
+        form = None
+        c = np.asarray(graph.costs, dtype=np.float64)
+        xy = np.asarray(graph.coords, dtype=np.float64)[:, :2]
+        n = len(graph.indptr) - 1
+        cap = len(graph.indices) + n + 1
+        if n and np.all(c >= 0) and np.all(c == np.round(c)) and np.all(xy == np.round(xy)):
+            span = 2 * int(np.abs(xy).max(initial=0)) + 2
+            fcap = 2 * span + int(c.max(initial=1)) * (n + 1) + 1
+            if fcap < 2**31 - 1 and cap < 2**31 - 1:
+                form = (c.astype(np.int32), np.ascontiguousarray(xy.astype(np.int32)), fcap, span)
+        graph.__dict__["_bucket_form"] = form
+    if form is None:
+        return None
+    if heuristic.kind == OCTILE and max(abs(t) for t in heuristic.target) > form[3] // 2:
+        return None  # a target far off the coordinates could push f past the capacity
+    return form[:3]
+
 
 def run(
     graph: ArrayGraph,
@@ -275,6 +470,26 @@ def run(
     limit = np.inf if max_expansions is None else float(max_expansions)
     # Without re-opening a node is pushed at most once per incoming edge and closed once.
     cap = len(graph.indices) + len(graph.indptr) + 1
+    bucket = _bucket_form(graph, heuristic) if weight == 1.0 else None
+    if bucket is not None:
+        icosts, icoords, fcap = bucket
+        out = _bucket_loop(
+            graph.indptr,
+            graph.indices,
+            icosts,
+            icoords,
+            heuristic.kind,
+            int(heuristic.target[0]) if heuristic.kind != ZERO else 0,
+            int(heuristic.target[1]) if heuristic.kind != ZERO else 0,
+            int(root),
+            int(target),
+            float(prolong) if math.isfinite(prolong) else np.inf,
+            limit,
+            cap,
+            fcap,
+        )
+        if out[0] < 3:
+            return out
     while True:
         out = _loop(
             graph.indptr,
