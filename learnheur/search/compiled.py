@@ -93,6 +93,11 @@ if _NUMBA:
         dy = abs(coords[v, 1] - ty)
         return dx + dy + hk * (dx if dx < dy else dy)
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _before(fa, ga, ia, fb, gb, ib):
+        """Whether entry a comes off OPEN before entry b: smaller f, then larger g, then the later push."""
+        return fa < fb or (fa == fb and (ga > gb or (ga == gb and ia > ib)))
+
     @numba.njit(cache=True, nogil=True, error_model="numpy")
     def _loop(
         indptr,
@@ -115,27 +120,24 @@ if _NUMBA:
     ):
         n = len(indptr) - 1
         g = np.full(n, np.inf)
-        parent = np.full(n, -1, np.int64)
+        parent = np.full(n, -1, np.int32)
         closed = np.zeros(n, np.bool_)
-        last_close = np.full(n, -1, np.int64)
-        reach_list = np.empty(n, np.int64)
-        close_list = np.empty(cap, np.int64)
-        # Entries (f, g) live side by side, nodes apart; the heap orders entry ids. Entry ids grow with
-        # every push, so "pushed later" is "larger id": the tie-break needs no counter of its own.
-        # An entry comes off OPEN before another with smaller f, then larger g, then a later push.
-        # Arrays are sized once (reassigning them inside the loop costs numba dearly); when re-opening
-        # needs more room the loop returns status 3 and the caller runs it again with a larger cap.
-        ent = np.empty((cap, 2))
-        en = np.empty(cap, np.int64)
-        heap = np.empty(cap, np.int64)
+        last_close = np.full(n, -1, np.int32)
+        reach_list = np.empty(n, np.int32)
+        close_list = np.empty(cap, np.int32)
+        # The binary heap holds its keys inline (f, g, push id) next to the node, so a sift reads
+        # neighbouring memory instead of following entry ids. Push ids grow with every push, so "pushed
+        # later" is "larger id": the tie-break needs no counter of its own. Arrays are sized once
+        # (reassigning them inside the loop costs numba dearly); when re-opening needs more room the loop
+        # returns status 3 and the caller runs it again with a larger cap.
+        hp = np.empty((cap, 4))  # one row per heap slot: f, g, push id, node (ids exact in float64)
 
-        n_entries = 1
-        ent[0, 0] = weight * _h(hkind, hk, tx, ty, table, coords, root)
-        ent[0, 1] = 0.0
-        en[0] = root
-        heap[0] = 0
+        n_pushed = 1
+        hp[0, 0] = weight * _h(hkind, hk, tx, ty, table, coords, root)
+        hp[0, 1] = 0.0
+        hp[0, 2] = 0
+        hp[0, 3] = root
         size = 1
-        counter = 0
         g[root] = 0.0
         reach_list[0] = root
         n_reached = 1
@@ -145,41 +147,39 @@ if _NUMBA:
         n_events = 0
         closed_at_target = -1
         stop_at = np.inf
-        status = 1  # 0 found, 1 unreachable, 2 node limit
+        status = 1  # 0 found, 1 unreachable, 2 node limit, 3 out of room
         while size > 0:
-            top = heap[0]
+            k = np.int64(hp[0, 3])
+            gtop = hp[0, 1]
             size -= 1
             if size > 0:  # sift the last entry down from the root (hole method, its keys in registers)
-                moving = heap[size]
-                fm = ent[moving, 0]
-                gm = ent[moving, 1]
+                fm = hp[size, 0]
+                gm = hp[size, 1]
+                im = hp[size, 2]
+                nm = hp[size, 3]
                 i = 0
                 while True:
                     c = 2 * i + 1
                     if c >= size:
                         break
-                    hc = heap[c]
-                    if c + 1 < size:
-                        h2 = heap[c + 1]
-                        if ent[h2, 0] < ent[hc, 0] or (
-                            ent[h2, 0] == ent[hc, 0]
-                            and (ent[h2, 1] > ent[hc, 1] or (ent[h2, 1] == ent[hc, 1] and h2 > hc))
-                        ):
-                            c += 1
-                            hc = h2
-                    if ent[hc, 0] < fm or (
-                        ent[hc, 0] == fm and (ent[hc, 1] > gm or (ent[hc, 1] == gm and hc > moving))
-                    ):
-                        heap[i] = hc
+                    if c + 1 < size and _before(hp[c + 1, 0], hp[c + 1, 1], hp[c + 1, 2], hp[c, 0], hp[c, 1], hp[c, 2]):
+                        c += 1
+                    if _before(hp[c, 0], hp[c, 1], hp[c, 2], fm, gm, im):
+                        hp[i, 0] = hp[c, 0]
+                        hp[i, 1] = hp[c, 1]
+                        hp[i, 2] = hp[c, 2]
+                        hp[i, 3] = hp[c, 3]
                         i = c
                     else:
                         break
-                heap[i] = moving
-            k = en[top]
+                hp[i, 0] = fm
+                hp[i, 1] = gm
+                hp[i, 2] = im
+                hp[i, 3] = nm
             if closed[k]:
                 continue
             gk = g[k]
-            if ent[top, 1] > gk:
+            if gtop > gk:
                 continue
             if expanded >= limit:
                 status = 2
@@ -216,29 +216,28 @@ if _NUMBA:
                     n_reached += 1
                 g[v] = g2
                 parent[v] = k
-                counter -= 1
-                if n_entries == cap:
+                if n_pushed == cap:
                     status = 3
                     break
-                new = n_entries
-                n_entries += 1
                 f = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
-                ent[new, 0] = f
-                ent[new, 1] = g2
-                en[new] = v
+                new = n_pushed
+                n_pushed += 1
                 i = size
                 size += 1
-                while i > 0:  # sift up (hole method)
+                while i > 0:  # sift up (hole method); the new entry is the latest push, so it wins ties
                     p = (i - 1) >> 1
-                    hp = heap[p]
-                    if f < ent[hp, 0] or (
-                        f == ent[hp, 0] and g2 >= ent[hp, 1]  # on equal f and g the newer entry wins
-                    ):
-                        heap[i] = hp
+                    if f < hp[p, 0] or (f == hp[p, 0] and g2 >= hp[p, 1]):
+                        hp[i, 0] = hp[p, 0]
+                        hp[i, 1] = hp[p, 1]
+                        hp[i, 2] = hp[p, 2]
+                        hp[i, 3] = hp[p, 3]
                         i = p
                     else:
                         break
-                heap[i] = new
+                hp[i, 0] = f
+                hp[i, 1] = g2
+                hp[i, 2] = new
+                hp[i, 3] = v
             if status == 3:
                 break
         if closed_at_target >= 0 and status != 3:
@@ -252,7 +251,7 @@ if _NUMBA:
             close_list[:n_events],
             last_close,
             expanded,
-            -counter,
+            n_pushed - 1,
             reopened,
             closed_at_target,
         )
