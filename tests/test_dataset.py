@@ -95,11 +95,11 @@ def test_interrupted_generation_resumes_with_nothing_lost_or_duplicated(tmp_path
     real = gen._run_shard
     calls = []
 
-    def flaky(domain, explorer, seed, lo, hi):
+    def flaky(domain, explorer, seed, lo, hi, path=None):
         if len(calls) == 3:
             raise KeyboardInterrupt
         calls.append(lo)
-        return real(domain, explorer, seed, lo, hi)
+        return real(domain, explorer, seed, lo, hi, path)
 
     monkeypatch.setattr(gen, "_run_shard", flaky)
     with pytest.raises(KeyboardInterrupt):

@@ -39,6 +39,7 @@ is always complete.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import io
 import os
 from collections.abc import Sequence
@@ -95,9 +96,10 @@ def write_shard(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> str:
     """Write a shard atomically; returns its sha256."""
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
+    data = buf.getvalue()
     with atomic_write(path, "wb") as fh:
-        fh.write(buf.getvalue())
-    return file_sha256(path)
+        fh.write(data)
+    return hashlib.sha256(data).hexdigest()  # the bytes just written: no need to read them back
 
 
 @dataclasses.dataclass

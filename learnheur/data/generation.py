@@ -49,14 +49,24 @@ def _shard_name(i: int) -> str:
 
 
 def _run_shard(
-    domain: Domain, explorer: Explorer, seed: int, lo: int, hi: int
-) -> tuple[dict[str, np.ndarray], float]:
-    """Worker task: draw and explore scenarios ``[lo, hi)``; returns the shard's arrays and its seconds."""
+    domain: Domain, explorer: Explorer, seed: int, lo: int, hi: int, path: str | None = None
+) -> tuple[dict[str, np.ndarray] | None, float, str | None, dict[str, Any] | None]:
+    """Worker task: draw and explore scenarios ``[lo, hi)``.
+
+    With ``path`` the worker writes the shard itself (atomically) and returns ``(None, seconds,
+    sha256, summary)``, so compression runs in parallel and no arrays travel back; without it
+    (a remote executor that may not share the file system) it returns ``(arrays, seconds, None, None)``.
+    """
     t0 = time.perf_counter()
     explorations = [
         explorer.explore(domain, domain.sample_problem(scenario_rng(seed, i))) for i in range(lo, hi)
     ]
-    return pack_shard(domain, list(range(lo, hi)), explorations), time.perf_counter() - t0
+    arrays = pack_shard(domain, list(range(lo, hi)), explorations)
+    seconds = time.perf_counter() - t0
+    if path is None:
+        return arrays, seconds, None, None
+    sha = write_shard(Path(path), arrays)
+    return None, seconds, sha, _summary(arrays)
 
 
 def _config(domain: Domain, explorer: Explorer, scenarios: int, seed: int, shard_size: int) -> dict[str, Any]:
@@ -167,10 +177,13 @@ def generate(
                 done.add(i)
     pending = [i for i in range(num_shards) if i not in done]
 
-    def record(i: int, arrays: dict[str, np.ndarray], seconds: float) -> None:
+    def record(i: int, result) -> None:
+        arrays, seconds, sha, summary = result
         f = out / _shard_name(i)
-        sha = write_shard(f, arrays)
-        manifest["shards"].append(_entry(i, f.name, arrays, sha, seconds))
+        if arrays is not None:  # a remote worker sent the arrays: write them here
+            sha = write_shard(f, arrays)
+            summary = _summary(arrays)
+        manifest["shards"].append(_entry(i, f.name, summary, sha, seconds))
         manifest["shards"].sort(key=lambda e: e["index"])
         _totals(manifest)
         write_json_atomic(manifest_path, manifest)
@@ -183,18 +196,23 @@ def generate(
         bar.update(len(done), postfix=f"{manifest['samples']} samples")
         if workers == 1 and executor is None:
             for i in pending:
-                arrays, seconds = _run_shard(domain, explorer, seed, *bounds[i])
-                record(i, arrays, seconds)
+                record(i, _run_shard(domain, explorer, seed, *bounds[i], str(out / _shard_name(i))))
                 bar.update(1, postfix=f"{manifest['samples']} samples")
         else:
             own = executor is None
             ex = cf.ProcessPoolExecutor(max_workers=workers) if own else executor
             try:
-                futures = {ex.submit(_run_shard, domain, explorer, seed, *bounds[i]): i for i in pending}
+                # A local pool writes its shards itself (in parallel); a user's executor may run on
+                # machines without this file system, so its workers send the arrays back.
+                futures = {
+                    ex.submit(
+                        _run_shard, domain, explorer, seed, *bounds[i], str(out / _shard_name(i)) if own else None
+                    ): i
+                    for i in pending
+                }
                 try:
                     for fut in cf.as_completed(futures):
-                        arrays, seconds = fut.result()
-                        record(futures[fut], arrays, seconds)
+                        record(futures[fut], fut.result())
                         bar.update(1, postfix=f"{manifest['samples']} samples")
                 except BaseException:
                     for fut in futures:
@@ -210,17 +228,22 @@ def generate(
     return manifest
 
 
-def _entry(
-    i: int, name: str, arrays: dict[str, np.ndarray], sha: str, seconds: float | None
-) -> dict[str, Any]:
+def _summary(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """What the manifest records of a shard's arrays."""
     pi = arrays["problem_index"]
     return {
-        "index": i,
-        "file": name,
         "scenarios": [int(pi[0]), int(pi[-1]) + 1] if len(pi) else [0, 0],
         "problems": int(len(pi)),
         "samples": int(len(arrays["cost_to_go"])),
         "exact_samples": int(arrays["exact"].sum()),
+    }
+
+
+def _entry(i: int, name: str, summary: dict[str, Any], sha: str, seconds: float | None) -> dict[str, Any]:
+    return {
+        "index": i,
+        "file": name,
+        **summary,
         "seconds": None if seconds is None else round(seconds, 4),
         "sha256": sha,
     }
@@ -238,7 +261,7 @@ def _adopt(f: Path, i: int, shard_size: int, scenarios: int) -> dict[str, Any] |
     if arrays["problem_index"].tolist() != list(range(lo, hi)):
         f.unlink()
         return None
-    return _entry(i, f.name, arrays, file_sha256(f), None)
+    return _entry(i, f.name, _summary(arrays), file_sha256(f), None)
 
 
 def _dataset_id(manifest: dict[str, Any]) -> str:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ArrayGraph", "ArrayHeuristic", "available", "run"]
+__all__ = ["ArrayGraph", "ArrayHeuristic", "available", "components", "run"]
 
 try:  # pragma: no cover - exercised when numba is installed
     import numba
@@ -418,6 +418,45 @@ if _NUMBA:
             0,
             closed_at_target,
         )
+
+
+if _NUMBA:
+
+    @numba.njit(cache=True, nogil=True)
+    def _components(indptr, indices):
+        n = len(indptr) - 1
+        label = np.full(n, -1, np.int32)
+        queue = np.empty(n, np.int32)
+        count = 0
+        for s in range(n):
+            if label[s] >= 0:
+                continue
+            label[s] = count
+            queue[0] = s
+            lo, hi = 0, 1
+            while lo < hi:
+                k = queue[lo]
+                lo += 1
+                for e in range(indptr[k], indptr[k + 1]):
+                    v = indices[e]
+                    if label[v] < 0:
+                        label[v] = count
+                        queue[hi] = v
+                        hi += 1
+            count += 1
+        return label
+
+
+def components(graph: ArrayGraph) -> np.ndarray:
+    """Connected-component label per node of a graph whose transitions are symmetric (cached on it).
+
+    Two nodes are mutually reachable iff their labels are equal. Needs numba (see :func:`available`).
+    """
+    labels = graph.__dict__.get("_components")
+    if labels is None:
+        labels = _components(graph.indptr, graph.indices)
+        graph.__dict__["_components"] = labels
+    return labels
 
 
 def _bucket_form(graph: ArrayGraph, heuristic: ArrayHeuristic):

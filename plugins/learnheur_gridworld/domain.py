@@ -266,9 +266,16 @@ class GridWorld(Domain):
             raise ValueError(f"{role} {state} is a blocked cell")
 
     def _connected(self, problem: Problem, a: Cell, b: Cell) -> bool:
-        """Breadth-first reachability (moves are symmetric, so one direction suffices)."""
+        """Reachability: component labels of the map's graph with numba (computed once per map and
+        cached), else a breadth-first search (moves are symmetric, so one direction suffices)."""
         if a == b:
             return True
+        from learnheur.search import compiled
+
+        if compiled.available():
+            graph = self.array_graph(problem)
+            labels = compiled.components(graph)
+            return bool(labels[graph.node_of(a)] == labels[graph.node_of(b)])
         seen = {a}
         frontier = deque([a])
         succ = self.successors
@@ -316,14 +323,17 @@ class GridWorld(Domain):
         indices = np.stack(target, axis=1)[valid_m]
         costs = np.stack(cost, axis=1)[valid_m].astype(np.float64)
         inner_ids = ids[1:-1, 1:-1]
-        cell_list = [(int(r), int(c)) for r, c in cells]
+        rows, cols = cells[:, 0].tolist(), cells[:, 1].tolist()  # Python ints, made once in C
+
+        def state_of(v: int) -> Cell:
+            return (rows[v], cols[v])
 
         def node_of(state) -> int:
             r, c = state
             return int(inner_ids[r, c]) if 0 <= r < h and 0 <= c < w else -1
 
         coords = np.ascontiguousarray(cells, dtype=np.float64)
-        graph = ArrayGraph(indptr, indices, costs, coords, node_of, cell_list.__getitem__)
+        graph = ArrayGraph(indptr, indices, costs, coords, node_of, state_of)
         problem.cache["gridworld.graph"] = graph
         return graph
 
