@@ -57,7 +57,9 @@ def check_domain(
     states) and, if the domain declares it, is consistent in both directions; that the fast forms
     ``lower_bound_to``/``lower_bound_from`` agree with ``lower_bound``; that keys are hashable
     and state arrays round-trip; that ``params()`` is JSON and rebuilds the domain; and that the
-    encoder, if any, gives finite arrays of a fixed shape.
+    encoder, if any, gives finite arrays of a fixed shape; and that the field encoder, if any
+    (map-shaped models), gives ``(1, C, H, W)`` inputs with its declared channels and a ``lower_bound_fields``
+    that equals ``lower_bound`` at every state's ``field_index``.
 
     Returns a small report (counts of what was checked); raises :class:`DomainCheckError` listing every
     violation found.
@@ -213,6 +215,44 @@ def check_domain(
             elif encoder_shape is not None and x.shape[1:] != encoder_shape:
                 fail("encoder", f"encode's per-state shape changed from {encoder_shape} to {x.shape[1:]}")
             encoder_shape = x.shape[1:]
+        _check_fields(domain, p, states, n, tol, fail)
     if failures:
         raise DomainCheckError(failures)
     return checked
+
+
+def _check_fields(domain: Domain, p: Problem, states: list, n: int, tol: float, fail) -> None:
+    """The field-encoder contract on one problem (skipped when the domain defines no field encoder)."""
+    try:
+        info = domain.field_encoder_info()
+    except NotImplementedError:
+        return
+    try:
+        ctx = {k: np.asarray(v)[None] for k, v in p.context.items()}
+        goal = domain.states_to_array([p.goal])
+        x = np.asarray(domain.encode_fields(ctx, goal))
+        lb = np.asarray(domain.lower_bound_fields(ctx, goal))
+        slot, r, c = domain.field_index(domain.states_to_array(states))
+    except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
+        fail("field encoder", f"problem {n}: the field hooks failed: {type(exc).__name__}: {exc}")
+        return
+    if x.ndim != 4 or x.shape[:2] != (1, len(info["channels"])) or not np.all(np.isfinite(x)):
+        fail(
+            "field encoder",
+            f"problem {n}: encode_fields gives shape {x.shape} (expected (1, {len(info['channels'])}, H, W)) "
+            "or non-finite values",
+        )
+        return
+    if lb.shape != (1, int(info["values_per_cell"])) + x.shape[2:]:
+        fail("field encoder", f"problem {n}: lower_bound_fields gives shape {lb.shape}, inputs {x.shape}")
+        return
+    got = lb[0, slot, r, c]
+    want = np.array([domain.lower_bound(p, s, p.goal) for s in states])
+    bad = np.flatnonzero(np.abs(got - want) > 1e-5 * (1 + np.abs(want)) + tol)
+    if len(bad):
+        i = int(bad[0])
+        fail(
+            "field encoder",
+            f"problem {n}: lower_bound_fields gives {got[i]} at {states[i]!r} (field_index "
+            f"{(int(slot[i]), int(r[i]), int(c[i]))}), lower_bound gives {want[i]}",
+        )

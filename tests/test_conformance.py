@@ -62,9 +62,15 @@ class Unreachable(GridWorld):
         return Problem((0, 0), (0, 3), {"occupancy": occ})
 
 
+class FieldBoundDisagrees(GridWorld):
+    def lower_bound_fields(self, context, goal):
+        return 0.5 * super().lower_bound_fields(context, goal)
+
+
 @pytest.mark.parametrize(
     "cls, message",
     [
+        (FieldBoundDisagrees, "lower_bound_fields gives"),
         (Inadmissible, "exceeds the exact cost-to-go"),
         (OneWay, "has no match in"),
         (FastBoundDisagrees, "lower_bound_to/from give"),

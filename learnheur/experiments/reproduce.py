@@ -53,10 +53,16 @@ class ReproduceConfig:
     test_seed: int = 1000
     eps: tuple = (1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
     workers: int | None = None
+    #: learnheur's own map-shaped model, trained on D_PHS as a third learned row (``None``: skip it).
+    field_model: str | None = "field-cnn"
+    field_steps: int = 1000
+    field_batch_size: int = 32
 
 
 #: ``--quick``: the same pipeline at a small scale (a few minutes on 2 CPU cores).
-QUICK = dict(scenarios=64, steps=120, batch_size=256, test_scenarios=20, eps=(1.0, 1.5, 2.0, 3.0))
+QUICK = dict(
+    scenarios=64, steps=120, batch_size=256, test_scenarios=20, eps=(1.0, 1.5, 2.0, 3.0), field_steps=100
+)
 
 
 def _row(rows, name, eps):
@@ -72,7 +78,9 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     cfg_json = json.loads(json.dumps(dataclasses.asdict(cfg)))
     cfg_file = out / "config.json"
-    if cfg_file.exists() and read_json(cfg_file) != cfg_json:
+    # Options added after an experiment began take their defaults: such an experiment resumes.
+    defaults = json.loads(json.dumps(dataclasses.asdict(ReproduceConfig())))
+    if cfg_file.exists() and {**defaults, **read_json(cfg_file)} != cfg_json:
         raise ValueError(
             f"{out} holds an experiment with another configuration ({cfg_file}); use another --out"
         )
@@ -116,6 +124,21 @@ def reproduce(
         f"h_{name.upper()}": LearnedHeuristic(out / "runs" / name, device=device, name=f"h_{name.upper()}")
         for name in explorers
     }
+    if cfg.field_model is not None:
+        fcfg = TrainConfig(
+            model=cfg.field_model,
+            steps=cfg.field_steps,
+            batch_size=cfg.field_batch_size,
+            lr=cfg.lr,
+            loss_a=cfg.loss_a,
+            seed=cfg.train_seed,
+            eval_every=max(1, min(100, cfg.field_steps // 10)),
+        )
+        summaries["field"] = train(
+            out / "data" / "phs", out / "runs" / "field", fcfg, device=device, progress=progress
+        )
+        timings["train_field_s"] = summaries["field"]["train_seconds"]
+        heuristics["h_FIELD"] = LearnedHeuristic(out / "runs" / "field", device=device, name="h_FIELD")
     t0 = time.perf_counter()
     res = evaluate(
         domain, heuristics, scenarios=cfg.test_scenarios, seed=cfg.test_seed, eps=cfg.eps, progress=progress
@@ -220,7 +243,7 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
         "| model | steps | seconds | final train loss | final test loss | best-constant test loss | test MAE | test over-estimates |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for n in ("van", "phs"):
+    for n in [m for m in ("van", "phs", "field") if m in tr]:
         f = tr[n]["final"]
         lines.append(
             f"| h_{n.upper()} | {tr[n]['steps']} | {tr[n]['train_seconds']} | {_fmt(f.get('train_loss', float('nan')), 2)} | "
@@ -292,6 +315,13 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
         f"5. *h_PHS is better than h_VAN as a heuristic*: {verdict(phs_mid['expanded_total'] < van_mid['expanded_total'])} "
         f"at eps = {mid:g} ({phs_mid['expanded_total']} vs {van_mid['expanded_total']} expansions)."
     )
+    if "field" in tr:
+        fld = _row(rows, "h_FIELD", mid)
+        lines.append(
+            f"6. *(learnheur's map-shaped model, not in the paper)* h_FIELD, trained on D_PHS for "
+            f"{tr['field']['steps']} steps ({tr['field']['train_seconds']} s): {fld['expanded_ratio_total']:.3f} of "
+            f"h_adm's expansions at eps = {mid:g}, mean cost / optimal {fld['cost_ratio_mean']:.4f}."
+        )
     lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
     lines += ["", f"Wall-clock: {json.dumps(t)}", ""]
     return "\n".join(lines) + "\n"

@@ -36,6 +36,9 @@ __all__ = ["DoubleIntegrator", "min_time_table", "swept_offsets"]
 State = tuple[int, int, int, int]
 ENCODER_NAME = "map-position-goal-velocity"
 ENCODER_VERSION = 1
+FIELD_ENCODER_NAME = "di-obstacle-goal-hadm"
+FIELD_ENCODER_VERSION = 1
+FIELD_SCALE = 32.0
 
 
 def swept_offsets(dr: int, dc: int) -> tuple[tuple[int, int], ...]:
@@ -432,6 +435,50 @@ class DoubleIntegrator(Domain):
             a = tab[s[:, 2] + vm, o[0] - s[:, 0] + big, o[2] + vm]
             b = tab[s[:, 3] + vm, o[1] - s[:, 1] + big, o[3] + vm]
         return np.maximum(a, b)
+
+    # ------------------------------------------------------------------ map-shaped models
+    def field_encoder_info(self) -> dict[str, Any]:
+        return {
+            "name": FIELD_ENCODER_NAME,
+            "version": FIELD_ENCODER_VERSION,
+            "channels": ["obstacle", "goal", f"h_adm at rest / {FIELD_SCALE:g}"],
+            "values_per_cell": len(self._velocities),
+            "max_speed": self.max_speed,
+            "max_accel": self.max_accel,
+        }
+
+    def lower_bound_fields(self, context, goal) -> np.ndarray:
+        """``h_adm`` to each row's goal from every (cell, velocity), ``(n, V, H, W)``, V = velocities."""
+        occ = np.asarray(context["occupancy"])
+        n, h, w = occ.shape
+        gl = np.asarray(goal, dtype=np.int64).reshape(n, 4)
+        big, vm, tab = self._big, self.max_speed, self._table
+        vel = np.asarray(self._velocities, dtype=np.int64)  # (V, 2)
+        rows = np.arange(h)[None, None, :, None]
+        cols = np.arange(w)[None, None, None, :]
+        out = np.empty((n, len(vel), h, w), dtype=np.float32)
+        for i in range(n):
+            a = tab[gl[i, 2] + vm, rows - gl[i, 0] + big, vel[:, 0, None, None][None] + vm]
+            b = tab[gl[i, 3] + vm, cols - gl[i, 1] + big, vel[:, 1, None, None][None] + vm]
+            out[i] = np.maximum(a, b)[0]
+        return out
+
+    def encode_fields(self, context, goal) -> np.ndarray:
+        """``(n, 3, H, W)``: obstacles, a one-hot of the goal cell, ``h_adm`` at rest / 32."""
+        occ = np.asarray(context["occupancy"])
+        n = occ.shape[0]
+        gl = np.asarray(goal, dtype=np.int64).reshape(n, 4)
+        x = np.zeros((n, 3) + occ.shape[1:], dtype=np.float32)
+        x[:, 0] = occ
+        x[np.arange(n), 1, gl[:, 0], gl[:, 1]] = 1.0
+        rest = self._velocities.index((0, 0))
+        x[:, 2] = self.lower_bound_fields(context, goal)[:, rest] / FIELD_SCALE
+        return x
+
+    def field_index(self, states: np.ndarray):
+        st = np.asarray(states, dtype=np.int64).reshape(-1, 4)
+        vm, nv = self.max_speed, self._nv
+        return (st[:, 2] + vm) * nv + st[:, 3] + vm, st[:, 0], st[:, 1]
 
     # ------------------------------------------------------------------ arrays and encoding
     def states_to_array(self, states: Sequence[State]) -> np.ndarray:
