@@ -4,7 +4,7 @@ Problems: random 30x30 scenarios of GridWorld-v0 (seed 8000) and 30x30 crops of 
 MAPF maps (random, maze, room, empty: the centre 30x30 of each 32x32 map, random free start and goal).
 Heuristics: ``cpp`` (OMPL's C++ path-length objective: the wall-clock reference), ``euclid`` (the same
 Euclidean heuristic through learnheur's Python objective), ``learned`` (a checkpoint's field with the
-margin calibrated on 6 held-out scenarios, seed 5000), ``oracle`` (the reference field).
+margin calibrated on ``--calibration`` held-out scenarios, seed 5000), ``oracle`` (the reference field).
 
 Per planner and heuristic: success rate and iterations / state checks / time to the first solution
 (limit ``--first-limit`` s), cost after ``--time`` s (relative to the best cost any heuristic reached
@@ -71,6 +71,7 @@ def main(argv=None):
     ap.add_argument("--first-limit", type=float, default=5.0, help="limit to the first solution (s)")
     ap.add_argument("--samples", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--calibration", type=int, default=20, help="held-out scenarios for the margin (seed 5000)")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     lo.seed(args.seed)
@@ -79,7 +80,7 @@ def main(argv=None):
     problems += movingai_problems(grid, args.per_map, args.seed)
     learned = LearnedHeuristic(args.checkpoint, name="learned")
     ctg = lo.GridCostToGo.calibrate(
-        grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(6)]
+        grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(args.calibration)]
     )
     heuristics = {"cpp": "cpp", "euclid": None, "learned": ctg, "oracle": "oracle"}
     runs = []
@@ -186,7 +187,7 @@ def main(argv=None):
         "",
         f"`{meta['command']}`",
         "",
-        f"Calibration (6 held-out scenarios): `{json.dumps(ctg.calibration)}`",
+        f"Calibration ({args.calibration} held-out scenarios): `{json.dumps(ctg.calibration)}`",
         "",
         "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",
         "|---|---|---|---|---|---|---|---|---|---|---|",

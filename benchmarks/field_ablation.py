@@ -40,6 +40,11 @@ def main(argv=None):
     ap.add_argument("--batch-size", type=int, default=32)
     ap.add_argument("--k-expl", default="1,2,4.25,8")
     ap.add_argument("--params", default="factor,ratio,absolute")
+    ap.add_argument("--model", default="field-unet", help="field-unet or field-cnn")
+    ap.add_argument("--lr-schedule", default="cosine")
+    ap.add_argument(
+        "--closed-only-k", default="4.25", help="k_expl values also trained without OPEN labels (comma-separated)"
+    )
     ap.add_argument("--test-scenarios", type=int, default=100)
     ap.add_argument("--test-seed", type=int, default=1000)
     ap.add_argument("--eps", default="1.5,2,3")
@@ -50,9 +55,11 @@ def main(argv=None):
     work = Path(args.work)
     ks = [float(k) for k in args.k_expl.split(",")]
     explorers = {"D_VAN": OptimalPath()}
+    closed_only = {float(k) for k in args.closed_only_k.split(",") if k}
     for k in ks:
         explorers[f"D_PHS k={k:g}"] = BackwardPHS(k)
-        explorers[f"D_PHS k={k:g} closed only"] = BackwardPHS(k, include_open=False)
+        if k in closed_only:
+            explorers[f"D_PHS k={k:g} closed only"] = BackwardPHS(k, include_open=False)
     explorers["D_Dijkstra"] = BackwardDijkstra()
     runs = {}
     sizes = {}
@@ -66,7 +73,12 @@ def main(argv=None):
         for prm in params:
             label = name if prm == "factor" else f"{name} param={prm}"
             cfg = TrainConfig(
-                model="field-cnn", steps=args.steps, batch_size=args.batch_size, param=prm, eval_every=100
+                model=args.model,
+                steps=args.steps,
+                batch_size=args.batch_size,
+                param=prm,
+                lr_schedule=args.lr_schedule,
+                eval_every=max(1, args.steps // 4),
             )
             t0 = time.perf_counter()
             summary = train(work / "data" / slug, work / "runs" / f"{slug}-{prm}", cfg, progress=False)
@@ -91,9 +103,13 @@ def main(argv=None):
         json.dumps({"command": cmd, "runs": runs, "sizes": sizes, "rows": rows}, indent=2) + "\n"
     )
     lines = [
-        f"# Map-shaped model: data and parametrisation ablation ({args.steps} steps of {args.batch_size} maps each)",
+        f"# Map-shaped model ({args.model}): data and parametrisation ablation ({args.steps} steps of {args.batch_size} maps each)",
         "",
         f"`{cmd}`",
+        "",
+        "Every model: same scenarios, same steps, batch and seed (equal training compute). Held-out loss is on",
+        "held-out scenarios of the model's *own* dataset, so it does not compare across datasets; the search",
+        "columns (100 fresh scenarios) do.",
         "",
         "| training data | samples | held-out loss | eps | expanded vs Manhattan (total) | cost / optimal (mean) | max |",
         "|---|---|---|---|---|---|---|",

@@ -159,7 +159,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--data-test", help="test dataset folder; default: hold out --test-fraction of the scenarios"
     )
-    p.add_argument("--model", default="paper-cnn", help="paper-cnn (per state) or field-cnn (map-shaped)")
+    p.add_argument(
+        "--model",
+        default="paper-cnn",
+        help="paper-cnn (per state), or field-cnn / field-unet (map-shaped: one pass per map and goal)",
+    )
     p.add_argument("--steps", type=int, default=4096)
     p.add_argument(
         "--batch-size",
@@ -174,6 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="field-cnn output parametrisation",
     )
     p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument(
+        "--lr-schedule", default="constant", choices=["constant", "cosine"], help="constant (the paper's) or cosine to 0"
+    )
     p.add_argument(
         "--loss-a", type=float, default=-2.5, help="asymmetry of the loss (a < 0 punishes over-estimates)"
     )
@@ -256,6 +263,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         batch_size=batch,
         param=args.param,
         lr=args.lr,
+        lr_schedule=args.lr_schedule,
         loss_a=args.loss_a,
         seed=args.seed,
         test_fraction=args.test_fraction,

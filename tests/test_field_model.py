@@ -14,7 +14,7 @@ from learnheur.explore import BackwardPHS  # noqa: E402
 from learnheur.heuristics import BoundedHeuristic  # noqa: E402
 from learnheur.heuristics.learned import LearnedHeuristic  # noqa: E402
 from learnheur.models import CheckpointError, TrainConfig, train  # noqa: E402
-from learnheur.models.field import FieldCNN  # noqa: E402
+from learnheur.models.field import FieldCNN, FieldUNet  # noqa: E402
 from learnheur.models.training import _FieldTask  # noqa: E402
 
 TINY = dict(model="field-cnn", steps=6, batch_size=4, eval_every=3, checkpoint_every=2)
@@ -54,6 +54,52 @@ def test_field_cnn_is_fully_convolutional(param):
             assert torch.all(out >= hadm - 1e-6)  # a correction factor >= 1 on h_adm
 
 
+@pytest.mark.parametrize("param", ["factor", "ratio", "absolute"])
+def test_field_unet_runs_on_any_size_and_pads_with_walls(param):
+    torch.manual_seed(0)
+    net = FieldUNet(3, 1, width=4, param=param)
+    for h, w in ((30, 30), (17, 23), (8, 8), (5, 3)):
+        x = torch.rand(2, 3, h, w)
+        hadm = torch.rand(2, 1, h, w) * 10
+        out = net(x, hadm)
+        assert out.shape == (2, 1, h, w) and torch.all(torch.isfinite(out))
+        if param == "factor":
+            assert torch.all(out >= hadm - 1e-6)
+    # The padding of a 17x23 map is obstacles: the same map padded by hand gives the same field.
+    net.head.weight.data.normal_()  # a non-constant head, so the field depends on the input
+    x = torch.rand(1, 3, 17, 23)
+    hadm = torch.rand(1, 1, 17, 23) * 10
+    padded = torch.zeros(1, 3, 24, 24)
+    padded[:, 0] = 1.0
+    padded[:, :, :17, :23] = x
+    hp = torch.zeros(1, 1, 24, 24)
+    hp[:, :, :17, :23] = hadm
+    assert torch.allclose(net(x, hadm), net(padded, hp)[:, :, :17, :23], atol=1e-5)
+
+
+def _weights_straight_and_resumed(dataset, tmp_path, cfg: TrainConfig, stop_at: int):
+    """Final weights of a run trained straight through and of one interrupted at ``stop_at``, then resumed."""
+    summary = train(dataset, tmp_path / "a", cfg, progress=False)
+
+    def interrupt(step):
+        if step == stop_at:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(dataset, tmp_path / "b", cfg, progress=False, _on_step=interrupt)
+    train(dataset, tmp_path / "b", cfg, progress=False)
+    wa, wb = (torch.load(tmp_path / r / "model.pt", weights_only=True)["model"] for r in "ab")
+    return wa, wb, summary
+
+
+def test_cosine_schedule_resumes_exactly(dataset, tmp_path):
+    cfg = TrainConfig(**dict(TINY, model="field-unet", lr_schedule="cosine"))
+    wa, wb, _ = _weights_straight_and_resumed(dataset, tmp_path, cfg, stop_at=3)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    with pytest.raises(ValueError, match="lr_schedule"):
+        TrainConfig(lr_schedule="linear").validate()
+
+
 def test_field_targets_are_the_labels_of_each_problem(dataset):
     grid = learnheur.make("GridWorld-v0")
     data = load_dataset(dataset)
@@ -71,17 +117,7 @@ def test_field_targets_are_the_labels_of_each_problem(dataset):
 
 
 def test_training_is_deterministic_and_resumes(dataset, tmp_path):
-    a = train(dataset, tmp_path / "a", TrainConfig(**TINY), progress=False)
-    wa = torch.load(tmp_path / "a" / "model.pt", weights_only=True)["model"]
-
-    def interrupt(step):
-        if step == 4:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        train(dataset, tmp_path / "b", TrainConfig(**TINY), progress=False, _on_step=interrupt)
-    train(dataset, tmp_path / "b", TrainConfig(**TINY), progress=False)
-    wb = torch.load(tmp_path / "b" / "model.pt", weights_only=True)["model"]
+    wa, wb, a = _weights_straight_and_resumed(dataset, tmp_path, TrainConfig(**TINY), stop_at=4)
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
     assert a["train_samples"] == len(load_dataset(dataset)) - a["test_samples"]
 

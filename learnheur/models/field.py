@@ -23,7 +23,7 @@ import math
 import torch
 from torch import nn
 
-__all__ = ["PARAMS", "FieldCNN"]
+__all__ = ["PARAMS", "FieldCNN", "FieldUNet"]
 
 PARAMS = ("factor", "ratio", "absolute")
 
@@ -60,29 +60,116 @@ class FieldCNN(nn.Module):
         scale: float = 1.0,
     ):
         super().__init__()
-        if param not in PARAMS:
-            raise ValueError(f"param must be one of {', '.join(PARAMS)}, got {param!r}")
-        self.in_channels = int(in_channels)
-        self.values_per_cell = int(values_per_cell)
-        self.param = param
-        self.register_buffer("scale", torch.tensor(float(scale)))
+        _setup(self, in_channels, values_per_cell, param, scale)
         self.stem = nn.Conv2d(self.in_channels, width, 3, padding=1)
         self.blocks = nn.Sequential(*(_Block(width, d) for d in dilations))
         self.head = nn.Conv2d(width, self.values_per_cell, 1)
-        # Start near the admissible bound from above (factor 1.1, ratio 1.1, or the mean cost): a start
-        # that over-estimates everywhere drives softplus into its flat region under the asymmetric loss.
-        start = {"factor": 0.1, "ratio": 1.1, "absolute": 1.0}[param]
-        nn.init.zeros_(self.head.weight)
-        nn.init.constant_(self.head.bias, math.log(math.expm1(start)))
+        _init_head(self.head, param)
 
     def forward(self, x: torch.Tensor, h_adm: torch.Tensor) -> torch.Tensor:
         if x.ndim != 4 or x.shape[1] != self.in_channels:
             raise ValueError(f"field-cnn takes (n, {self.in_channels}, H, W) inputs, got {tuple(x.shape)}")
         z = self.head(self.blocks(nn.functional.silu(self.stem(x))))
-        s = nn.functional.softplus(z)
-        finite = torch.where(torch.isfinite(h_adm), h_adm, torch.zeros_like(h_adm))
-        if self.param == "factor":
-            return finite * (1.0 + s)
-        if self.param == "ratio":
-            return finite * s
-        return self.scale * s
+        return _output(self, z, h_adm)
+
+
+def _setup(model: nn.Module, in_channels: int, values_per_cell: int, param: str, scale: float) -> None:
+    """The attributes every field model shares (checked parametrisation, the ``scale`` buffer)."""
+    if param not in PARAMS:
+        raise ValueError(f"param must be one of {', '.join(PARAMS)}, got {param!r}")
+    model.in_channels = int(in_channels)
+    model.values_per_cell = int(values_per_cell)
+    model.param = param
+    model.register_buffer("scale", torch.tensor(float(scale)))
+
+
+def _output(model: nn.Module, z: torch.Tensor, h_adm: torch.Tensor) -> torch.Tensor:
+    """The parametrised output of a field model from its raw head ``z``."""
+    s = nn.functional.softplus(z)
+    finite = torch.where(torch.isfinite(h_adm), h_adm, torch.zeros_like(h_adm))
+    if model.param == "factor":
+        return finite * (1.0 + s)
+    if model.param == "ratio":
+        return finite * s
+    return model.scale * s
+
+
+def _init_head(head: nn.Conv2d, param: str) -> None:
+    # Start near the admissible bound from above (factor 1.1, ratio 1.1, or the mean cost): a start
+    # that over-estimates everywhere drives softplus into its flat region under the asymmetric loss.
+    start = {"factor": 0.1, "ratio": 1.1, "absolute": 1.0}[param]
+    nn.init.zeros_(head.weight)
+    nn.init.constant_(head.bias, math.log(math.expm1(start)))
+
+
+class FieldUNet(nn.Module):
+    """A multi-scale (U-Net) cost-to-go field: residual blocks at full, 1/2, 1/4 and 1/8 resolution.
+
+    Same inputs, outputs and parametrisations as :class:`FieldCNN`. Each level halves the resolution
+    with a stride-2 convolution and doubles the width (up to ``4 * width``); the decoder upsamples and
+    adds the skip connection. Most of the capacity sits at the coarse levels, where it is cheap, and the
+    coarsest level sees the whole of a 30x30 or 64x64 map. Inputs of any size are padded to a multiple
+    of 8 with obstacles (so padding reads as walls) and the output is cropped back: it runs on map
+    sizes it was not trained on.
+    """
+
+    field_model = True
+
+    def __init__(
+        self,
+        in_channels: int,
+        values_per_cell: int = 1,
+        *,
+        width: int = 16,
+        depth: int = 3,
+        blocks: int = 2,
+        param: str = "factor",
+        scale: float = 1.0,
+        obstacle_channel: int = 0,
+    ):
+        super().__init__()
+        _setup(self, in_channels, values_per_cell, param, scale)
+        self.depth = int(depth)
+        self.obstacle_channel = int(obstacle_channel)
+        widths = [width * min(2**i, 4) for i in range(self.depth + 1)]
+        self.stem = nn.Conv2d(self.in_channels, widths[0], 3, padding=1)
+        self.enc = nn.ModuleList(
+            nn.Sequential(*(_Block(widths[i], 1 if i < self.depth else 1 + j) for j in range(blocks)))
+            for i in range(self.depth + 1)
+        )
+        self.down = nn.ModuleList(
+            nn.Conv2d(widths[i], widths[i + 1], 3, stride=2, padding=1) for i in range(self.depth)
+        )
+        self.up = nn.ModuleList(nn.Conv2d(widths[i + 1], widths[i], 1) for i in range(self.depth))
+        self.dec = nn.ModuleList(
+            nn.Sequential(*(_Block(widths[i], 1) for _ in range(blocks))) for i in range(self.depth)
+        )
+        self.head = nn.Conv2d(widths[0], self.values_per_cell, 1)
+        _init_head(self.head, param)
+
+    def forward(self, x: torch.Tensor, h_adm: torch.Tensor) -> torch.Tensor:
+        if x.ndim != 4 or x.shape[1] != self.in_channels:
+            raise ValueError(f"field-unet takes (n, {self.in_channels}, H, W) inputs, got {tuple(x.shape)}")
+        h, w = x.shape[-2:]
+        m = 2**self.depth
+        ph, pw = (-h) % m, (-w) % m
+        if ph or pw:
+            pad = torch.zeros(x.shape[0], x.shape[1], h + ph, w + pw, dtype=x.dtype, device=x.device)
+            pad[:, self.obstacle_channel] = 1.0
+            pad[:, :, :h, :w] = x
+            x = pad.contiguous(memory_format=torch.channels_last) if x.is_contiguous(
+                memory_format=torch.channels_last
+            ) else pad
+        y = nn.functional.silu(self.stem(x))
+        skips = []
+        for i in range(self.depth):
+            y = self.enc[i](y)
+            skips.append(y)
+            y = nn.functional.silu(self.down[i](y))
+        y = self.enc[self.depth](y)
+        for i in reversed(range(self.depth)):
+            y = nn.functional.interpolate(self.up[i](y), size=skips[i].shape[-2:], mode="nearest")
+            y = self.dec[i](y + skips[i])
+        z = self.head(y)[:, :, :h, :w]
+        return _output(self, z, h_adm)
+

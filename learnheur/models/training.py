@@ -59,6 +59,9 @@ class TrainConfig:
     #: Map-shaped models only: output parametrisation, ``factor``, ``ratio`` or ``absolute``
     #: (:mod:`learnheur.models.field`). For them ``batch_size`` counts problems (images), not samples.
     param: str = "factor"
+    #: Learning-rate schedule: ``constant`` (the paper's) or ``cosine`` (from ``lr`` down to 0 at the
+    #: last step; a function of the step alone, so a resumed run follows it exactly).
+    lr_schedule: str = "constant"
 
     def validate(self) -> None:
         for name in ("steps", "batch_size", "eval_every", "eval_samples", "checkpoint_every"):
@@ -66,6 +69,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise ValueError(f"lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
         if not 0 <= self.test_fraction < 1:
             raise ValueError(f"test_fraction must be in [0, 1), got {self.test_fraction}")
         from learnheur.models.field import PARAMS
@@ -386,6 +391,9 @@ def train(
         try:
             while step < config.steps:
                 idx = tr.draw(np.random.default_rng([config.seed, step]), config.batch_size)
+                if config.lr_schedule == "cosine":
+                    for group in opt.param_groups:
+                        group["lr"] = config.lr * 0.5 * (1.0 + math.cos(math.pi * step / config.steps))
                 opt.zero_grad(set_to_none=True)
                 loss = tr.loss(model, idx, scale, config.loss_a, dev, memory_format)
                 if not torch.isfinite(loss):

@@ -7,7 +7,7 @@ from typing import Any
 
 from torch import nn
 
-from learnheur.models.field import FieldCNN
+from learnheur.models.field import FieldCNN, FieldUNet
 from learnheur.models.networks import PaperCNN
 
 __all__ = ["MODELS", "MODEL_KINDS", "build_model"]
@@ -20,9 +20,12 @@ MODELS: dict[str, Callable[..., nn.Module]] = {
     "field-cnn": lambda input_shape, **params: FieldCNN(
         in_channels=int(input_shape[0]), values_per_cell=int(input_shape[1]), **params
     ),
+    "field-unet": lambda input_shape, **params: FieldUNet(
+        in_channels=int(input_shape[0]), values_per_cell=int(input_shape[1]), **params
+    ),
 }
 #: ``"state"``: one value per encoded state; ``"field"``: one forward pass per (context, goal).
-MODEL_KINDS: dict[str, str] = {"paper-cnn": "state", "field-cnn": "field"}
+MODEL_KINDS: dict[str, str] = {"paper-cnn": "state", "field-cnn": "field", "field-unet": "field"}
 
 
 def build_model(name: str, input_shape: tuple[int, ...], **params: Any) -> nn.Module:
