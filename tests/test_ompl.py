@@ -138,6 +138,8 @@ def test_without_ompl_learnheur_imports_and_the_integration_names_the_extra():
 
 
 def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_path):
+    # Pruning with a Python objective is off by default: the wheel's BIT* can segfault with it (see
+    # plan_with_ompl), so the pruning-on third of the solves runs OMPL's own C++ objective.
     """In a subprocess, so that a crash or a hang fails this test instead of killing the test run."""
     pytest.importorskip("torch")
     script = tmp_path / "stress.py"
@@ -163,10 +165,12 @@ def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_
             worst = 0.0
             for n in range(300):
                 p = problems[n % len(problems)]
-                mode = n % 3  # pruning on, pruning off, eps-bounded value in motionCostHeuristic
+                # learned lower bound (pruning off: see plan_with_ompl), eps-bounded value in
+                # motionCostHeuristic, and OMPL's C++ objective with pruning on
+                mode = n % 3
                 t0 = time.perf_counter()
-                res = lo.plan_with_ompl(grid, p, "BITstar", ctg, time=0.05, samples=200,
-                                        prune=(mode == 0), inadmissible=(mode == 2), first_solution=False)
+                res = lo.plan_with_ompl(grid, p, "BITstar", "cpp" if mode == 0 else ctg, time=0.05, samples=200,
+                                        inadmissible=(mode == 2), first_solution=False)
                 worst = max(worst, time.perf_counter() - t0)
                 if n in (50, 299):
                     rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)

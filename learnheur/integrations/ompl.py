@@ -527,7 +527,7 @@ def plan_with_ompl(
     time: float = 1.0,
     first_solution: bool = True,
     samples: int | None = 2000,
-    prune: bool = True,
+    prune: bool | None = None,
     inadmissible: bool = False,
     resolution: float = 0.1,
     goal_tolerance: float = 0.5,
@@ -541,6 +541,13 @@ def plan_with_ompl(
     :class:`GridCostToGo` (a calibrated learned heuristic). ``time`` bounds the solve in seconds;
     ``first_solution`` stops BIT* at its first solution. ``inadmissible`` gives the eps-bounded
     estimate to ``motionCostHeuristic`` and switches pruning off.
+
+    ``prune`` (BIT*'s graph pruning): ``None`` (the default) switches it on for the C++ objective
+    only. With any Python objective and pruning on, the ompl 2.0.1 wheel's BIT* segfaults now and then
+    *even when the values are exactly the C++ objective's* (measured here: Euclidean values through
+    :class:`CostToGoObjective`, 0.05 s solves, the 122nd of 200 seeded solves crashed; with pruning off
+    200 of 200 ran, and the C++ objective with pruning on ran 200 of 200). ``prune=True`` forces it on
+    at that risk; a segfault cannot be caught, so run such solves in a subprocess.
 
     Raises the first exception any callback raised (after the planner has stopped).
     """
@@ -578,6 +585,8 @@ def plan_with_ompl(
     else:
         world.set_objective(ob.PathLengthOptimizationObjective(world.si))
     field_time = _now() - t0
+    if prune is None:
+        prune = heuristic == "cpp"
     p = make_planner(
         planner, world.si, samples=samples, prune=prune and not inadmissible, first_solution=first_solution
     )
