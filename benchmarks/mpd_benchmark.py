@@ -2,7 +2,7 @@
 
 For each MP class (``../shared/data/mpd/<class>_032_moore_c8.npz``): a PHS dataset from problems on
 the train split's maps (8-connected, every move costs 1, corner cutting: the dataset's own model,
-whose stored distances GridWorld reproduces exactly), one ``field-cnn``, then A* on the test split:
+whose stored distances GridWorld reproduces exactly), one map-shaped model (``--model``), then A* on the test split:
 each test map with its stored goal and ``--starts`` random connected starts (seeded). Reported per
 class and eps: Neural A*'s Opt (% optimal paths), Exp (mean % of expansions saved against A* with
 h_adm in the same engine) and Hmean, plus expansions and wall-clock including inference.
@@ -64,6 +64,7 @@ def main(argv=None):
     ap.add_argument("--scenarios", type=int, default=800, help="training problems drawn on the train split")
     ap.add_argument("--k-expl", type=float, default=4.25)
     ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--model", default="field-unet", help="field-unet or field-cnn")
     ap.add_argument("--starts", type=int, default=1, help="random starts per test map")
     ap.add_argument("--eps", default="1,1.5,2")
     ap.add_argument("--work", default="runs/mpd")
@@ -89,13 +90,13 @@ def main(argv=None):
         train(
             work / cls / "data",
             work / cls / "run",
-            TrainConfig(model="field-cnn", steps=args.steps, batch_size=32),
+            TrainConfig(model=args.model, steps=args.steps, batch_size=32, lr_schedule="cosine"),
             progress=False,
         )
         grid = learnheur.make("GridWorld-v0", size=32, **MP_MODEL)
         problems = test_problems(grid, path, args.starts, seed=2)
-        h = LearnedHeuristic(work / cls / "run", name="field-cnn")
-        res = evaluate(grid, {"field-cnn": h}, problems=problems, eps=eps, progress=False)
+        h = LearnedHeuristic(work / cls / "run", name=args.model)
+        res = evaluate(grid, {args.model: h}, problems=problems, eps=eps, progress=False)
         report[cls] = {"problems": len(problems), "rows": res["rows"]}
         print(
             json.dumps(
