@@ -71,7 +71,9 @@ def main(argv=None):
     ap.add_argument("--first-limit", type=float, default=5.0, help="limit to the first solution (s)")
     ap.add_argument("--samples", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--calibration", type=int, default=20, help="held-out scenarios for the margin (seed 5000)")
+    ap.add_argument(
+        "--calibration", type=int, default=20, help="held-out scenarios for the margin (seed 5000)"
+    )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     lo.seed(args.seed)

@@ -140,7 +140,15 @@ def worker_rows(scenarios, size, k_expl):
     grid = learnheur.make("GridWorld-v0", size=size)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        generate(grid, BackwardPHS(k_expl), scenarios=64, seed=99, out=Path(tmp) / "warm", workers=1, progress=False)
+        generate(
+            grid,
+            BackwardPHS(k_expl),
+            scenarios=64,
+            seed=99,
+            out=Path(tmp) / "warm",
+            workers=1,
+            progress=False,
+        )
         for workers in (1, 2):
             t0 = time.perf_counter()
             m = generate(
@@ -153,7 +161,11 @@ def worker_rows(scenarios, size, k_expl):
                 progress=False,
             )
             dt = time.perf_counter() - t0
-            out[workers] = {"seconds": round(dt, 3), "samples": m["samples"], "samples_per_s": round(m["samples"] / dt)}
+            out[workers] = {
+                "seconds": round(dt, 3),
+                "samples": m["samples"],
+                "samples_per_s": round(m["samples"] / dt),
+            }
             print(json.dumps({"workers": workers, **out[workers]}), flush=True)
     assert out[1]["samples"] == out[2]["samples"]
     return {
@@ -190,13 +202,17 @@ def main(argv=None):
     }
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scaling.json").write_text(json.dumps({"meta": meta, "rows": rows, "workers": workers}, indent=2) + "\n")
+    (out / "scaling.json").write_text(
+        json.dumps({"meta": meta, "rows": rows, "workers": workers}, indent=2) + "\n"
+    )
     cols = list(rows[0])
     lines = [f"Command: `{meta['command']}` ({meta['date']}, {meta['cpus']} CPUs, torch {meta['torch']})", ""]
     lines.append("| " + " | ".join(cols) + " |")
     lines.append("|" + "---|" * len(cols))
     for r in rows:
-        lines.append("| " + " | ".join(f"{r[c]:,}" if isinstance(r[c], int) else str(r[c]) for c in cols) + " |")
+        lines.append(
+            "| " + " | ".join(f"{r[c]:,}" if isinstance(r[c], int) else str(r[c]) for c in cols) + " |"
+        )
     base = rows[0]
     lines += ["", "Growth against the smallest size (per unit of work, so 1.0 is perfect scaling):", ""]
     lines.append("| size | A* ns/expansion | PHS samples/s | field-cnn labels/s |")

@@ -129,8 +129,7 @@ def main(argv=None):
     except ImportError:
         pyastar2d = None
     try:
-        from scipy.sparse import csr_matrix
-        from scipy.sparse import csgraph
+        from scipy.sparse import csgraph, csr_matrix
     except ImportError:
         csgraph = None
     rows = []
@@ -146,7 +145,16 @@ def main(argv=None):
         weights = np.where(occ, np.inf, 1.0).astype(np.float32)
         learnheur.astar(grid, problems[0], engine="compiled")  # JIT warm-up and graph build, not timed
         t = dict.fromkeys(
-            ["python", "compiled", "networkx", "nano_astar", "pyastar2d", "scipy", "phs_python", "phs_compiled"],
+            [
+                "python",
+                "compiled",
+                "networkx",
+                "nano_astar",
+                "pyastar2d",
+                "scipy",
+                "phs_python",
+                "phs_compiled",
+            ],
             0.0,
         )
         expansions = phs_samples = checked = scipy_nodes = 0

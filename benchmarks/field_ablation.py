@@ -43,7 +43,9 @@ def main(argv=None):
     ap.add_argument("--model", default="field-unet", help="field-unet or field-cnn")
     ap.add_argument("--lr-schedule", default="cosine")
     ap.add_argument(
-        "--closed-only-k", default="4.25", help="k_expl values also trained without OPEN labels (comma-separated)"
+        "--closed-only-k",
+        default="4.25",
+        help="k_expl values also trained without OPEN labels (comma-separated)",
     )
     ap.add_argument("--test-scenarios", type=int, default=100)
     ap.add_argument("--test-seed", type=int, default=1000)

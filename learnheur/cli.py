@@ -179,7 +179,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument(
-        "--lr-schedule", default="constant", choices=["constant", "cosine"], help="constant (the paper's) or cosine to 0"
+        "--lr-schedule",
+        default="constant",
+        choices=["constant", "cosine"],
+        help="constant (the paper's) or cosine to 0",
     )
     p.add_argument(
         "--loss-a", type=float, default=-2.5, help="asymmetry of the loss (a < 0 punishes over-estimates)"

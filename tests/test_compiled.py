@@ -164,12 +164,31 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
     graph = _random_int_graph(rng, n, zero_costs)
     root, target = (int(x) for x in rng.integers(0, n, 2))
     tx, ty = (float(x) for x in rng.integers(0, 4, 2))
-    h = compiled.ArrayHeuristic(compiled.OCTILE, 0.0, (tx, ty)) if manhattan else compiled.ArrayHeuristic(compiled.ZERO)
+    h = (
+        compiled.ArrayHeuristic(compiled.OCTILE, 0.0, (tx, ty))
+        if manhattan
+        else compiled.ArrayHeuristic(compiled.ZERO)
+    )
     kw = dict(weight=1.0, prolong=prolong, max_expansions=None, reopen=True, rel_tol=0.0)
     fast = compiled.run(graph, h, root, target, **kw)
     ref = compiled._loop(
-        graph.indptr, graph.indices, graph.costs, graph.coords, h.kind, 0.0, tx, ty, np.zeros(1),
-        root, target, 1.0, prolong, np.inf, True, 0.0, len(graph.indices) + n + 1,
+        graph.indptr,
+        graph.indices,
+        graph.costs,
+        graph.coords,
+        h.kind,
+        0.0,
+        tx,
+        ty,
+        np.zeros(1),
+        root,
+        target,
+        1.0,
+        prolong,
+        np.inf,
+        True,
+        0.0,
+        len(graph.indices) + n + 1,
     )
     for a, b in zip(fast, ref):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

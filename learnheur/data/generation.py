@@ -206,7 +206,12 @@ def generate(
                 # machines without this file system, so its workers send the arrays back.
                 futures = {
                     ex.submit(
-                        _run_shard, domain, explorer, seed, *bounds[i], str(out / _shard_name(i)) if own else None
+                        _run_shard,
+                        domain,
+                        explorer,
+                        seed,
+                        *bounds[i],
+                        str(out / _shard_name(i)) if own else None,
                     ): i
                     for i in pending
                 }

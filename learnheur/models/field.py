@@ -157,9 +157,11 @@ class FieldUNet(nn.Module):
             pad = torch.zeros(x.shape[0], x.shape[1], h + ph, w + pw, dtype=x.dtype, device=x.device)
             pad[:, self.obstacle_channel] = 1.0
             pad[:, :, :h, :w] = x
-            x = pad.contiguous(memory_format=torch.channels_last) if x.is_contiguous(
-                memory_format=torch.channels_last
-            ) else pad
+            x = (
+                pad.contiguous(memory_format=torch.channels_last)
+                if x.is_contiguous(memory_format=torch.channels_last)
+                else pad
+            )
         y = nn.functional.silu(self.stem(x))
         skips = []
         for i in range(self.depth):
@@ -172,4 +174,3 @@ class FieldUNet(nn.Module):
             y = self.dec[i](y + skips[i])
         z = self.head(y)[:, :, :h, :w]
         return _output(self, z, h_adm)
-

@@ -162,7 +162,9 @@ if _NUMBA:
                     c = 2 * i + 1
                     if c >= size:
                         break
-                    if c + 1 < size and _before(hp[c + 1, 0], hp[c + 1, 1], hp[c + 1, 2], hp[c, 0], hp[c, 1], hp[c, 2]):
+                    if c + 1 < size and _before(
+                        hp[c + 1, 0], hp[c + 1, 1], hp[c + 1, 2], hp[c, 0], hp[c, 1], hp[c, 2]
+                    ):
                         c += 1
                     if _before(hp[c, 0], hp[c, 1], hp[c, 2], fm, gm, im):
                         hp[i, 0] = hp[c, 0]
@@ -277,7 +279,9 @@ if _NUMBA:
         head[bucket] = prev
 
     @numba.njit(cache=True, nogil=True)
-    def _bucket_loop(indptr, indices, icosts, icoords, hkind, tx, ty, root, target, prolong, limit, cap, fcap):
+    def _bucket_loop(
+        indptr, indices, icosts, icoords, hkind, tx, ty, root, target, prolong, limit, cap, fcap
+    ):
         """The same search as ``_loop`` for whole-number costs and a whole-number consistent heuristic
         (zero or Manhattan on integer coordinates) at weight 1, with a bucket queue (Dial) on f.
 
@@ -304,7 +308,19 @@ if _NUMBA:
         closed_at_target = -1
         f0 = 0 if hkind == 0 else abs(icoords[root, 0] - tx) + abs(icoords[root, 1] - ty)
         if f0 >= fcap:
-            return (4, np.zeros(0), parent, last_close >= 0, reach_list[:0], close_list[:0], last_close, 0, 0, 0, -1)
+            return (
+                4,
+                np.zeros(0),
+                parent,
+                last_close >= 0,
+                reach_list[:0],
+                close_list[:0],
+                last_close,
+                0,
+                0,
+                0,
+                -1,
+            )
         eg[0] = 0
         en[0] = root
         nxt[0] = -1
