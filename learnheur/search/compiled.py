@@ -98,6 +98,14 @@ if _NUMBA:
         """Whether entry a comes off OPEN before entry b: smaller f, then larger g, then the later push."""
         return fa < fb or (fa == fb and (ga > gb or (ga == gb and ia > ib)))
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _put(hp, i, f, g, pid, node):
+        """Write one heap slot: keys ``(f, g, push id)`` and the node."""
+        hp[i, 0] = f
+        hp[i, 1] = g
+        hp[i, 2] = pid
+        hp[i, 3] = node
+
     @numba.njit(cache=True, nogil=True, error_model="numpy")
     def _loop(
         indptr,
@@ -133,10 +141,7 @@ if _NUMBA:
         hp = np.empty((cap, 4))  # one row per heap slot: f, g, push id, node (ids exact in float64)
 
         n_pushed = 1
-        hp[0, 0] = weight * _h(hkind, hk, tx, ty, table, coords, root)
-        hp[0, 1] = 0.0
-        hp[0, 2] = 0
-        hp[0, 3] = root
+        _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, coords, root), 0.0, 0, root)
         size = 1
         g[root] = 0.0
         reach_list[0] = root
@@ -167,17 +172,11 @@ if _NUMBA:
                     ):
                         c += 1
                     if _before(hp[c, 0], hp[c, 1], hp[c, 2], fm, gm, im):
-                        hp[i, 0] = hp[c, 0]
-                        hp[i, 1] = hp[c, 1]
-                        hp[i, 2] = hp[c, 2]
-                        hp[i, 3] = hp[c, 3]
+                        _put(hp, i, hp[c, 0], hp[c, 1], hp[c, 2], hp[c, 3])
                         i = c
                     else:
                         break
-                hp[i, 0] = fm
-                hp[i, 1] = gm
-                hp[i, 2] = im
-                hp[i, 3] = nm
+                _put(hp, i, fm, gm, im, nm)
             if closed[k]:
                 continue
             gk = g[k]
@@ -229,17 +228,11 @@ if _NUMBA:
                 while i > 0:  # sift up (hole method); the new entry is the latest push, so it wins ties
                     p = (i - 1) >> 1
                     if f < hp[p, 0] or (f == hp[p, 0] and g2 >= hp[p, 1]):
-                        hp[i, 0] = hp[p, 0]
-                        hp[i, 1] = hp[p, 1]
-                        hp[i, 2] = hp[p, 2]
-                        hp[i, 3] = hp[p, 3]
+                        _put(hp, i, hp[p, 0], hp[p, 1], hp[p, 2], hp[p, 3])
                         i = p
                     else:
                         break
-                hp[i, 0] = f
-                hp[i, 1] = g2
-                hp[i, 2] = new
-                hp[i, 3] = v
+                _put(hp, i, f, g2, new, v)
             if status == 3:
                 break
         if closed_at_target >= 0 and status != 3:
@@ -306,21 +299,8 @@ if _NUMBA:
         keys = np.empty(cap, np.int64)
         head = np.full(fcap, -1, np.int32)
         closed_at_target = -1
+        # f0 < fcap: the caller's _bucket_form bounds every heuristic value by 2 * span.
         f0 = 0 if hkind == 0 else abs(icoords[root, 0] - tx) + abs(icoords[root, 1] - ty)
-        if f0 >= fcap:
-            return (
-                4,
-                np.zeros(0),
-                parent,
-                last_close >= 0,
-                reach_list[:0],
-                close_list[:0],
-                last_close,
-                0,
-                0,
-                0,
-                -1,
-            )
         eg[0] = 0
         en[0] = root
         nxt[0] = -1
@@ -388,7 +368,7 @@ if _NUMBA:
                     f = g2
                 else:
                     f = g2 + abs(icoords[v, 0] - tx) + abs(icoords[v, 1] - ty)
-                if f < cur or f >= fcap:
+                if f < cur or f >= fcap:  # f < cur: inconsistent; f >= fcap cannot happen, guards the write
                     status = 4
                     break
                 new = n_entries
@@ -434,9 +414,6 @@ if _NUMBA:
             0,
             closed_at_target,
         )
-
-
-if _NUMBA:
 
     @numba.njit(cache=True, nogil=True)
     def _components(indptr, indices):
