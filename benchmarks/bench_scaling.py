@@ -35,9 +35,13 @@ from learnheur.explore import BackwardPHS
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _exact(graph, start, goal) -> float:
+def _csr(graph):
+    """An array graph as a scipy sparse matrix (built once per map)."""
+    return csr_matrix((graph.costs, graph.indices, graph.indptr), shape=(len(graph.indptr) - 1,) * 2)
+
+
+def _exact(sp, start, goal) -> float:
     """The BFS distance from ``start`` to ``goal`` (unit costs) with scipy."""
-    sp = csr_matrix((graph.costs, graph.indices, graph.indptr), shape=(len(graph.indptr) - 1,) * 2)
     order, pred = csgraph.breadth_first_order(sp, start, return_predecessors=True)
     d, v = 0.0, goal
     while v != start:
@@ -59,6 +63,7 @@ def search_rows(sizes, queries, k_expl, seed):
             if learnheur.astar(grid, p, engine="compiled").path is not None:  # also JIT and graph warm-up
                 problems.append(p)
         graph = grid.array_graph(problems[0])
+        sp = _csr(graph)
         t_astar = t_phs = 0.0
         expansions = samples = 0
         for p in problems:
@@ -71,7 +76,7 @@ def search_rows(sizes, queries, k_expl, seed):
             t_phs += t2 - t1
             expansions += res.expanded
             samples += len(x)
-            exact = _exact(graph, graph.node_of(p.start), graph.node_of(p.goal))
+            exact = _exact(sp, graph.node_of(p.start), graph.node_of(p.goal))
             assert res.cost == exact, (size, p.start, p.goal, res.cost, exact)
         row = {
             "size": size,
@@ -83,13 +88,13 @@ def search_rows(sizes, queries, k_expl, seed):
             "phs_samples_per_s": round(samples / t_phs),
             "phs_ms_per_scenario": round(1e3 * t_phs / queries, 3),
         }
-        row.update(training_row(grid, problems[0]))
+        row.update(training_row(grid, problems[0], sp))
         rows.append(row)
         print(json.dumps(row), flush=True)
     return rows
 
 
-def training_row(grid, problem, steps: int = 3):
+def training_row(grid, problem, sp, steps: int = 3):
     """A field-cnn step on one map labelled at every reachable cell, and its inference time."""
     import torch
 
@@ -101,8 +106,7 @@ def training_row(grid, problem, steps: int = 3):
     goal = np.asarray([problem.goal])
     x = torch.from_numpy(np.ascontiguousarray(grid.encode_fields(ctx, goal), dtype=np.float32))
     h = torch.from_numpy(np.ascontiguousarray(grid.lower_bound_fields(ctx, goal), dtype=np.float32))
-    graph = grid.array_graph(problem, direction="backward")
-    sp = csr_matrix((graph.costs, graph.indices, graph.indptr), shape=(len(graph.indptr) - 1,) * 2)
+    graph = grid.array_graph(problem, direction="backward")  # moves are symmetric: the same graph as ``sp``
     dist = csgraph.dijkstra(sp, indices=graph.node_of(problem.goal))
     y = torch.zeros_like(h)
     mask = torch.zeros(h.shape, dtype=torch.bool)

@@ -138,9 +138,9 @@ def test_without_ompl_learnheur_imports_and_the_integration_names_the_extra():
 
 
 def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_path):
+    """In a subprocess, so that a crash or a hang fails this test instead of killing the test run."""
     # Pruning with a Python objective is off by default: the wheel's BIT* can segfault with it (see
     # plan_with_ompl), so the pruning-on third of the solves runs OMPL's own C++ objective.
-    """In a subprocess, so that a crash or a hang fails this test instead of killing the test run."""
     pytest.importorskip("torch")
     script = tmp_path / "stress.py"
     script.write_text(

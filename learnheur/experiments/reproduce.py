@@ -113,32 +113,26 @@ def reproduce(
         seed=cfg.train_seed,
         eval_every=max(1, min(64, cfg.steps // 16)),
     )
-    summaries = {}
-    for name in explorers:
-        summaries[name] = train(
-            out / "data" / name, out / "runs" / name, tcfg, device=device, progress=progress
-        )
-        timings[f"train_{name}_s"] = summaries[name]["train_seconds"]
-
-    heuristics = {
-        f"h_{name.upper()}": LearnedHeuristic(out / "runs" / name, device=device, name=f"h_{name.upper()}")
-        for name in explorers
-    }
+    # One run per dataset, plus learnheur's map-shaped model on D_PHS: (run, dataset, configuration).
+    runs = [(name, name, tcfg) for name in explorers]
     if cfg.field_model is not None:
-        fcfg = TrainConfig(
+        fcfg = dataclasses.replace(
+            tcfg,
             model=cfg.field_model,
             steps=cfg.field_steps,
             batch_size=cfg.field_batch_size,
-            lr=cfg.lr,
-            loss_a=cfg.loss_a,
-            seed=cfg.train_seed,
             eval_every=max(1, min(100, cfg.field_steps // 10)),
         )
-        summaries["field"] = train(
-            out / "data" / "phs", out / "runs" / "field", fcfg, device=device, progress=progress
+        runs.append(("field", "phs", fcfg))
+    summaries = {}
+    heuristics = {}
+    for name, data, run_cfg in runs:
+        summaries[name] = train(
+            out / "data" / data, out / "runs" / name, run_cfg, device=device, progress=progress
         )
-        timings["train_field_s"] = summaries["field"]["train_seconds"]
-        heuristics["h_FIELD"] = LearnedHeuristic(out / "runs" / "field", device=device, name="h_FIELD")
+        timings[f"train_{name}_s"] = summaries[name]["train_seconds"]
+        label = f"h_{name.upper()}"
+        heuristics[label] = LearnedHeuristic(out / "runs" / name, device=device, name=label)
     t0 = time.perf_counter()
     res = evaluate(
         domain, heuristics, scenarios=cfg.test_scenarios, seed=cfg.test_seed, eps=cfg.eps, progress=progress

@@ -157,11 +157,7 @@ class FieldUNet(nn.Module):
             pad = torch.zeros(x.shape[0], x.shape[1], h + ph, w + pw, dtype=x.dtype, device=x.device)
             pad[:, self.obstacle_channel] = 1.0
             pad[:, :, :h, :w] = x
-            x = (
-                pad.contiguous(memory_format=torch.channels_last)
-                if x.is_contiguous(memory_format=torch.channels_last)
-                else pad
-            )
+            x = pad
         y = nn.functional.silu(self.stem(x))
         skips = []
         for i in range(self.depth):

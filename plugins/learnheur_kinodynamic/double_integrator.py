@@ -449,18 +449,22 @@ class DoubleIntegrator(Domain):
 
     def lower_bound_fields(self, context, goal) -> np.ndarray:
         """``h_adm`` to each row's goal from every (cell, velocity), ``(n, V, H, W)``, V = velocities."""
+        return self._bound_images(context, goal, np.asarray(self._velocities, dtype=np.int64))
+
+    def _bound_images(self, context, goal, vel: np.ndarray) -> np.ndarray:
+        """``h_adm`` to each row's goal from every cell at each velocity of ``vel`` ``(V, 2)``: ``(n, V, H, W)``."""
         occ = np.asarray(context["occupancy"])
         n, h, w = occ.shape
         gl = np.asarray(goal, dtype=np.int64).reshape(n, 4)
         big, vm, tab = self._big, self.max_speed, self._table
-        vel = np.asarray(self._velocities, dtype=np.int64)  # (V, 2)
-        rows = np.arange(h)[None, None, :, None]
-        cols = np.arange(w)[None, None, None, :]
+        rows = np.arange(h)[None, :, None]
+        cols = np.arange(w)[None, None, :]
+        vr, vc = vel[:, 0, None, None] + vm, vel[:, 1, None, None] + vm  # (V, 1, 1)
         out = np.empty((n, len(vel), h, w), dtype=np.float32)
         for i in range(n):
-            a = tab[gl[i, 2] + vm, rows - gl[i, 0] + big, vel[:, 0, None, None][None] + vm]
-            b = tab[gl[i, 3] + vm, cols - gl[i, 1] + big, vel[:, 1, None, None][None] + vm]
-            out[i] = np.maximum(a, b)[0]
+            a = tab[gl[i, 2] + vm, rows - gl[i, 0] + big, vr]  # (V, H, 1)
+            b = tab[gl[i, 3] + vm, cols - gl[i, 1] + big, vc]  # (V, 1, W)
+            out[i] = np.maximum(a, b)
         return out
 
     def encode_fields(self, context, goal) -> np.ndarray:
@@ -471,8 +475,7 @@ class DoubleIntegrator(Domain):
         x = np.zeros((n, 3) + occ.shape[1:], dtype=np.float32)
         x[:, 0] = occ
         x[np.arange(n), 1, gl[:, 0], gl[:, 1]] = 1.0
-        rest = self._velocities.index((0, 0))
-        x[:, 2] = self.lower_bound_fields(context, goal)[:, rest] / FIELD_SCALE
+        x[:, 2] = self._bound_images(context, goal, np.zeros((1, 2), np.int64))[:, 0] / FIELD_SCALE
         return x
 
     def field_index(self, states: np.ndarray):
