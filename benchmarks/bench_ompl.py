@@ -4,7 +4,9 @@ Problems: random 30x30 scenarios of GridWorld-v0 (seed 8000) and 30x30 crops of 
 MAPF maps (random, maze, room, empty: the centre 30x30 of each 32x32 map, random free start and goal).
 Heuristics: ``cpp`` (OMPL's C++ path-length objective: the wall-clock reference), ``euclid`` (the same
 Euclidean heuristic through learnheur's Python objective), ``learned`` (a checkpoint's field with the
-margin calibrated on ``--calibration`` held-out scenarios, seed 5000), ``oracle`` (the reference field).
+margin calibrated on ``--calibration`` held-out scenarios, seed 5000, evaluated in the grid the model was
+trained on: 4- or 8-connected), ``grid-oracle`` (with ``--grid-oracle``: that grid's exact cost,
+calibrated the same way), ``oracle`` (the reference field).
 
 Per planner and heuristic: success rate and iterations / state checks / time to the first solution
 (limit ``--first-limit`` s), cost after ``--time`` s (relative to the best cost any heuristic reached
@@ -31,7 +33,7 @@ import numpy as np
 
 import learnheur
 from learnheur.data.generation import scenario_rng
-from learnheur.heuristics.learned import LearnedHeuristic
+from learnheur.heuristics.learned import LearnedHeuristic, OracleHeuristic
 from learnheur.integrations import ompl as lo
 
 REPO = Path(__file__).resolve().parents[1]
@@ -74,6 +76,11 @@ def main(argv=None):
     ap.add_argument(
         "--calibration", type=int, default=20, help="held-out scenarios for the margin (seed 5000)"
     )
+    ap.add_argument(
+        "--grid-oracle",
+        action="store_true",
+        help="add the exact cost of the model's grid, calibrated like the model (a perfect model's row)",
+    )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     lo.seed(args.seed)
@@ -81,10 +88,20 @@ def main(argv=None):
     problems = [("random", grid.sample_problem(scenario_rng(8000, i))) for i in range(args.random)]
     problems += movingai_problems(grid, args.per_map, args.seed)
     learned = LearnedHeuristic(args.checkpoint, name="learned")
-    ctg = lo.GridCostToGo.calibrate(
-        grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(args.calibration)]
-    )
-    heuristics = {"cpp": "cpp", "euclid": None, "learned": ctg, "oracle": "oracle"}
+    # The model is evaluated in the grid it was trained on (4- or 8-connected), the world planned in
+    # is the same map either way.
+    trained = learned.metadata["domain"]
+    hdomain = learnheur.make(trained["id"], **trained["params"])
+    held_out = [grid.sample_problem(scenario_rng(5000, i)) for i in range(args.calibration)]
+    ctg = lo.GridCostToGo.calibrate(grid, learned, held_out, heuristic_domain=hdomain)
+    heuristics = {"cpp": "cpp", "euclid": None, "learned": ctg}
+    if args.grid_oracle:
+        # The exact cost of the model's own grid, calibrated the same way: what a perfect model of that
+        # grid would give, so the gap between it and "learned" is the model's error alone.
+        heuristics["grid-oracle"] = lo.GridCostToGo.calibrate(
+            grid, OracleHeuristic(), held_out, heuristic_domain=hdomain
+        )
+    heuristics["oracle"] = "oracle"
     runs = []
     for pi, (source, p) in enumerate(problems):
         ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
@@ -173,6 +190,8 @@ def main(argv=None):
         "command": "python benchmarks/bench_ompl.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "problems": len(problems),
         "calibration": ctg.calibration,
+        "model_domain": trained,
+        "grid_oracle_calibration": heuristics["grid-oracle"].calibration if args.grid_oracle else None,
         "time": args.time,
         "first_limit": args.first_limit,
         "samples": args.samples,
@@ -189,6 +208,7 @@ def main(argv=None):
         "",
         f"`{meta['command']}`",
         "",
+        f"Model trained on `{trained['id']}` `{json.dumps(trained['params'])}`. "
         f"Calibration ({args.calibration} held-out scenarios): `{json.dumps(ctg.calibration)}`",
         "",
         "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",

@@ -1,4 +1,4 @@
-"""The ``learnheur`` command. Its verbs follow the pipeline: domains, generate, train, evaluate, reproduce.
+"""The ``learnheur`` command. Its verbs follow the pipeline: domains, generate, train, evaluate, calibrate, reproduce.
 
 Bad input exits with status 2 and one line naming the problem, never a traceback
 (set ``LEARNHEUR_DEBUG=1`` to see one).
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -216,10 +217,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="evaluate the model on every state of a problem at once: auto (when it has at most 10,000 "
         "states), always, or never (one batch per expansion)",
     )
+    p.add_argument(
+        "--inflation",
+        default="1",
+        help="multiply every checkpoint's values by this factor >= 1 before the clip, or 'calibrated' "
+        "(the factor 'learnheur calibrate' chose for each checkpoint)",
+    )
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", required=True)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser(
+        "calibrate",
+        help="choose a checkpoint's inflation factor on held-out scenarios (needs torch)",
+    )
+    add_domain_options(p)
+    p.add_argument("--checkpoint", required=True, help="a training run folder or checkpoint")
+    p.add_argument("--eps", type=float, default=2.0, help="the eps to calibrate at (default 2)")
+    p.add_argument(
+        "--target-cost", type=float, default=1.01, help="largest mean cost / optimal allowed (default 1.01)"
+    )
+    p.add_argument("--factors", help="comma-separated factors >= 1 (default 1,1.1,...,1.5,1.75,2)")
+    p.add_argument("--scenarios", type=int, default=100)
+    p.add_argument(
+        "--seed", type=int, default=2000, help="scenario seed: one neither training nor evaluation uses"
+    )
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_calibrate)
 
     p = sub.add_parser("reproduce", help="the paper's experiment end to end (needs torch and matplotlib)")
     add_domain_options(p)
@@ -245,13 +271,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _eps_list(text: str) -> list[float]:
+def _eps_list(text: str, option: str = "--eps") -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise CLIError(f"--eps takes comma-separated numbers, got {text!r}") from None
-    if not values or any(not v >= 1 for v in values):
-        raise CLIError(f"every --eps value must be >= 1, got {text!r}")
+        raise CLIError(f"{option} takes comma-separated numbers, got {text!r}") from None
+    if not values or any(not (v >= 1 and math.isfinite(v)) for v in values):
+        raise CLIError(f"every {option} value must be a finite number >= 1, got {text!r}")
     return values
 
 
@@ -313,9 +339,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     domain = make_domain(args)
     heuristics = {}
+    inflation = _inflation(args.inflation)
     for ck in args.checkpoint:
         h = LearnedHeuristic(
-            ck, precompute={"auto": None, "always": True, "never": False}[args.precompute], device=args.device
+            ck,
+            precompute={"auto": None, "always": True, "never": False}[args.precompute],
+            device=args.device,
+            inflation=inflation,
         )
         check_compatible(h.metadata, domain, where=ck)  # fail before any search, naming the checkpoint
         if h.name in heuristics:
@@ -345,6 +375,51 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     for r in res["rows"]:
         print("  ".join(f"{r[c]:>20.4g}" if isinstance(r[c], float) else f"{r[c]:>20}" for c in cols))
     print(f"written {out / 'results.json'}")
+    return 0
+
+
+def _inflation(text: str) -> float | str:
+    if text == "calibrated":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise CLIError(f"--inflation takes a number >= 1 or 'calibrated', got {text!r}") from None
+    if not (math.isfinite(value) and value >= 1):
+        raise CLIError(f"--inflation must be a finite number >= 1, got {text!r}")
+    return value
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from learnheur.experiments.calibrate import DEFAULT_FACTORS, calibrate_inflation, save_calibration
+    from learnheur.heuristics.learned import LearnedHeuristic
+    from learnheur.models.checkpoint import check_compatible
+
+    domain = make_domain(args)
+    check_compatible(LearnedHeuristic(args.checkpoint).metadata, domain, where=args.checkpoint)
+    factors = DEFAULT_FACTORS if args.factors is None else _eps_list(args.factors, "--factors")
+    res = calibrate_inflation(
+        domain,
+        args.checkpoint,
+        eps=args.eps,
+        target_cost=args.target_cost,
+        factors=factors,
+        scenarios=args.scenarios,
+        seed=args.seed,
+        device=args.device,
+        progress=not args.quiet,
+    )
+    path = save_calibration(args.checkpoint, res)
+    print(f"{'factor':>8} {'expanded vs h_adm':>18} {'cost/opt mean':>14} {'max':>7}")
+    for r in res["table"]:
+        mark = " <-" if r["factor"] == res["factor"] else ""
+        print(
+            f"{r['factor']:>8g} {r['expanded_ratio_total']:>18.3f} {r['cost_ratio_mean']:>14.4f} "
+            f"{r['cost_ratio_max']:>7.3f}{mark}"
+        )
+    if not res["met"]:
+        print(f"no factor keeps the mean cost within {args.target_cost:g} x optimal; chose the cheapest")
+    print(f"factor {res['factor']:g} at eps {args.eps:g} written to {path}")
     return 0
 
 

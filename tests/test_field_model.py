@@ -184,3 +184,112 @@ def test_cli_trains_a_field_model(dataset, tmp_path):
     meta = torch.load(tmp_path / "r" / "model.pt", weights_only=True)["metadata"]
     assert meta["model"]["kind"] == "field" and meta["training"]["batch_size"] == 32
     assert meta["encoder_kind"] == "field"
+
+
+def test_inflation_scales_values_and_the_clip_keeps_the_bound(run):
+    grid = learnheur.make("GridWorld-v0")
+    problems = [grid.sample_problem(np.random.default_rng([77, i])) for i in range(6)]
+    plain, double = LearnedHeuristic(run), LearnedHeuristic(run, inflation=2.0)
+    assert double.name.endswith("x2")
+    for p in problems:
+        cells = [(int(r), int(c)) for r, c in np.argwhere(~p.context["occupancy"])][:50]
+        np.testing.assert_allclose(double.predict(grid, p, cells), 2 * plain.predict(grid, p, cells))
+        optimal = learnheur.astar(grid, p)
+        for h in (plain, double):
+            r = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 1.5))
+            assert r.cost <= 1.5 * optimal.cost + 1e-9
+    for bad in (0.5, float("nan"), float("inf"), True, "twice"):
+        with pytest.raises(ValueError, match="inflation"):
+            LearnedHeuristic(run, inflation=bad)
+
+
+def test_one_heuristic_with_two_factors_does_not_mix_cached_values(run):
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng([78, 0]))
+    h = LearnedHeuristic(run)
+    a = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 3.0))
+    h.inflation = 3.0
+    b = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 3.0))
+    h.inflation = 1.0
+    again = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 3.0))
+    assert (again.expanded, again.path) == (a.expanded, a.path)
+    assert h.forward_passes == 1  # the field is computed once and shared by every factor
+    assert b.cost <= 3.0 * learnheur.astar(grid, p).cost + 1e-9
+
+
+def test_calibration_picks_the_cheapest_factor_within_the_target(run, tmp_path):
+    import shutil
+
+    from learnheur.experiments.calibrate import (
+        CalibrationError,
+        calibrate_inflation,
+        load_calibration,
+        save_calibration,
+    )
+
+    grid = learnheur.make("GridWorld-v0")
+    ck = tmp_path / "run"
+    shutil.copytree(run, ck)
+    with pytest.raises(CalibrationError, match="no calibration"):
+        LearnedHeuristic(ck, inflation="calibrated")
+    res = calibrate_inflation(
+        grid, ck, eps=2.0, target_cost=1.05, factors=(1.5, 2.0), scenarios=8, progress=False
+    )
+    assert [r["factor"] for r in res["table"]] == [1.0, 1.5, 2.0]
+    ok = [r for r in res["table"] if r["cost_ratio_mean"] <= 1.05 + 1e-9]
+    assert res["met"] == bool(ok)
+    if ok:
+        assert res["factor"] == min(ok, key=lambda r: (r["expanded_total"], r["factor"]))["factor"]
+    for r in res["table"]:
+        assert 1.0 <= r["cost_ratio_mean"] <= r["cost_ratio_max"] <= 2.0 + 1e-9
+    # A recomputation from scratch: the table is what A* gives at each factor.
+    problems = [grid.sample_problem(learnheur.data.generation.scenario_rng(2000, i)) for i in range(8)]
+    h = LearnedHeuristic(ck, inflation=2.0)
+    total = sum(learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0)).expanded for p in problems)
+    assert res["table"][-1]["expanded_total"] == total
+
+    path = save_calibration(ck, res)
+    assert path == ck / "calibration.json"
+    assert load_calibration(ck)["factor"] == res["factor"]
+    assert LearnedHeuristic(ck, inflation="calibrated").inflation == res["factor"]
+    with open(ck / "model.pt", "ab") as fh:  # the checkpoint changes: its calibration no longer applies
+        fh.write(b"\0")
+    with pytest.raises(CalibrationError, match="checkpoint changed"):
+        load_calibration(ck)
+    with pytest.raises(ValueError, match="target_cost"):
+        calibrate_inflation(grid, run, target_cost=0.9, scenarios=1, progress=False)
+
+
+def test_cli_calibrates_and_evaluates_with_the_calibrated_factor(run, tmp_path, capsys):
+    import shutil
+
+    from learnheur.cli import main
+
+    ck = tmp_path / "run"
+    shutil.copytree(run, ck)
+    args = ["calibrate", "--checkpoint", str(ck), "--scenarios", "4", "--factors", "1.5", "--quiet"]
+    assert main(args) == 0
+    assert "written to" in capsys.readouterr().out
+    out = tmp_path / "eval"
+    assert (
+        main(
+            [
+                "evaluate",
+                "--checkpoint",
+                str(ck),
+                "--scenarios",
+                "3",
+                "--eps",
+                "1,2",
+                "--inflation",
+                "calibrated",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert (out / "results.json").is_file()
+    assert main(["evaluate", "--checkpoint", str(ck), "--inflation", "0.5", "--out", str(out)]) == 2
+    assert "--inflation must be" in capsys.readouterr().err

@@ -13,8 +13,10 @@ pytest.importorskip("ompl")
 
 import learnheur  # noqa: E402
 from learnheur.data.generation import scenario_rng  # noqa: E402
+from learnheur.heuristics import ZeroHeuristic  # noqa: E402
 from learnheur.heuristics.learned import OracleHeuristic  # noqa: E402
 from learnheur.integrations import ompl as lo  # noqa: E402
+from learnheur.search.astar import best_first  # noqa: E402
 
 pytestmark = pytest.mark.ompl
 lo.seed(20261213)  # OMPL takes one seed per process, before its first sample
@@ -35,6 +37,23 @@ def test_calibration_leaves_no_held_out_cell_over_estimated(calibrated):
     info = calibrated.calibration
     assert info["overestimated_fraction"] == 0.0
     assert 0 < calibrated.scale < 1.5 and calibrated.offset >= 0
+
+
+def test_a_heuristic_of_another_grid_domain_serves_the_world(grid, calibrated):
+    """An octile-grid heuristic evaluated in its own domain: closer to the continuous cost, smaller margin."""
+    octile = learnheur.make("GridWorld-v0", connectivity=8)
+    held_out = [grid.sample_problem(scenario_rng(5000, i)) for i in range(4)]
+    ctg = lo.GridCostToGo.calibrate(grid, OracleHeuristic(), held_out, heuristic_domain=octile)
+    assert ctg.domain is octile and ctg.calibration["overestimated_fraction"] == 0.0
+    assert ctg.scale > calibrated.scale  # the 4-connected oracle must be deflated more
+    p = grid.sample_problem(scenario_rng(6200, 0))
+    p8 = octile.problem(p.context["occupancy"], p.start, p.goal)
+    exact8 = best_first(octile, p8, ZeroHeuristic(), direction="backward", prolong=float("inf")).g
+    values = ctg.cell_values(grid, p)
+    for cell, g in list(exact8.items())[:200]:
+        assert values[cell] == pytest.approx(g)
+    res = lo.plan_with_ompl(grid, p, "BITstar", ctg, time=1.0, record=True)
+    assert res.solved and res.heuristic_calls > 0
 
 
 def test_reference_field_is_below_what_ompl_finds(grid):
@@ -139,8 +158,8 @@ def test_without_ompl_learnheur_imports_and_the_integration_names_the_extra():
 
 def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_path):
     """In a subprocess, so that a crash or a hang fails this test instead of killing the test run."""
-    # Pruning with a Python objective is off by default: the wheel's BIT* can segfault with it (see
-    # plan_with_ompl), so the pruning-on third of the solves runs OMPL's own C++ objective.
+    # BIT* pruning with Python objectives: it segfaulted on ~1 solve in 100 while our Euclidean bound was
+    # math.hypot (one bit above OMPL's distance now and then); half of these solves prune.
     pytest.importorskip("torch")
     script = tmp_path / "stress.py"
     script.write_text(
@@ -165,12 +184,12 @@ def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_
             worst = 0.0
             for n in range(300):
                 p = problems[n % len(problems)]
-                # learned lower bound (pruning off: see plan_with_ompl), eps-bounded value in
-                # motionCostHeuristic, and OMPL's C++ objective with pruning on
-                mode = n % 3
+                # learned lower bound with pruning on and off, the Euclidean Python objective with pruning
+                # on, and the eps-bounded value in motionCostHeuristic (pruning off)
+                mode = n % 4
                 t0 = time.perf_counter()
-                res = lo.plan_with_ompl(grid, p, "BITstar", "cpp" if mode == 0 else ctg, time=0.05, samples=200,
-                                        inadmissible=(mode == 2), first_solution=False)
+                res = lo.plan_with_ompl(grid, p, "BITstar", None if mode == 2 else ctg, time=0.05, samples=200,
+                                        inadmissible=(mode == 3), prune=(mode in (0, 2)), first_solution=False)
                 worst = max(worst, time.perf_counter() - t0)
                 if n in (50, 299):
                     rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
@@ -184,6 +203,20 @@ def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     assert "ok" in out.stdout
+
+
+def test_the_euclidean_bound_never_exceeds_omples_distance():
+    """BIT* prunes on motionCostHeuristic: a value one rounding step above OMPL's distance is an over-estimate."""
+    from ompl import base as ob
+
+    space = ob.RealVectorStateSpace(2)
+    a, b = space.allocState(), space.allocState()
+    rng = np.random.default_rng(0)
+    for x in rng.random((20_000, 4)) * 30:
+        a[0], a[1], b[0], b[1] = map(float, x)
+        d = space.distance(a, b)
+        assert lo._below_distance(a, b) <= d
+        assert lo._below_distance(a, b) >= d * (1 - 1e-11)
 
 
 def test_reference_dijkstra_matches_networkx():

@@ -106,12 +106,16 @@ def test_reproduce_quick_end_to_end(tmp_path):
     assert res.returncode == 0, res.stderr
     results = json.loads((out / "results.json").read_text())
     names = {r["heuristic"] for r in results["rows"]}
-    assert names == {"h_adm", "oracle", "h_VAN", "h_PHS", "h_FIELD"}  # h_FIELD: the map-shaped model
+    # h_FIELD: the map-shaped model; h_FIELD_CAL: the same, inflated by the factor chosen on held-out data
+    assert names == {"h_adm", "oracle", "h_VAN", "h_PHS", "h_FIELD", "h_FIELD_CAL"}
+    cal = results["calibration"]
+    assert cal["seed"] == 2000 and cal["eps"] == 2.0 and cal["factor"] >= 1
+    assert json.loads((out / "runs" / "field" / "calibration.json").read_text())["factor"] == cal["factor"]
     assert all(r["cost_ratio_max"] <= r["eps"] + 1e-9 for r in results["rows"])
     assert results["datasets"]["phs"]["samples"] > 5 * results["datasets"]["van"]["samples"]
     report = (out / "report.md").read_text()
     assert report.count("**supported**") + report.count("**not supported**") == 5
-    assert "h_FIELD, trained on D_PHS" in report
+    assert "h_FIELD, trained on D_PHS" in report and "h_FIELD_CAL, the same model inflated by" in report
     for png in ("loss.png", "path_length.png", "explored_nodes.png", "example_search.png", "exploration.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Running it again resumes every stage instead of redoing it, and a changed configuration is refused.

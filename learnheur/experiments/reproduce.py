@@ -23,6 +23,7 @@ from typing import Any
 from learnheur._io import read_json, write_json_atomic
 from learnheur.data import generate
 from learnheur.data.generation import scenario_rng
+from learnheur.experiments.calibrate import calibrate_inflation, save_calibration
 from learnheur.experiments.evaluate import evaluate
 from learnheur.explore import BackwardPHS, OptimalPath
 from learnheur.heuristics.base import AdmissibleHeuristic, BoundedHeuristic
@@ -57,12 +58,28 @@ class ReproduceConfig:
     field_model: str | None = "field-cnn"
     field_steps: int = 1000
     field_batch_size: int = 32
+    #: Held-out scenarios (seed ``calibration_seed``) on which h_FIELD's inflation factor is chosen
+    #: (``learnheur calibrate``; 0: no calibrated row).
+    calibration_scenarios: int = 100
+    calibration_seed: int = 2000
 
 
 #: ``--quick``: the same pipeline at a small scale (a few minutes on 2 CPU cores).
 QUICK = dict(
-    scenarios=64, steps=120, batch_size=256, test_scenarios=20, eps=(1.0, 1.5, 2.0, 3.0), field_steps=100
+    scenarios=64,
+    steps=120,
+    batch_size=256,
+    test_scenarios=20,
+    eps=(1.0, 1.5, 2.0, 3.0),
+    field_steps=100,
+    calibration_scenarios=20,
 )
+
+
+def _mid(eps) -> float:
+    """The eps the report's verdicts read: 2 when evaluated, else the largest."""
+    eps = [float(e) for e in eps]
+    return 2.0 if 2.0 in eps else max(eps)
 
 
 def _row(rows, name, eps):
@@ -133,6 +150,23 @@ def reproduce(
         timings[f"train_{name}_s"] = summaries[name]["train_seconds"]
         label = f"h_{name.upper()}"
         heuristics[label] = LearnedHeuristic(out / "runs" / name, device=device, name=label)
+    calibration = None
+    if cfg.field_model is not None and cfg.calibration_scenarios > 0:
+        t0 = time.perf_counter()
+        calibration = calibrate_inflation(
+            domain,
+            out / "runs" / "field",
+            eps=_mid(cfg.eps),
+            scenarios=cfg.calibration_scenarios,
+            seed=cfg.calibration_seed,
+            device=device,
+            progress=progress,
+        )
+        save_calibration(out / "runs" / "field", calibration)
+        timings["calibrate_field_s"] = round(time.perf_counter() - t0, 2)
+        heuristics["h_FIELD_CAL"] = LearnedHeuristic(
+            out / "runs" / "field", device=device, name="h_FIELD_CAL", inflation="calibrated"
+        )
     t0 = time.perf_counter()
     res = evaluate(
         domain, heuristics, scenarios=cfg.test_scenarios, seed=cfg.test_seed, eps=cfg.eps, progress=progress
@@ -142,6 +176,7 @@ def reproduce(
         "config": cfg_json,
         "datasets": sizes,
         "training": summaries,
+        "calibration": calibration,
         "timings": timings,
         **res,
     }
@@ -215,7 +250,7 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
     t = results["timings"]
     eps = [float(e) for e in cfg.eps]
     top = max(eps)
-    mid = 2.0 if 2.0 in eps else top
+    mid = _mid(eps)
     lines = ["# The paper's experiment, reproduced", ""]
     lines += [f"Configuration: `{json.dumps(results['config'])}`", ""]
     lines += [
@@ -315,6 +350,16 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
             f"6. *(learnheur's map-shaped model, not in the paper)* h_FIELD, trained on D_PHS for "
             f"{tr['field']['steps']} steps ({tr['field']['train_seconds']} s): {fld['expanded_ratio_total']:.3f} of "
             f"h_adm's expansions at eps = {mid:g}, mean cost / optimal {fld['cost_ratio_mean']:.4f}."
+        )
+    cal = results.get("calibration")
+    if cal:
+        fc = _row(rows, "h_FIELD_CAL", mid)
+        lines.append(
+            f"7. *(learnheur)* h_FIELD_CAL, the same model inflated by {cal['factor']:g} (the factor with the fewest "
+            f"expansions and mean cost within {cal['target_cost']:g} x optimal on {cal['scenarios']} held-out "
+            f"scenarios, seed {cal['seed']}; target {'met' if cal['met'] else 'not met'} there): "
+            f"{fc['expanded_ratio_total']:.3f} of h_adm's expansions at eps = {mid:g}, mean cost / optimal "
+            f"{fc['cost_ratio_mean']:.4f} on the test scenarios."
         )
     lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
     lines += ["", f"Wall-clock: {json.dumps(t)}", ""]

@@ -39,6 +39,13 @@ class LearnedHeuristic(Heuristic):
         The state count up to which ``precompute=None`` computes the whole field.
     device
         ``"cpu"``, ``"cuda"`` or ``"auto"``.
+    inflation
+        A factor ``>= 1`` the model's values are multiplied by, or ``"calibrated"``: the factor
+        ``learnheur calibrate`` chose for this checkpoint on held-out scenarios (read from
+        :func:`~learnheur.experiments.calibrate.calibration_path`; refused if the checkpoint changed
+        since). A model trained with the asymmetric loss errs low on purpose; inflating it trades path
+        cost for expansions. No guarantee depends on it: :class:`BoundedHeuristic` still clips the
+        result to ``[h_adm, eps * h_adm]``, so the eps bound holds for every factor.
 
     Loading checks the checkpoint against the domain it is bound to (id, encoder, input shape) and
     raises :class:`~learnheur.models.CheckpointError` saying what differs. A NaN or infinite output
@@ -54,6 +61,7 @@ class LearnedHeuristic(Heuristic):
         batch_size: int = 2048,
         device: str = "cpu",
         name: str | None = None,
+        inflation: float | str = 1.0,
     ):
         from learnheur.models.training import load_model
 
@@ -70,9 +78,24 @@ class LearnedHeuristic(Heuristic):
         self._checked: set[Any] = set()
         self._token = object()  # this heuristic's key in a problem's cache
         self.forward_passes = 0  # batches run, for tests and reports
+        if inflation == "calibrated":
+            from learnheur.experiments.calibrate import load_calibration
+
+            self.calibration: dict[str, Any] | None = load_calibration(self.checkpoint)
+            inflation = self.calibration["factor"]
+        else:
+            self.calibration = None
+        if isinstance(inflation, bool) or not isinstance(inflation, (int, float)):
+            raise ValueError(f"inflation must be a number >= 1 or 'calibrated', got {inflation!r}")
+        if not (math.isfinite(inflation) and inflation >= 1.0):
+            raise ValueError(f"inflation must be a finite number >= 1, got {inflation!r}")
+        #: The factor every value is multiplied by (1: the model's own estimate).
+        self.inflation = float(inflation)
+        if name is None and self.inflation != 1.0:
+            self.name = f"{self.name}x{self.inflation:g}"
 
     def field(self, domain: Domain, problem: Problem) -> np.ndarray:
-        """A map-shaped model's ``(V, H, W)`` field for ``problem``'s context and goal.
+        """A map-shaped model's ``(V, H, W)`` field for ``problem``'s context and goal, before inflation.
 
         One forward pass, cached on the problem per goal: every query to that goal on that map
         (problems made with ``Problem.with_endpoints`` share the cache) reuses it.
@@ -99,7 +122,7 @@ class LearnedHeuristic(Heuristic):
             if len(states) == 0:
                 return np.zeros(0)
             slot, r, c = domain.field_index(domain.states_to_array(states))
-            values = self.field(domain, problem)[slot, r, c]
+            values = self.field(domain, problem)[slot, r, c] * self.inflation
         else:
             import torch
 
@@ -109,7 +132,7 @@ class LearnedHeuristic(Heuristic):
                     x = torch.from_numpy(domain.encode(problem, states[i : i + self.batch_size])).to(
                         self.device
                     )
-                    out.append(self.model(x).double().cpu().numpy() * self.scale)
+                    out.append(self.model(x).double().cpu().numpy() * (self.scale * self.inflation))
                     self.forward_passes += 1
             values = np.concatenate(out) if out else np.zeros(0)
         bad = ~np.isfinite(values)
@@ -133,7 +156,7 @@ class LearnedHeuristic(Heuristic):
         self._check(domain)
         key = domain.key
         # Values live in the problem's cache: searches of one problem at several eps share them.
-        cache: dict[Any, float] = problem.cache.setdefault((self._token, "values"), {})
+        cache: dict[Any, float] = problem.cache.setdefault((self._token, "values", self.inflation), {})
         if self.precompute is True and not cache:
             states = domain.enumerate_states(problem)
             cache.update(zip(map(key, states), self.predict(domain, problem, states).tolist()))
@@ -158,11 +181,12 @@ class LearnedHeuristic(Heuristic):
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
         self._check(domain)
-        field = problem.cache.get((self._token, "table", id(graph)))
+        key = (self._token, "table", id(graph), self.inflation)
+        field = problem.cache.get(key)
         if field is None:
             states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
             field = self.predict(domain, problem, states)
-            problem.cache[(self._token, "table", id(graph))] = field
+            problem.cache[key] = field
         return ArrayHeuristic(TABLE, table=field)
 
 

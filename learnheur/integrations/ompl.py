@@ -202,6 +202,12 @@ class GridCostToGo:
     ``[euclid, eps * euclid]``.
 
     Use :meth:`calibrate` to choose them on held-out problems against :func:`reference_field`.
+
+    ``domain``: the grid domain the heuristic is evaluated in, when it is not the one planned in: a
+    model trained on the 8-connected octile grid (``GridWorld-v0`` with ``connectivity=8``) serves a
+    4-connected world's problems this way. Its cost-to-go is closer to the continuous one (an octile
+    path is at most 8.2 % longer than the straight line, a 4-connected one up to 41 %), so the margin
+    the calibration must take off is smaller.
     """
 
     heuristic: Heuristic
@@ -210,6 +216,7 @@ class GridCostToGo:
     estimate_scale: float | None = None
     eps: float = 2.0
     calibration: dict | None = None
+    domain: Domain | None = None
 
     @property
     def name(self) -> str:
@@ -218,6 +225,13 @@ class GridCostToGo:
     def cell_values(self, domain: Domain, problem: Problem) -> np.ndarray:
         """The heuristic on every free cell of ``problem`` (``inf`` on blocked cells), one batch."""
         occ = problem.context["occupancy"]
+        if self.domain is not None:
+            # The same map and endpoints in the heuristic's domain, made once per problem so that a
+            # field model's forward pass is cached with it.
+            key = ("learnheur.ompl.problem_in", id(self.domain))
+            if key not in problem.cache:
+                problem.cache[key] = self.domain.problem(occ, problem.start, problem.goal)
+            domain, problem = self.domain, problem.cache[key]
         cells = [(int(r), int(c)) for r, c in np.argwhere(~occ)]
         values = np.full(occ.shape, np.inf)
         if cells:
@@ -243,6 +257,7 @@ class GridCostToGo:
         min_distance: float = 3.0,
         resolution: int = 4,
         eps: float = 2.0,
+        heuristic_domain: Domain | None = None,
     ) -> GridCostToGo:
         """Choose the margin so that ``scale * h - offset`` stays below the reference on ``problems``.
 
@@ -251,12 +266,13 @@ class GridCostToGo:
         any calibration problem is over-estimated. ``estimate_scale`` is the median ratio.
         ``problems`` must be held out from training and from the problems you then plan on; the
         over-estimation rate on *those* is what :func:`plan_with_ompl` with ``record=True`` measures.
+        ``heuristic_domain``: see the class's ``domain``.
         """
         pairs = []
         for p in problems:
             ref = reference_field(p.context["occupancy"], _centre(p.goal), resolution=resolution)
             lower = ref.at_cells(resolution)
-            raw = cls(heuristic, 1.0).cell_values(domain, p)
+            raw = cls(heuristic, 1.0, domain=heuristic_domain).cell_values(domain, p)
             ok = np.isfinite(lower) & np.isfinite(raw)
             pairs.append((lower[ok], raw[ok]))
         if not pairs or sum(len(lo) for lo, _ in pairs) == 0:
@@ -281,7 +297,23 @@ class GridCostToGo:
                 np.mean(np.maximum(scale * raw - offset, 0.0) / np.maximum(lower, 1e-9))
             ),
         }
-        return cls(heuristic, scale, offset, float(np.median(ratio)), eps, info)
+        return cls(heuristic, scale, offset, float(np.median(ratio)), eps, info, heuristic_domain)
+
+
+#: Relative amount the Euclidean bound is lowered by, far above any rounding difference (1e-16).
+_BELOW = 1.0 - 1e-12
+
+
+def _below_distance(a, b) -> float:
+    """The Euclidean distance of ``a`` and ``b``, never above OMPL's own ``distance(a, b)``.
+
+    A heuristic one rounding step above the C++ distance is an over-estimate to BIT*: with pruning on
+    it removes vertices of the current best path and BIT* segfaults (``math.hypot`` differs from the C++
+    ``sqrt(dx*dx + dy*dy)`` in the last bit often enough to crash one seeded solve in about a hundred).
+    Lowering the value by one part in 10^12 keeps it strictly below in every case.
+    """
+    dx, dy = a[0] - b[0], a[1] - b[1]
+    return math.sqrt(dx * dx + dy * dy) * _BELOW
 
 
 def _centre(state) -> tuple[float, float]:
@@ -352,7 +384,7 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
 
     def motionCostHeuristic(self, a, b):  # noqa: N802 - OMPL's name
         try:
-            euclid = math.hypot(a[0] - b[0], a[1] - b[1])
+            euclid = _below_distance(a, b)
             off = self._goal_offset(b) if self._lower is not None or self.inadmissible else None
             if off is None:
                 return ob.Cost(euclid)
@@ -364,14 +396,14 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
                 key = (int(a[0] * 4), int(a[1] * 4))
                 if field > self.returned.get(key, -1.0):
                     self.returned[key] = field
-            v = field - off  # cost to b >= cost to the goal point - |b - goal|
+            v = (field - off) * _BELOW  # cost to b >= cost to the goal point - |b - goal|
             return ob.Cost(float(v if v > euclid else euclid))
         except BaseException as exc:  # noqa: BLE001 - never let an exception reach C++
             return self._fail(exc, a, b)
 
     def motionCostBestEstimate(self, a, b):  # noqa: N802 - OMPL's name
         try:
-            euclid = math.hypot(a[0] - b[0], a[1] - b[1])
+            euclid = _below_distance(a, b)
             if self._estimate is None or self._goal_offset(b) is None:
                 return ob.Cost(euclid)
             return ob.Cost(float(self._bounded(a, euclid)))
@@ -382,7 +414,7 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
         if self.error is None:
             self.error = exc
         try:
-            return ob.Cost(math.hypot(a[0] - b[0], a[1] - b[1]))
+            return ob.Cost(_below_distance(a, b))
         except BaseException:  # noqa: BLE001
             return ob.Cost(0.0)
 
@@ -542,12 +574,11 @@ def plan_with_ompl(
     ``first_solution`` stops BIT* at its first solution. ``inadmissible`` gives the eps-bounded
     estimate to ``motionCostHeuristic`` and switches pruning off.
 
-    ``prune`` (BIT*'s graph pruning): ``None`` (the default) switches it on for the C++ objective
-    only. With any Python objective and pruning on, the ompl 2.0.1 wheel's BIT* segfaults now and then
-    *even when the values are exactly the C++ objective's* (measured here: Euclidean values through
-    :class:`CostToGoObjective`, 0.05 s solves, the 122nd of 200 seeded solves crashed; with pruning off
-    200 of 200 ran, and the C++ objective with pruning on ran 200 of 200). ``prune=True`` forces it on
-    at that risk; a segfault cannot be caught, so run such solves in a subprocess.
+    ``prune`` (BIT*'s graph pruning): ``None`` (the default) switches it on unless ``inadmissible``.
+    BIT* prunes with ``motionCostHeuristic``, so it needs a value that never exceeds OMPL's own
+    distance, not even by a rounding step: the objective's Euclidean bound is computed one part in
+    10^12 below it (an earlier ``math.hypot`` bound was one bit above it now and then, and the 2.0.1
+    wheel's BIT* segfaulted on about one seeded 0.05 s solve in a hundred).
 
     Raises the first exception any callback raised (after the planner has stopped).
     """
@@ -586,7 +617,7 @@ def plan_with_ompl(
         world.set_objective(ob.PathLengthOptimizationObjective(world.si))
     field_time = _now() - t0
     if prune is None:
-        prune = heuristic == "cpp"
+        prune = not inadmissible
     p = make_planner(
         planner, world.si, samples=samples, prune=prune and not inadmissible, first_solution=first_solution
     )

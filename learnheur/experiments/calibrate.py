@@ -1,0 +1,185 @@
+"""Choosing a learned heuristic's inflation factor on held-out scenarios.
+
+A model trained with the asymmetric loss errs low on purpose (over-estimates cost it 5.4 times more
+than under-estimates), and an under-estimating heuristic expands more than it needs to. Multiplying
+its values by a factor ``s >= 1`` before the eps clip removes part of that caution. The clip keeps the
+guarantee for every ``s`` (cost at most eps x optimal); what ``s`` trades is *mean* path cost against
+expansions, and that trade is measured here, on scenarios no training set used, never on the test set.
+
+:func:`calibrate_inflation` runs A* with ``clip(s * h, h_adm, eps * h_adm)`` for each candidate ``s``
+and picks the one with the fewest total expansions whose mean cost stays within ``target_cost`` x
+optimal. :func:`save_calibration` writes the result beside the checkpoint, bound to its exact bytes
+(SHA-256); ``LearnedHeuristic(checkpoint, inflation="calibrated")`` reads it back and refuses a
+calibration made for another checkpoint.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from learnheur._io import file_sha256, read_json, write_json_atomic
+from learnheur._progress import Progress
+from learnheur.data.generation import scenario_rng
+from learnheur.domain import Domain, Problem
+from learnheur.heuristics.base import BoundedHeuristic
+from learnheur.search.astar import astar
+
+__all__ = [
+    "CalibrationError",
+    "DEFAULT_FACTORS",
+    "calibrate_inflation",
+    "calibration_path",
+    "load_calibration",
+    "save_calibration",
+]
+
+#: Candidate factors tried by default.
+DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.75, 2.0)
+_TOL = 1e-9
+
+
+class CalibrationError(ValueError):
+    """A calibration file that is missing, unreadable or made for another checkpoint."""
+
+
+def _model_file(checkpoint: str | os.PathLike) -> Path:
+    path = Path(checkpoint)
+    return path / "model.pt" if path.is_dir() else path
+
+
+def calibration_path(checkpoint: str | os.PathLike) -> Path:
+    """Where the calibration of ``checkpoint`` lives: ``calibration.json`` in a run folder, or
+    ``<name>.calibration.json`` beside a checkpoint file."""
+    path = Path(checkpoint)
+    if path.is_dir():
+        return path / "calibration.json"
+    return path.with_name(path.stem + ".calibration.json")
+
+
+def calibrate_inflation(
+    domain: Domain,
+    checkpoint: str | os.PathLike,
+    *,
+    eps: float = 2.0,
+    target_cost: float = 1.01,
+    factors: Sequence[float] = DEFAULT_FACTORS,
+    scenarios: int = 100,
+    seed: int = 2000,
+    problems: Sequence[Problem] | None = None,
+    device: str = "cpu",
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Pick the inflation factor of ``checkpoint``'s model on held-out scenarios.
+
+    For every factor ``s`` in ``factors`` (1 is always tried), A* with
+    ``BoundedHeuristic(LearnedHeuristic(checkpoint, inflation=s), eps)`` solves the same problems
+    (``scenario_rng(seed, i)`` for ``i < scenarios``, or ``problems``); the chosen factor is the one
+    with the fewest total expansions among those whose mean cost over optimal is at most
+    ``target_cost``, ties going to the smaller factor. If none qualifies (not even ``s = 1``), the
+    factor with the lowest mean cost is chosen and ``"met": False`` says so.
+
+    Use a ``seed`` that neither training nor evaluation uses (the default 2000 is apart from
+    ``generate``'s default 0 and ``evaluate``'s 1000).
+
+    Returns ``{"factor", "met", "eps", "target_cost", "scenarios", "seed", "table"}``, the table
+    holding one row per factor (total expansions, their ratio to ``h_adm``'s, mean and max cost ratio).
+    """
+    from learnheur.heuristics.learned import LearnedHeuristic
+
+    if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1):
+        raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
+    if not (isinstance(target_cost, (int, float)) and target_cost >= 1):
+        raise ValueError(
+            f"target_cost must be a number >= 1 (a ratio to the optimal cost), got {target_cost!r}"
+        )
+    cands = sorted({1.0, *(float(f) for f in factors)})
+    if any(not (math.isfinite(f) and f >= 1) for f in cands):
+        raise ValueError(f"every factor must be a finite number >= 1, got {list(factors)}")
+    if problems is None:
+        if scenarios < 1:
+            raise ValueError(f"scenarios must be >= 1, got {scenarios}")
+        problems = [domain.sample_problem(scenario_rng(seed, i)) for i in range(scenarios)]
+    learned = LearnedHeuristic(checkpoint, device=device)
+    learned._check(domain)
+    table = []
+    with Progress(len(problems) * (1 + len(cands)), "calibrate", enabled=progress, unit=" searches") as bar:
+        optimal = []
+        for p in problems:
+            optimal.append(astar(domain, p))
+            bar.update(1)
+        base = max(1, sum(r.expanded for r in optimal))
+        for f in cands:
+            learned.inflation = f  # the field stays cached on each problem; only the values scale
+            expanded, ratios = 0, []
+            for p, o in zip(problems, optimal):
+                r = astar(domain, p, BoundedHeuristic(learned, eps))
+                if not r.found or r.cost > eps * o.cost + _TOL * (1 + o.cost):
+                    raise AssertionError(
+                        f"eps bound broken at factor {f} on start={p.start!r} goal={p.goal!r}"
+                    )
+                expanded += r.expanded
+                ratios.append(r.cost / o.cost if o.cost > 0 else 1.0)
+                bar.update(1)
+            table.append(
+                {
+                    "factor": f,
+                    "expanded_total": expanded,
+                    "expanded_ratio_total": expanded / base,
+                    "cost_ratio_mean": sum(ratios) / len(ratios),
+                    "cost_ratio_max": max(ratios),
+                }
+            )
+    ok = [row for row in table if row["cost_ratio_mean"] <= target_cost + _TOL]
+    if ok:
+        best = min(ok, key=lambda row: (row["expanded_total"], row["factor"]))
+    else:
+        best = min(table, key=lambda row: (row["cost_ratio_mean"], row["factor"]))
+    return {
+        "factor": best["factor"],
+        "met": bool(ok),
+        "eps": float(eps),
+        "target_cost": float(target_cost),
+        "scenarios": len(problems),
+        "seed": seed,
+        "domain": {"id": domain.id, "params": domain.params()},
+        "table": table,
+    }
+
+
+def save_calibration(checkpoint: str | os.PathLike, result: dict[str, Any]) -> Path:
+    """Write ``result`` (from :func:`calibrate_inflation`) beside ``checkpoint``, atomically, bound to
+    the checkpoint's SHA-256. Returns the file written."""
+    model = _model_file(checkpoint)
+    if not model.is_file():
+        raise CalibrationError(f"{model}: no such checkpoint")
+    out = calibration_path(checkpoint)
+    write_json_atomic(out, {**result, "checkpoint_sha256": file_sha256(model)})
+    return out
+
+
+def load_calibration(checkpoint: str | os.PathLike) -> dict[str, Any]:
+    """The calibration saved for ``checkpoint``; :class:`CalibrationError` if there is none, it is
+    unreadable, or the checkpoint's bytes changed since (retrained or replaced)."""
+    path = calibration_path(checkpoint)
+    if not path.is_file():
+        raise CalibrationError(
+            f"{path}: no calibration for {checkpoint} (run 'learnheur calibrate --checkpoint {checkpoint}')"
+        )
+    try:
+        cal = read_json(path)
+        factor = float(cal["factor"])
+        sha = cal["checkpoint_sha256"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CalibrationError(f"{path}: not a learnheur calibration file ({exc})") from exc
+    if sha != file_sha256(_model_file(checkpoint)):
+        raise CalibrationError(
+            f"{path} was made for another version of {_model_file(checkpoint)} (the checkpoint changed since): "
+            "calibrate again"
+        )
+    if not (math.isfinite(factor) and factor >= 1):
+        raise CalibrationError(f"{path}: factor {factor!r} is not a finite number >= 1")
+    return cal
