@@ -13,6 +13,12 @@ Per planner and heuristic: success rate and iterations / state checks / time to 
 on that problem), heuristic calls, and the fraction of quarter-cells where the value given to
 ``motionCostHeuristic`` exceeded the reference field (over-estimates; the target is zero).
 
+Each heuristic runs in a process of its own with the same OMPL seed: OMPL seeds every planner's sampler
+from one process-wide sequence, so the k-th solve of every heuristic draws the same samples (common
+random numbers; ``cpp`` and ``euclid`` then take exactly the same iterations). In one shared process
+each heuristic would see other samples, and the iteration counts, which range over two orders of
+magnitude between problems, moved the total ratio from 0.40 to 0.67 for the same field.
+
 Usage::
 
     python benchmarks/bench_ompl.py --checkpoint runs/paper/runs/phs [--random 34 --per-map 4 --time 0.5]
@@ -26,7 +32,9 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +71,49 @@ def movingai_problems(grid, per_map: int, seed: int):
     return out
 
 
+def run_heuristic(grid, problems, hname, h, args):
+    """Every problem and planner with one heuristic (in a process of its own: see ``main``)."""
+    runs = []
+    for pi, (source, p) in enumerate(problems):
+        ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
+        for planner in args.planners.split(","):
+            first = lo.plan_with_ompl(
+                grid,
+                p,
+                planner,
+                h,
+                time=args.first_limit,
+                samples=args.samples,
+                first_solution=True,
+                record=(hname != "cpp"),
+            )
+            obj = first.world.objective
+            returned = getattr(obj, "returned", {})
+            over = sum(v > ref.values[k] + 1e-9 for k, v in returned.items())
+            fixed = lo.plan_with_ompl(
+                grid, p, planner, h, time=args.time, samples=args.samples, first_solution=False
+            )
+            runs.append(
+                {
+                    "problem": pi,
+                    "source": source,
+                    "planner": planner,
+                    "heuristic": hname,
+                    "solved": first.exact,
+                    "iterations": first.iterations,
+                    "state_checks": first.state_checks,
+                    "time_first_s": first.time_s + first.field_time_s,
+                    "field_time_s": first.field_time_s,
+                    "heuristic_calls": first.heuristic_calls,
+                    "checked_cells": len(returned),
+                    "overestimated_cells": int(over),
+                    "cost_fixed": fixed.cost if fixed.exact else None,
+                }
+            )
+        print(f"{hname}: problem {pi + 1}/{len(problems)} ({source}) done", flush=True)
+    return runs
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", required=True, help="a GridWorld-v0 30x30 training run folder")
@@ -82,7 +133,10 @@ def main(argv=None):
         help="add the exact cost of the model's grid, calibrated like the model (a perfect model's row)",
     )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
-    args = ap.parse_args(argv)
+    ap.add_argument("--only", help=argparse.SUPPRESS)  # worker: run this heuristic only
+    ap.add_argument("--only-out", help=argparse.SUPPRESS)
+    raw_argv = list(argv if argv is not None else sys.argv[1:])
+    args = ap.parse_args(raw_argv)
     lo.seed(args.seed)
     grid = learnheur.make("GridWorld-v0")
     problems = [("random", grid.sample_problem(scenario_rng(8000, i))) for i in range(args.random)]
@@ -102,45 +156,19 @@ def main(argv=None):
             grid, OracleHeuristic(), held_out, heuristic_domain=hdomain
         )
     heuristics["oracle"] = "oracle"
+    if args.only:
+        # A worker: one heuristic, OMPL seeded afresh, so every heuristic's k-th planner samples as
+        # every other's (OMPL seeds each planner's sampler from one process-wide sequence).
+        runs = run_heuristic(grid, problems, args.only, heuristics[args.only], args)
+        Path(args.only_out).write_text(json.dumps(runs))
+        return
     runs = []
-    for pi, (source, p) in enumerate(problems):
-        ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
-        for planner in args.planners.split(","):
-            for hname, h in heuristics.items():
-                first = lo.plan_with_ompl(
-                    grid,
-                    p,
-                    planner,
-                    h,
-                    time=args.first_limit,
-                    samples=args.samples,
-                    first_solution=True,
-                    record=(hname != "cpp"),
-                )
-                obj = first.world.objective
-                returned = getattr(obj, "returned", {})
-                over = sum(v > ref.values[k] + 1e-9 for k, v in returned.items())
-                fixed = lo.plan_with_ompl(
-                    grid, p, planner, h, time=args.time, samples=args.samples, first_solution=False
-                )
-                runs.append(
-                    {
-                        "problem": pi,
-                        "source": source,
-                        "planner": planner,
-                        "heuristic": hname,
-                        "solved": first.exact,
-                        "iterations": first.iterations,
-                        "state_checks": first.state_checks,
-                        "time_first_s": first.time_s + first.field_time_s,
-                        "field_time_s": first.field_time_s,
-                        "heuristic_calls": first.heuristic_calls,
-                        "checked_cells": len(returned),
-                        "overestimated_cells": int(over),
-                        "cost_fixed": fixed.cost if fixed.exact else None,
-                    }
-                )
-        print(f"problem {pi + 1}/{len(problems)} ({source}) done", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        for hname in heuristics:
+            part = Path(tmp) / f"{hname}.json"
+            cmd = [sys.executable, __file__, *raw_argv, "--only", hname, "--only-out", str(part)]
+            subprocess.run(cmd, check=True)
+            runs += json.loads(part.read_text())
 
     rows = []
     for planner in args.planners.split(","):
@@ -175,6 +203,9 @@ def main(argv=None):
                     if both
                     else None,
                     "iterations_ratio_median": statistics.median(it_ratio) if it_ratio else None,
+                    "iterations_ratio_geomean": float(np.exp(np.mean(np.log(it_ratio))))
+                    if it_ratio
+                    else None,
                     "state_checks_median": statistics.median([r["state_checks"] for r in ok]) if ok else None,
                     "time_first_median_s": statistics.median([r["time_first_s"] for r in ok]) if ok else None,
                     "cost_fixed_vs_best_mean": float(np.mean(fixed)) if fixed else None,
@@ -211,13 +242,14 @@ def main(argv=None):
         f"Model trained on `{trained['id']}` `{json.dumps(trained['params'])}`. "
         f"Calibration ({args.calibration} held-out scenarios): `{json.dumps(ctg.calibration)}`",
         "",
-        "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | vs euclid (geometric mean) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['planner']} | {r['heuristic']} | {100 * r['success_rate']:.0f} % | {f(r['iterations_median'], 0)} | "
-            f"{f(r['iterations_ratio_total'])} | {f(r['iterations_ratio_median'])} | {f(r['state_checks_median'], 0)} | "
+            f"{f(r['iterations_ratio_total'])} | {f(r['iterations_ratio_median'])} | {f(r['iterations_ratio_geomean'])} | "
+            f"{f(r['state_checks_median'], 0)} | "
             f"{f(r['time_first_median_s'])} | {f(r['cost_fixed_vs_best_mean'], 4)} | {f(r['heuristic_calls_median'], 0)} | "
             f"{r['overestimated_cells']} / {r['checked_cells']} |"
         )

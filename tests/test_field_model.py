@@ -293,3 +293,27 @@ def test_cli_calibrates_and_evaluates_with_the_calibrated_factor(run, tmp_path, 
     assert (out / "results.json").is_file()
     assert main(["evaluate", "--checkpoint", str(ck), "--inflation", "0.5", "--out", str(out)]) == 2
     assert "--inflation must be" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("inflation", [1.0, 1.5])
+def test_field_lookup_is_the_same_in_both_engines(run, inflation):
+    grid = learnheur.make("GridWorld-v0")
+    for i in range(5):
+        p = grid.sample_problem(np.random.default_rng([79, i]))
+        h = LearnedHeuristic(run, inflation=inflation)
+        a = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0), engine="python")
+        b = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0), engine="compiled")
+        assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost)
+        assert h.forward_passes == 1
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_non_finite_field_is_an_error_naming_the_state(run, monkeypatch, engine):
+    from learnheur.heuristics import NonFiniteHeuristicError
+
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(5))
+    h = LearnedHeuristic(run)
+    monkeypatch.setattr(h, "model", lambda x, hadm: torch.full_like(hadm, float("nan")))
+    with pytest.raises(NonFiniteHeuristicError, match=r"returned nan for state \("):
+        learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0), engine=engine)

@@ -184,8 +184,19 @@ class LearnedHeuristic(Heuristic):
         key = (self._token, "table", id(graph), self.inflation)
         field = problem.cache.get(key)
         if field is None:
-            states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
-            field = self.predict(domain, problem, states)
+            if self.kind == "field":
+                # Every node's slot and cell straight from the graph's coordinates: no state objects.
+                slot, r, c = domain.field_index(graph.coords)
+                field = self.field(domain, problem)[slot, r, c] * self.inflation
+                bad = ~np.isfinite(field)
+                if bad.any():
+                    v = int(np.flatnonzero(bad)[0])
+                    raise NonFiniteHeuristicError(
+                        f"model {self.name!r} returned {field[v]} for state {graph.state_of(v)!r}"
+                    )
+            else:
+                states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
+                field = self.predict(domain, problem, states)
             problem.cache[key] = field
         return ArrayHeuristic(TABLE, table=field)
 
