@@ -78,7 +78,10 @@ def test_evaluate_cli_writes_results(trained):
     "args, message",
     [
         (["--size", "20"], "map size / input shape [3, 30, 30] vs [3, 20, 20]"),
-        (["--eps", "0.5"], "every --eps value must be >= 1"),
+        (["--eps", "0.5"], "every --eps value must be a finite number >= 1"),
+        (["--eps", "2,inf"], "every --eps value must be a finite number >= 1"),
+        (["--inflation", "x"], "--inflation takes a number >= 1 or 'calibrated'"),
+        (["--inflation", "calibrated"], "no calibration for"),
         (["--device", "cuda"], "sees no CUDA GPU"),
     ],
 )
