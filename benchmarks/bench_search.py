@@ -46,7 +46,14 @@ MAPS = [
     "dao/arena2.map",
     "mazes/maze512-8-0.map",
 ]
-SCEN = {m: (m[:-4] + "-random-1.scen") if m.startswith("mapf/") else m + ".scen" for m in MAPS}
+
+
+def scen_of(m: str) -> str:
+    """The ``.scen`` file of map ``m`` (the MAPF benchmark names its scenario files differently)."""
+    return (m[:-4] + "-random-1.scen") if m.startswith("mapf/") else m + ".scen"
+
+
+SCEN = {m: scen_of(m) for m in MAPS}
 
 
 def bfs(occ, start):

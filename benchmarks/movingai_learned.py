@@ -24,7 +24,6 @@ import argparse
 import json
 import sys
 import time
-from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -34,38 +33,12 @@ from learnheur.heuristics import BoundedHeuristic
 from learnheur.heuristics.learned import LearnedHeuristic
 
 REPO = Path(__file__).resolve().parents[1]
-DATA = REPO.parent / "shared" / "data" / "movingai"
-MAPS = [
-    "mapf/random-32-32-20.map",
-    "mapf/maze-32-32-2.map",
-    "mapf/room-32-32-4.map",
-    "dao/den312d.map",
-    "da2/ht_chantry.map",
-    "dao/arena2.map",
-    "cities/Berlin_0_256.map",
-    "random/random512-25-0.map",
-    "mazes/maze512-8-0.map",
-]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_search import DATA, bfs, scen_of  # noqa: E402 - the sibling script's map helpers
+from bench_search import MAPS as SEARCH_MAPS  # noqa: E402
 
-
-def scen_of(m: str) -> str:
-    return (m[:-4] + "-random-1.scen") if m.startswith("mapf/") else m + ".scen"
-
-
-def bfs_cost(occ: np.ndarray, start, goal) -> int:
-    h, w = occ.shape
-    dist = np.full(occ.shape, -1, dtype=np.int64)
-    dist[start] = 0
-    q = deque([start])
-    while q:
-        r, c = q.popleft()
-        if (r, c) == goal:
-            return int(dist[r, c])
-        for r2, c2 in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= r2 < h and 0 <= c2 < w and not occ[r2, c2] and dist[r2, c2] < 0:
-                dist[r2, c2] = dist[r, c] + 1
-                q.append((r2, c2))
-    return -1
+# bench_search's maps, with a city and a random 512x512 map before the 512x512 maze
+MAPS = [*SEARCH_MAPS[:-1], "cities/Berlin_0_256.map", "random/random512-25-0.map", SEARCH_MAPS[-1]]
 
 
 def main(argv=None):
@@ -95,7 +68,7 @@ def main(argv=None):
         mine = {"expanded": 0, "s": 0.0, "heuristic_s": 0.0}
         ratios = []
         for p in problems:
-            opt = bfs_cost(occ, p.start, p.goal)
+            opt = bfs(occ, p.start)[p.goal]
             t0 = time.perf_counter()
             a = learnheur.astar(grid, p, engine="compiled")
             base["s"] += time.perf_counter() - t0
