@@ -194,6 +194,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-every", type=int, default=256)
     p.add_argument("--exact-only", action="store_true", help="drop upper-bound (OPEN) labels")
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument(
+        "--model-param",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a parameter of the model's constructor, e.g. width=32 (repeatable; VALUE parsed as JSON)",
+    )
     p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
     p.add_argument("--out", required=True, help="run folder (resumed if it holds the same configuration)")
     p.add_argument("--quiet", action="store_true")
@@ -299,6 +307,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         eval_every=args.eval_every,
         checkpoint_every=args.checkpoint_every,
         exact_only=args.exact_only,
+        model_params=dict(args.model_param),
     )
     summary = train(
         args.data,

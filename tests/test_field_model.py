@@ -317,3 +317,22 @@ def test_a_non_finite_field_is_an_error_naming_the_state(run, monkeypatch, engin
     monkeypatch.setattr(h, "model", lambda x, hadm: torch.full_like(hadm, float("nan")))
     with pytest.raises(NonFiniteHeuristicError, match=r"returned nan for state \("):
         learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0), engine=engine)
+
+
+def test_model_params_size_the_network_and_travel_with_the_checkpoint(dataset, tmp_path, capsys):
+    from learnheur.cli import main
+
+    out = tmp_path / "wide"
+    args = ["train", "--data", str(dataset), "--model", "field-unet", "--steps", "2", "--batch-size", "4"]
+    assert main([*args, "--model-param", "width=4", "--model-param", "blocks=1", "--out", str(out), "--quiet"]) == 0
+    h = LearnedHeuristic(out)
+    assert h.metadata["model"]["params"]["width"] == 4 and h.model.stem.out_channels == 4
+    assert len(h.model.enc[0]) == 1
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(0))
+    assert learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0)).found
+    capsys.readouterr()
+    assert main([*args, "--model-param", "colour=red", "--out", str(tmp_path / "x"), "--quiet"]) == 2
+    assert "field-unet does not take model_params {'colour': 'red'}" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="model_params may not set param"):
+        TrainConfig(model="field-unet", model_params={"param": "ratio"}).validate()

@@ -62,6 +62,9 @@ class TrainConfig:
     #: Learning-rate schedule: ``constant`` (the paper's) or ``cosine`` (from ``lr`` down to 0 at the
     #: last step; a function of the step alone, so a resumed run follows it exactly).
     lr_schedule: str = "constant"
+    #: Keyword arguments of the model's constructor (``{"width": 32}`` for a wider ``field-unet``),
+    #: recorded in the checkpoint so that it loads with the same architecture.
+    model_params: dict = dataclasses.field(default_factory=dict)
 
     def validate(self) -> None:
         for name in ("steps", "batch_size", "eval_every", "eval_samples", "checkpoint_every"):
@@ -77,6 +80,14 @@ class TrainConfig:
 
         if self.param not in PARAMS:
             raise ValueError(f"param must be one of {', '.join(PARAMS)}, got {self.param!r}")
+        if not isinstance(self.model_params, dict):
+            raise ValueError(f"model_params must be a dict of constructor arguments, got {self.model_params!r}")
+        reserved = {"param", "scale", "in_channels", "values_per_cell"} & set(self.model_params)
+        if reserved:
+            raise ValueError(
+                f"model_params may not set {', '.join(sorted(reserved))}: the training run sets them "
+                "(use TrainConfig.param for the parametrisation)"
+            )
 
 
 def resolve_device(device: str) -> torch.device:
@@ -291,7 +302,9 @@ def train(
         raise ValueError(f"{data}: no training samples")
 
     scale = tr.scale  # targets are learned as cost / scale
-    model_params = {"param": config.param, "scale": scale} if kind == "field" else {}
+    model_params = {**config.model_params}
+    if kind == "field":
+        model_params.update(param=config.param, scale=scale)
     metadata = {
         **base_metadata(domain, kind=kind),
         "input_shape": list(input_shape),
@@ -307,7 +320,10 @@ def train(
     }
 
     torch.manual_seed(config.seed)
-    model = build_model(config.model, input_shape, **model_params)
+    try:
+        model = build_model(config.model, input_shape, **model_params)
+    except TypeError as exc:
+        raise ValueError(f"{config.model} does not take model_params {config.model_params}: {exc}") from None
     # ~1.8x faster convolutions on CPU for the paper's CNN (measured); map-shaped inputs are images too
     channels_last = dev.type == "cpu" and (len(input_shape) == 3 or kind == "field")
     memory_format = torch.channels_last if channels_last else torch.contiguous_format
