@@ -247,6 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--target-cost", type=float, default=1.01, help="largest mean cost / optimal allowed (default 1.01)"
     )
     p.add_argument("--factors", help="comma-separated factors >= 1 (default 1,1.1,...,1.5,1.75,2)")
+    p.add_argument(
+        "--confidence",
+        type=float,
+        help="hold the upper confidence bound of the mean cost (e.g. 0.9), not the mean, to the target",
+    )
     p.add_argument("--scenarios", type=int, default=100)
     p.add_argument(
         "--seed", type=int, default=2000, help="scenario seed: one neither training nor evaluation uses"
@@ -415,15 +420,18 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         factors=factors,
         scenarios=args.scenarios,
         seed=args.seed,
+        confidence=args.confidence,
         device=args.device,
         progress=not args.quiet,
     )
     path = save_calibration(args.checkpoint, res)
-    print(f"{'factor':>8} {'expanded vs h_adm':>18} {'cost/opt mean':>14} {'max':>7}")
+    bound = f" {'bound ' + format(args.confidence, 'g'):>11}" if args.confidence else ""
+    print(f"{'factor':>8} {'expanded vs h_adm':>18} {'cost/opt mean':>14}{bound} {'max':>7}")
     for r in res["table"]:
         mark = " <-" if r["factor"] == res["factor"] else ""
+        ucb = f" {r['cost_ratio_bound']:>11.4f}" if args.confidence else ""
         print(
-            f"{r['factor']:>8g} {r['expanded_ratio_total']:>18.3f} {r['cost_ratio_mean']:>14.4f} "
+            f"{r['factor']:>8g} {r['expanded_ratio_total']:>18.3f} {r['cost_ratio_mean']:>14.4f}{ucb} "
             f"{r['cost_ratio_max']:>7.3f}{mark}"
         )
     if not res["met"]:

@@ -258,6 +258,17 @@ def test_calibration_picks_the_cheapest_factor_within_the_target(run, tmp_path):
         load_calibration(ck)
     with pytest.raises(ValueError, match="target_cost"):
         calibrate_inflation(grid, run, target_cost=0.9, scenarios=1, progress=False)
+    with pytest.raises(ValueError, match="confidence"):
+        calibrate_inflation(grid, run, confidence=1.0, scenarios=1, progress=False)
+    # With a confidence bound the criterion is mean + z * se, never looser than the mean alone.
+    safe = calibrate_inflation(
+        grid, ck, eps=2.0, target_cost=1.05, factors=(1.5, 2.0), scenarios=8, confidence=0.9, progress=False
+    )
+    for a, b in zip(res["table"], safe["table"]):
+        assert a["expanded_total"] == b["expanded_total"] and a["cost_ratio_mean"] == b["cost_ratio_mean"]
+        assert b["cost_ratio_bound"] >= b["cost_ratio_mean"] == a["cost_ratio_bound"]
+    if safe["met"]:
+        assert res["met"] and safe["factor"] in [r["factor"] for r in ok]
 
 
 def test_cli_calibrates_and_evaluates_with_the_calibrated_factor(run, tmp_path, capsys):
@@ -324,7 +335,10 @@ def test_model_params_size_the_network_and_travel_with_the_checkpoint(dataset, t
 
     out = tmp_path / "wide"
     args = ["train", "--data", str(dataset), "--model", "field-unet", "--steps", "2", "--batch-size", "4"]
-    assert main([*args, "--model-param", "width=4", "--model-param", "blocks=1", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main([*args, "--model-param", "width=4", "--model-param", "blocks=1", "--out", str(out), "--quiet"])
+        == 0
+    )
     h = LearnedHeuristic(out)
     assert h.metadata["model"]["params"]["width"] == 4 and h.model.stem.out_channels == 4
     assert len(h.model.enc[0]) == 1

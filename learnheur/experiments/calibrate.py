@@ -19,6 +19,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from statistics import NormalDist, stdev
 from typing import Any
 
 from learnheur._io import file_sha256, read_json, write_json_atomic
@@ -70,6 +71,7 @@ def calibrate_inflation(
     scenarios: int = 100,
     seed: int = 2000,
     problems: Sequence[Problem] | None = None,
+    confidence: float | None = None,
     device: str = "cpu",
     progress: bool = True,
 ) -> dict[str, Any]:
@@ -81,6 +83,10 @@ def calibrate_inflation(
     with the fewest total expansions among those whose mean cost over optimal is at most
     ``target_cost``, ties going to the smaller factor. If none qualifies (not even ``s = 1``), the
     factor with the lowest mean cost is chosen and ``"met": False`` says so.
+
+    ``confidence`` (e.g. 0.9): compare the one-sided upper confidence bound of the mean cost,
+    ``mean + z * standard error`` (normal approximation over the scenarios), with ``target_cost``
+    instead of the mean itself: a smaller, safer factor when the held-out set is small or noisy.
 
     Use a ``seed`` that neither training nor evaluation uses (the default 2000 is apart from
     ``generate``'s default 0 and ``evaluate``'s 1000).
@@ -99,6 +105,9 @@ def calibrate_inflation(
     cands = sorted({1.0, *(float(f) for f in factors)})
     if any(not (math.isfinite(f) and f >= 1) for f in cands):
         raise ValueError(f"every factor must be a finite number >= 1, got {list(factors)}")
+    if confidence is not None and not (isinstance(confidence, (int, float)) and 0.5 <= confidence < 1):
+        raise ValueError(f"confidence must be in [0.5, 1), got {confidence!r}")
+    z = NormalDist().inv_cdf(confidence) if confidence is not None else 0.0
     if problems is None:
         if scenarios < 1:
             raise ValueError(f"scenarios must be >= 1, got {scenarios}")
@@ -124,16 +133,20 @@ def calibrate_inflation(
                 expanded += r.expanded
                 ratios.append(r.cost / o.cost if o.cost > 0 else 1.0)
                 bar.update(1)
+            mean = sum(ratios) / len(ratios)
+            se = stdev(ratios) / math.sqrt(len(ratios)) if len(ratios) > 1 else 0.0
             table.append(
                 {
                     "factor": f,
                     "expanded_total": expanded,
                     "expanded_ratio_total": expanded / base,
-                    "cost_ratio_mean": sum(ratios) / len(ratios),
+                    "cost_ratio_mean": mean,
+                    "cost_ratio_se": se,
+                    "cost_ratio_bound": mean + z * se,
                     "cost_ratio_max": max(ratios),
                 }
             )
-    ok = [row for row in table if row["cost_ratio_mean"] <= target_cost + _TOL]
+    ok = [row for row in table if row["cost_ratio_bound"] <= target_cost + _TOL]
     if ok:
         best = min(ok, key=lambda row: (row["expanded_total"], row["factor"]))
     else:
@@ -143,6 +156,7 @@ def calibrate_inflation(
         "met": bool(ok),
         "eps": float(eps),
         "target_cost": float(target_cost),
+        "confidence": confidence,
         "scenarios": len(problems),
         "seed": seed,
         "domain": {"id": domain.id, "params": domain.params()},

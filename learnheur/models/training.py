@@ -81,7 +81,9 @@ class TrainConfig:
         if self.param not in PARAMS:
             raise ValueError(f"param must be one of {', '.join(PARAMS)}, got {self.param!r}")
         if not isinstance(self.model_params, dict):
-            raise ValueError(f"model_params must be a dict of constructor arguments, got {self.model_params!r}")
+            raise ValueError(
+                f"model_params must be a dict of constructor arguments, got {self.model_params!r}"
+            )
         reserved = {"param", "scale", "in_channels", "values_per_cell"} & set(self.model_params)
         if reserved:
             raise ValueError(
