@@ -350,33 +350,3 @@ def test_model_params_size_the_network_and_travel_with_the_checkpoint(dataset, t
     assert "field-unet does not take model_params {'colour': 'red'}" in capsys.readouterr().err
     with pytest.raises(ValueError, match="model_params may not set param"):
         TrainConfig(model="field-unet", model_params={"param": "ratio"}).validate()
-
-
-def test_a_saturated_head_still_learns_and_outputs_are_unchanged():
-    """softplus's gradient-only leak: a head pushed far negative recovers; the forward value is softplus's."""
-    torch.manual_seed(0)
-    net = FieldUNet(3, 1, width=4)
-    x, hadm = torch.rand(2, 3, 16, 16), torch.rand(2, 1, 16, 16) * 10 + 1
-    with torch.no_grad():
-        net.head.bias.fill_(-30.0)  # softplus'(-30) ~ 1e-13: dead without the leak
-    assert torch.allclose(net(x, hadm), hadm)  # the head starts at factor 1 + softplus(-30) = 1
-    target = hadm * 1.5  # every cell under-estimated
-    # Adam rescales small gradients to full steps, but not ones below its eps (1e-8), as here.
-    opt = torch.optim.Adam(net.head.parameters(), lr=1.0)
-    for _ in range(60):
-        opt.zero_grad()
-        loss = ((net(x, hadm) - target) ** 2).mean()
-        loss.backward()
-        opt.step()
-    with torch.no_grad():
-        assert float((net(x, hadm) / hadm).mean()) > 1.2  # it learned towards the 1.5 target
-    with torch.no_grad():
-        z = torch.randn(5, 1, 4, 4) * 3
-        net.eval()
-        from learnheur.models.field import _output
-
-        np.testing.assert_allclose(
-            _output(net, z, torch.ones_like(z)).numpy(),
-            (1 + torch.nn.functional.softplus(z)).numpy(),
-            rtol=1e-6,
-        )

@@ -83,22 +83,9 @@ def _setup(model: nn.Module, in_channels: int, values_per_cell: int, param: str,
     model.register_buffer("scale", torch.tensor(float(scale)))
 
 
-#: Slope of the gradient-only leak added to softplus (the forward value is softplus's own).
-LEAK = 0.01
-
-
 def _output(model: nn.Module, z: torch.Tensor, h_adm: torch.Tensor) -> torch.Tensor:
-    """The parametrised output of a field model from its raw head ``z``.
-
-    ``softplus(z)`` carries a gradient-only leak, ``LEAK * (z - z.detach())``: zero in value (outputs
-    and checkpoints are unchanged), slope ``LEAK`` in gradient. Without it a head driven far negative
-    (the asymmetric loss does that early when most labels equal ``h_adm``, as on open maps) gets
-    ``sigmoid(z) ~ 0`` gradient and the model stays at ``h_adm`` for good: measured on the MP dataset's
-    forest and bug-trap classes, whose test loss did not move after step 64.
-    """
+    """The parametrised output of a field model from its raw head ``z``."""
     s = nn.functional.softplus(z)
-    if z.requires_grad:
-        s = s + LEAK * (z - z.detach())
     finite = torch.where(torch.isfinite(h_adm), h_adm, torch.zeros_like(h_adm))
     if model.param == "factor":
         return finite * (1.0 + s)
