@@ -112,7 +112,7 @@ def test_reproduce_quick_end_to_end(tmp_path):
     # h_FIELD: the map-shaped model; h_FIELD_CAL: the same, inflated by the factor chosen on held-out data
     assert names == {"h_adm", "oracle", "h_VAN", "h_PHS", "h_FIELD", "h_FIELD_CAL"}
     cal = results["calibration"]
-    assert cal["seed"] == 2000 and cal["eps"] == 2.0 and cal["factor"] >= 1
+    assert cal["seed"] == 2000 and cal["eps"] == 2.0 and cal["factor"] >= 1 and cal["confidence"] == 0.9
     assert json.loads((out / "runs" / "field" / "calibration.json").read_text())["factor"] == cal["factor"]
     assert all(r["cost_ratio_max"] <= r["eps"] + 1e-9 for r in results["rows"])
     assert results["datasets"]["phs"]["samples"] > 5 * results["datasets"]["van"]["samples"]

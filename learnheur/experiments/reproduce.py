@@ -62,6 +62,9 @@ class ReproduceConfig:
     #: (``learnheur calibrate``; 0: no calibrated row).
     calibration_scenarios: int = 100
     calibration_seed: int = 2000
+    #: The factor must keep this one-sided upper confidence bound of the mean cost within 1.01 x
+    #: optimal (``None``: the mean itself); a small held-out set then picks a safer factor.
+    calibration_confidence: float | None = 0.9
 
 
 #: ``--quick``: the same pipeline at a small scale (a few minutes on 2 CPU cores).
@@ -159,6 +162,7 @@ def reproduce(
             eps=_mid(cfg.eps),
             scenarios=cfg.calibration_scenarios,
             seed=cfg.calibration_seed,
+            confidence=cfg.calibration_confidence,
             device=device,
             progress=progress,
         )
@@ -357,7 +361,9 @@ def _report(cfg: ReproduceConfig, results: dict, figures: list[str]) -> str:
         lines.append(
             f"7. *(learnheur)* h_FIELD_CAL, the same model inflated by {cal['factor']:g} (the factor with the fewest "
             f"expansions and mean cost within {cal['target_cost']:g} x optimal on {cal['scenarios']} held-out "
-            f"scenarios, seed {cal['seed']}; target {'met' if cal['met'] else 'not met'} there): "
+            f"scenarios, seed {cal['seed']}"
+            + (f", {100 * cal['confidence']:g} % upper confidence bound" if cal.get("confidence") else "")
+            + f"; target {'met' if cal['met'] else 'not met'} there): "
             f"{fc['expanded_ratio_total']:.3f} of h_adm's expansions at eps = {mid:g}, mean cost / optimal "
             f"{fc['cost_ratio_mean']:.4f} on the test scenarios."
         )
