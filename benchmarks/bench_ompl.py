@@ -147,24 +147,28 @@ def main(argv=None):
     trained = learned.metadata["domain"]
     hdomain = learnheur.make(trained["id"], **trained["params"])
     held_out = [grid.sample_problem(scenario_rng(5000, i)) for i in range(args.calibration)]
-    ctg = lo.GridCostToGo.calibrate(grid, learned, held_out, heuristic_domain=hdomain)
-    heuristics = {"cpp": "cpp", "euclid": None, "learned": ctg}
+
+    def calibrated(h):
+        return lambda: lo.GridCostToGo.calibrate(grid, h, held_out, heuristic_domain=hdomain)
+
+    # Built on demand: a worker builds (and calibrates) only the heuristic it runs.
+    builders = {"cpp": lambda: "cpp", "euclid": lambda: None, "learned": calibrated(learned)}
     if args.grid_oracle:
         # The exact cost of the model's own grid, calibrated the same way: what a perfect model of that
         # grid would give, so the gap between it and "learned" is the model's error alone.
-        heuristics["grid-oracle"] = lo.GridCostToGo.calibrate(
-            grid, OracleHeuristic(), held_out, heuristic_domain=hdomain
-        )
-    heuristics["oracle"] = "oracle"
+        builders["grid-oracle"] = calibrated(OracleHeuristic())
+    builders["oracle"] = lambda: "oracle"
     if args.only:
         # A worker: one heuristic, OMPL seeded afresh, so every heuristic's k-th planner samples as
         # every other's (OMPL seeds each planner's sampler from one process-wide sequence).
-        runs = run_heuristic(grid, problems, args.only, heuristics[args.only], args)
+        runs = run_heuristic(grid, problems, args.only, builders[args.only](), args)
         Path(args.only_out).write_text(json.dumps(runs))
         return
+    ctg = builders["learned"]()
+    grid_oracle = builders["grid-oracle"]() if args.grid_oracle else None
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
-        for hname in heuristics:
+        for hname in builders:
             part = Path(tmp) / f"{hname}.json"
             cmd = [sys.executable, __file__, *raw_argv, "--only", hname, "--only-out", str(part)]
             subprocess.run(cmd, check=True)
@@ -178,7 +182,7 @@ def main(argv=None):
             if r["cost_fixed"] is not None:
                 best[r["problem"]] = min(best.get(r["problem"], np.inf), r["cost_fixed"])
         base_it = {r["problem"]: r["iterations"] for r in mine if r["heuristic"] == "euclid" and r["solved"]}
-        for hname in heuristics:
+        for hname in builders:
             rs = [r for r in mine if r["heuristic"] == hname]
             ok = [r for r in rs if r["solved"]]
             fixed = [r["cost_fixed"] / best[r["problem"]] for r in rs if r["cost_fixed"] is not None]
@@ -222,7 +226,7 @@ def main(argv=None):
         "problems": len(problems),
         "calibration": ctg.calibration,
         "model_domain": trained,
-        "grid_oracle_calibration": heuristics["grid-oracle"].calibration if args.grid_oracle else None,
+        "grid_oracle_calibration": grid_oracle.calibration if grid_oracle else None,
         "time": args.time,
         "first_limit": args.first_limit,
         "samples": args.samples,

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -31,19 +30,15 @@ from learnheur.heuristics import BoundedHeuristic, FunctionHeuristic
 from learnheur.heuristics.learned import LearnedHeuristic
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_search import bfs  # noqa: E402 - the sibling script's BFS
 
 
-def bfs(occ: np.ndarray, goal) -> np.ndarray:
-    h, w = occ.shape
-    d = np.full((h, w), np.inf)
-    d[goal] = 0
-    q = deque([goal])
-    while q:
-        r, c = q.popleft()
-        for r2, c2 in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
-            if 0 <= r2 < h and 0 <= c2 < w and not occ[r2, c2] and d[r2, c2] == np.inf:
-                d[r2, c2] = d[r, c] + 1
-                q.append((r2, c2))
+def exact_field(occ: np.ndarray, goal) -> np.ndarray:
+    """The exact 4-connected cost-to-go to ``goal`` on every cell (``inf``: blocked or unreachable)."""
+    d = np.full(occ.shape, np.inf)
+    for cell, dist in bfs(occ, goal).items():
+        d[cell] = dist
     return d
 
 
@@ -87,7 +82,7 @@ def main(argv=None):
     probs = [grid.sample_problem(np.random.default_rng([args.seed, i])) for i in range(args.scenarios)]
     optimal = [learnheur.astar(grid, p) for p in probs]
     base = sum(r.expanded for r in optimal)
-    exact = [bfs(p.context["occupancy"], tuple(p.goal)) for p in probs]
+    exact = [exact_field(p.context["occupancy"], tuple(p.goal)) for p in probs]
     sym = [symmetric_fields(learned, grid, p) for p in probs]
     fields = {"learned": [f[0] for f in sym], "learned, mean over 8 symmetries": [f.mean(0) for f in sym]}
     accuracy = []

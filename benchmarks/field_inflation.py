@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import learnheur
-from learnheur.heuristics import BoundedHeuristic, FunctionHeuristic
+from learnheur.heuristics import BoundedHeuristic
 from learnheur.heuristics.learned import LearnedHeuristic
 
 REPO = Path(__file__).resolve().parents[1]
@@ -44,7 +44,6 @@ def main(argv=None):
     problems = [grid.sample_problem(np.random.default_rng([args.seed, i])) for i in range(args.scenarios)]
     optimal = [learnheur.astar(grid, p) for p in problems]
     base = sum(r.expanded for r in optimal)
-    fields = [learned.field(grid, p)[0] for p in problems]  # one forward pass per problem
     rows = []
 
     def row(label, results):
@@ -60,10 +59,8 @@ def main(argv=None):
         print(json.dumps(rows[-1]), flush=True)
 
     for s in (float(v) for v in args.factors.split(",")):
-        results = []
-        for p, f in zip(problems, fields):
-            inflated = FunctionHeuristic(lambda st, f=f, s=s: s * float(f[st[0], st[1]]), name=f"x{s:g}")
-            results.append(learnheur.astar(grid, p, heuristic=BoundedHeuristic(inflated, args.eps)))
+        learned.inflation = s  # the fields stay cached on each problem; only the values scale
+        results = [learnheur.astar(grid, p, heuristic=BoundedHeuristic(learned, args.eps)) for p in problems]
         assert all(r.cost <= args.eps * o.cost + 1e-9 for r, o in zip(results, optimal))
         row(f"learned x {s:g}, clipped at eps {args.eps:g}", results)
     for w in (float(v) for v in args.weights.split(",")):

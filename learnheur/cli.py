@@ -284,7 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _eps_list(text: str, option: str = "--eps") -> list[float]:
+def _ratio_list(text: str, option: str = "--eps") -> list[float]:
+    """Comma-separated finite numbers >= 1 (eps values, inflation factors) from option ``option``."""
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -370,7 +371,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         heuristics,
         scenarios=args.scenarios,
         seed=args.seed,
-        eps=_eps_list(args.eps),
+        eps=_ratio_list(args.eps),
         oracle=not args.no_oracle,
         progress=not args.quiet,
     )
@@ -406,12 +407,9 @@ def _inflation(text: str) -> float | str:
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from learnheur.experiments.calibrate import DEFAULT_FACTORS, calibrate_inflation, save_calibration
-    from learnheur.heuristics.learned import LearnedHeuristic
-    from learnheur.models.checkpoint import check_compatible
 
-    domain = make_domain(args)
-    check_compatible(LearnedHeuristic(args.checkpoint).metadata, domain, where=args.checkpoint)
-    factors = DEFAULT_FACTORS if args.factors is None else _eps_list(args.factors, "--factors")
+    domain = make_domain(args)  # calibrate_inflation checks the checkpoint against it before any search
+    factors = DEFAULT_FACTORS if args.factors is None else _ratio_list(args.factors, "--factors")
     res = calibrate_inflation(
         domain,
         args.checkpoint,
@@ -460,7 +458,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if getattr(args, name) is not None:
             over[name] = getattr(args, name)
     if args.eps:
-        over["eps"] = tuple(_eps_list(args.eps))
+        over["eps"] = tuple(_ratio_list(args.eps))
     t0 = time.perf_counter()
     reproduce(args.out, ReproduceConfig(**over), device=args.device, progress=not args.quiet)
     print(f"report: {args.out}/report.md ({time.perf_counter() - t0:.0f} s)")

@@ -26,6 +26,7 @@ from learnheur._io import file_sha256, read_json, write_json_atomic
 from learnheur._progress import Progress
 from learnheur.data.generation import scenario_rng
 from learnheur.domain import Domain, Problem
+from learnheur.experiments.evaluate import BoundViolation
 from learnheur.heuristics.base import BoundedHeuristic
 from learnheur.search.astar import astar
 
@@ -127,7 +128,7 @@ def calibrate_inflation(
             for p, o in zip(problems, optimal):
                 r = astar(domain, p, BoundedHeuristic(learned, eps))
                 if not r.found or r.cost > eps * o.cost + _TOL * (1 + o.cost):
-                    raise AssertionError(
+                    raise BoundViolation(
                         f"eps bound broken at factor {f} on start={p.start!r} goal={p.goal!r}"
                     )
                 expanded += r.expanded

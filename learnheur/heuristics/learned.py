@@ -121,8 +121,7 @@ class LearnedHeuristic(Heuristic):
         if self.kind == "field":
             if len(states) == 0:
                 return np.zeros(0)
-            slot, r, c = domain.field_index(domain.states_to_array(states))
-            values = self.field(domain, problem)[slot, r, c] * self.inflation
+            return self._lookup(domain, problem, domain.states_to_array(states), states.__getitem__)
         else:
             import torch
 
@@ -135,10 +134,21 @@ class LearnedHeuristic(Heuristic):
                     out.append(self.model(x).double().cpu().numpy() * (self.scale * self.inflation))
                     self.forward_passes += 1
             values = np.concatenate(out) if out else np.zeros(0)
+        return self._finite(values, states.__getitem__)
+
+    def _lookup(self, domain: Domain, problem: Problem, arrays: np.ndarray, state_of) -> np.ndarray:
+        """A map-shaped model's inflated values at the states ``arrays`` (the domain's state rows)."""
+        slot, r, c = domain.field_index(arrays)
+        return self._finite(self.field(domain, problem)[slot, r, c] * self.inflation, state_of)
+
+    def _finite(self, values: np.ndarray, state_of) -> np.ndarray:
+        """``values``, or :class:`NonFiniteHeuristicError` naming the first state (``state_of(i)``) with none."""
         bad = ~np.isfinite(values)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise NonFiniteHeuristicError(f"model {self.name!r} returned {values[i]} for state {states[i]!r}")
+            raise NonFiniteHeuristicError(
+                f"model {self.name!r} returned {values[i]} for state {state_of(i)!r}"
+            )
         return values
 
     def _check(self, domain: Domain) -> None:
@@ -186,14 +196,7 @@ class LearnedHeuristic(Heuristic):
         if field is None:
             if self.kind == "field":
                 # Every node's slot and cell straight from the graph's coordinates: no state objects.
-                slot, r, c = domain.field_index(graph.coords)
-                field = self.field(domain, problem)[slot, r, c] * self.inflation
-                bad = ~np.isfinite(field)
-                if bad.any():
-                    v = int(np.flatnonzero(bad)[0])
-                    raise NonFiniteHeuristicError(
-                        f"model {self.name!r} returned {field[v]} for state {graph.state_of(v)!r}"
-                    )
+                field = self._lookup(domain, problem, graph.coords, graph.state_of)
             else:
                 states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
                 field = self.predict(domain, problem, states)
