@@ -350,3 +350,22 @@ def test_model_params_size_the_network_and_travel_with_the_checkpoint(dataset, t
     assert "field-unet does not take model_params {'colour': 'red'}" in capsys.readouterr().err
     with pytest.raises(ValueError, match="model_params may not set param"):
         TrainConfig(model="field-unet", model_params={"param": "ratio"}).validate()
+
+
+def test_a_calibration_serves_only_the_domain_it_was_made_on(run, tmp_path):
+    import shutil
+
+    from learnheur.experiments.calibrate import CalibrationError, calibrate_inflation, save_calibration
+
+    ck = tmp_path / "run"
+    shutil.copytree(run, ck)
+    small = learnheur.make("GridWorld-v0", size=20)  # a field model runs on other map sizes
+    save_calibration(ck, calibrate_inflation(small, ck, factors=(1.5,), scenarios=3, progress=False))
+    h = LearnedHeuristic(ck, inflation="calibrated")
+    p = small.sample_problem(np.random.default_rng(0))
+    assert learnheur.astar(small, p, heuristic=BoundedHeuristic(h, 2.0)).found
+    grid = learnheur.make("GridWorld-v0")
+    with pytest.raises(CalibrationError, match=r"calibrated on GridWorld-v0 .*20, 20.*not on GridWorld-v0"):
+        learnheur.astar(
+            grid, grid.sample_problem(np.random.default_rng(0)), heuristic=BoundedHeuristic(h, 2.0)
+        )

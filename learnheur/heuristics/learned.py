@@ -5,6 +5,7 @@ Both evaluate states in batches and cache by state: never one forward pass per n
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from collections.abc import Sequence
@@ -158,6 +159,16 @@ class LearnedHeuristic(Heuristic):
             from learnheur.models.checkpoint import check_compatible
 
             check_compatible(self.metadata, domain, where=self.checkpoint)
+            made_for = (self.calibration or {}).get("domain")
+            here = {"id": domain.id, "params": json.loads(json.dumps(domain.params()))}
+            if made_for is not None and made_for != here:
+                from learnheur.experiments.calibrate import CalibrationError, calibration_path
+
+                raise CalibrationError(
+                    f"{calibration_path(self.checkpoint)} was calibrated on {made_for['id']} "
+                    f"{made_for['params']}, not on {here['id']} {here['params']}: calibrate on this domain "
+                    "or pass a factor"
+                )
             self._checked.add(ident)
 
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
