@@ -6,7 +6,8 @@ Heuristics: ``cpp`` (OMPL's C++ path-length objective: the wall-clock reference)
 Euclidean heuristic through learnheur's Python objective), ``learned`` (a checkpoint's field with the
 margin calibrated on ``--calibration`` held-out scenarios, seed 5000, evaluated in the grid the model was
 trained on: 4- or 8-connected), ``grid-oracle`` (with ``--grid-oracle``: that grid's exact cost,
-calibrated the same way), ``oracle`` (the reference field).
+calibrated the same way), ``oracle`` (the reference field); with ``--inadmissible`` also
+``euclid-noprune`` and ``learned-eps`` (the eps-bounded estimate in ``motionCostHeuristic``, pruning off).
 
 Per planner and heuristic: success rate and iterations / state checks / time to the first solution
 (limit ``--first-limit`` s), cost after ``--time`` s (relative to the best cost any heuristic reached
@@ -71,9 +72,15 @@ def movingai_problems(grid, per_map: int, seed: int):
     return out
 
 
+#: Rows that plan with pruning off; ``-eps`` rows also give the eps-bounded estimate to
+#: ``motionCostHeuristic`` (``plan_with_ompl(inadmissible=True)``).
+NO_PRUNING = ("euclid-noprune", "learned-eps")
+
+
 def run_heuristic(grid, problems, hname, h, args):
     """Every problem and planner with one heuristic (in a process of its own: see ``main``)."""
     runs = []
+    opts = {"prune": hname not in NO_PRUNING, "inadmissible": hname.endswith("-eps")}
     for pi, (source, p) in enumerate(problems):
         ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
         for planner in args.planners.split(","):
@@ -86,12 +93,13 @@ def run_heuristic(grid, problems, hname, h, args):
                 samples=args.samples,
                 first_solution=True,
                 record=(hname != "cpp"),
+                **opts,
             )
             obj = first.world.objective
             returned = getattr(obj, "returned", {})
             over = sum(v > ref.values[k] + 1e-9 for k, v in returned.items())
             fixed = lo.plan_with_ompl(
-                grid, p, planner, h, time=args.time, samples=args.samples, first_solution=False
+                grid, p, planner, h, time=args.time, samples=args.samples, first_solution=False, **opts
             )
             runs.append(
                 {
@@ -132,6 +140,11 @@ def main(argv=None):
         action="store_true",
         help="add the exact cost of the model's grid, calibrated like the model (a perfect model's row)",
     )
+    ap.add_argument(
+        "--inadmissible",
+        action="store_true",
+        help="add learned-eps (the eps-bounded estimate in motionCostHeuristic, pruning off) and euclid-noprune",
+    )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--only", help=argparse.SUPPRESS)  # worker: run this heuristic only
     ap.add_argument("--only-out", help=argparse.SUPPRESS)
@@ -158,6 +171,11 @@ def main(argv=None):
         # grid would give, so the gap between it and "learned" is the model's error alone.
         builders["grid-oracle"] = calibrated(OracleHeuristic())
     builders["oracle"] = lambda: "oracle"
+    if args.inadmissible:
+        # The eps-bounded, possibly over-estimating estimate in motionCostHeuristic with pruning off
+        # (suboptimal by design, within eps), next to Euclid with pruning off.
+        builders["euclid-noprune"] = lambda: None
+        builders["learned-eps"] = builders["learned"]
     if args.only:
         # A worker: one heuristic, OMPL seeded afresh, so every heuristic's k-th planner samples as
         # every other's (OMPL seeds each planner's sampler from one process-wide sequence).

@@ -193,6 +193,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-every", type=int, default=64)
     p.add_argument("--checkpoint-every", type=int, default=256)
     p.add_argument("--exact-only", action="store_true", help="drop upper-bound (OPEN) labels")
+    p.add_argument(
+        "--augment",
+        action="store_true",
+        help="map-shaped models: turn each batch by one of the map's 8 rotations and reflections "
+        "(domains whose fields are symmetric, e.g. GridWorld-v0)",
+    )
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
     p.add_argument(
         "--model-param",
@@ -314,6 +320,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         checkpoint_every=args.checkpoint_every,
         exact_only=args.exact_only,
         model_params=dict(args.model_param),
+        augment=args.augment,
     )
     summary = train(
         args.data,

@@ -51,12 +51,30 @@ class DomainSpecs:
         models apply and tools can draw states on the map.
     state_dim
         Length of the vector :meth:`Domain.states_to_array` makes of one state.
+    field_symmetry
+        ``"d4"``: the 8 rotations and reflections of the map commute with the domain: a transformed map
+        with its transformed goal has the transformed :meth:`Domain.encode_fields`,
+        :meth:`Domain.lower_bound_fields` and cost-to-go field (every field slot keeps its meaning). A
+        4- or 8-connected grid is; a lattice whose slots are velocities is not (a rotation permutes
+        them). Map-shaped training may then augment with these transforms (``TrainConfig.augment``);
+        :func:`learnheur.testing.check_domain` checks the encoders' part of the claim. ``None``: no claim.
     """
 
     reversible: bool = False
     consistent_lower_bound: bool = False
     map_shaped: bool = False
     state_dim: int = 1
+    field_symmetry: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.field_symmetry not in FIELD_SYMMETRIES:
+            raise ValueError(
+                f"DomainSpecs.field_symmetry must be one of {FIELD_SYMMETRIES}, got {self.field_symmetry!r}"
+            )
+
+
+#: The symmetry groups a domain may claim in :attr:`DomainSpecs.field_symmetry`.
+FIELD_SYMMETRIES = (None, "d4")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -256,3 +256,39 @@ def _check_fields(domain: Domain, p: Problem, states: list, n: int, tol: float, 
             f"problem {n}: lower_bound_fields gives {got[i]} at {states[i]!r} (field_index "
             f"{(int(slot[i]), int(r[i]), int(c[i]))}), lower_bound gives {want[i]}",
         )
+    if domain.specs.field_symmetry == "d4":
+        _check_d4(domain, ctx, goal, x, lb, n, fail)
+
+
+def _check_d4(domain: Domain, ctx: dict, goal: np.ndarray, x: np.ndarray, lb: np.ndarray, n: int, fail) -> None:
+    """``field_symmetry="d4"``: the field encoders commute with the map's 8 rotations and reflections."""
+    import torch
+
+    from learnheur.models.field import D4, d4_transform
+
+    def turn(a: np.ndarray, e: int) -> np.ndarray:
+        return d4_transform(torch.from_numpy(np.ascontiguousarray(a)), e).numpy()
+
+    hw = x.shape[2:]
+    mark = np.zeros((1, *hw), dtype=np.float32)
+    mark[(0, *domain.field_index(goal)[1:])] = 1.0  # the goal's cell, turned with the map
+    for e in range(1, len(D4)):
+        cell = np.unravel_index(int(np.argmax(turn(mark, e))), turn(mark, e).shape[1:])
+        g = goal.copy()
+        g[0, :2] = cell
+        tctx = {k: turn(v, e) if np.ndim(v) >= 3 and np.shape(v)[-2:] == hw else v for k, v in ctx.items()}
+        try:
+            tx = np.asarray(domain.encode_fields(tctx, g))
+            tlb = np.asarray(domain.lower_bound_fields(tctx, g))
+        except Exception as exc:  # noqa: BLE001
+            fail("field symmetry", f"problem {n}: the field hooks failed on a turned map: {exc}")
+            return
+        k, mirror = D4[e]
+        what = f"{k} quarter turn(s)" + (" and a mirror" if mirror else "")
+        if not np.allclose(tx, turn(x, e), atol=1e-6) or not np.allclose(tlb, turn(lb, e), atol=1e-5):
+            fail(
+                "field symmetry",
+                f"problem {n}: specs.field_symmetry='d4', but encode_fields or lower_bound_fields of the "
+                f"map turned by {what} is not the turned field",
+            )
+            return

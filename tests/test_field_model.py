@@ -369,3 +369,95 @@ def test_a_calibration_serves_only_the_domain_it_was_made_on(run, tmp_path):
         learnheur.astar(
             grid, grid.sample_problem(np.random.default_rng(0)), heuristic=BoundedHeuristic(h, 2.0)
         )
+
+
+# ------------------------------------------------------------------ symmetry augmentation (D4)
+def test_d4_elements_are_distinct_and_inverted_exactly():
+    from learnheur.models.field import D4, d4_transform
+
+    t = torch.arange(2 * 3 * 5 * 7, dtype=torch.float32).reshape(2, 3, 5, 7)  # not square
+    images = [d4_transform(t, e) for e in range(len(D4))]
+    assert len({tuple(im.shape) + tuple(im.flatten()[:12].tolist()) for im in images}) == 8
+    for e in range(len(D4)):
+        assert torch.equal(d4_transform(images[e], e, inverse=True), t)
+
+
+def test_turned_labels_are_the_exact_cost_to_go_of_the_turned_map(dataset):
+    """The augmentation's claim, against BFS: a turned batch's labels are exact on the turned map."""
+    from oracles import bfs_distances
+
+    from learnheur.models.field import D4, d4_transform
+
+    grid = learnheur.make("GridWorld-v0")
+    data = load_dataset(dataset)
+    task = _FieldTask(grid, data, exact_only=True, augment=True)
+    i = np.array([0, 1])
+    for e in range(1, len(D4)):
+        x, target, mask = (d4_transform(v[torch.from_numpy(i)], e) for v in (task.x, task.target, task.mask))
+        for b in range(len(i)):
+            occ = x[b, 0].numpy().astype(bool)
+            goal = tuple(int(v) for v in np.argwhere(x[b, 1].numpy() == 1)[0])
+            exact = bfs_distances(occ, goal)
+            cells = [tuple(int(v) for v in rc) for rc in np.argwhere(mask[b, 0].numpy())]
+            assert cells
+            labels = target[b, 0].numpy()
+            assert all(labels[c] == pytest.approx(exact[c]) for c in cells)
+
+
+def test_check_domain_catches_a_false_symmetry_claim():
+    import dataclasses
+
+    from learnheur.testing import DomainCheckError, check_domain
+    from learnheur_gridworld.domain import GridWorld
+
+    class Skewed(GridWorld):
+        id = "Skewed-v0"
+        specs = dataclasses.replace(GridWorld.specs, field_symmetry="d4")
+
+        def lower_bound_fields(self, context, goal):  # admissible, but not symmetric
+            lb = super().lower_bound_fields(context, goal)
+            lb[..., 0, :] = 0.0
+            return lb
+
+        def lower_bound(self, problem, state, target):
+            return 0.0 if state[0] == 0 else super().lower_bound(problem, state, target)
+
+    with pytest.raises(DomainCheckError, match="field symmetry"):
+        check_domain(Skewed())
+
+
+def test_augmented_training_resumes_exactly_and_is_refused_where_it_does_not_hold(dataset, tmp_path):
+    cfg = TrainConfig(**dict(TINY, model="field-unet", augment=True))
+    wa, wb, _ = _weights_straight_and_resumed(dataset, tmp_path, cfg, stop_at=3)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    plain = train(dataset, tmp_path / "plain", TrainConfig(**dict(TINY, model="field-unet")), progress=False)
+    aug = torch.load(tmp_path / "a" / "model.pt", weights_only=True)["model"]
+    ref = torch.load(tmp_path / "plain" / "model.pt", weights_only=True)["model"]
+    assert plain["steps"] == TINY["steps"]
+    assert not all(torch.equal(aug[k], ref[k]) for k in aug)  # it did turn some batches
+    with pytest.raises(ValueError, match="per-state model"):
+        train(dataset, tmp_path / "c", TrainConfig(**dict(TINY, model="paper-cnn", augment=True)), progress=False)
+
+
+def test_a_symmetrized_field_is_exactly_equivariant(run, dataset):
+    """Mean over the 8 turns: the field of a turned map is the turned field (also on a 17x23 map)."""
+    from learnheur.models.field import D4, d4_transform
+
+    for size in (30, (17, 23)):
+        grid = learnheur.make("GridWorld-v0", size=size)
+        p = grid.sample_problem(np.random.default_rng(11))
+        h = LearnedHeuristic(run, symmetrize=True)
+        plain = LearnedHeuristic(run).field(grid, p)
+        field = h.field(grid, p)
+        assert h.forward_passes == (1 if size == 30 else 2)
+        assert field.shape == plain.shape and not np.allclose(field, plain)
+        occ = torch.from_numpy(p.context["occupancy"])
+        for e in range(1, len(D4)):
+            mark = torch.zeros(occ.shape)
+            mark[p.goal] = 1
+            goal = tuple(int(v) for v in torch.nonzero(d4_transform(mark, e))[0])
+            turned = d4_transform(occ, e).numpy()
+            tgrid = learnheur.make("GridWorld-v0", size=turned.shape)
+            got = h.field(tgrid, tgrid.problem(turned, goal, goal))
+            want = d4_transform(torch.from_numpy(field), e).numpy()
+            np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)

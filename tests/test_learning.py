@@ -249,3 +249,8 @@ def test_oracle_is_exact(grid):
     p = grid.sample_problem(np.random.default_rng(1))
     values = OracleHeuristic().bind(grid, p)([p.start, p.goal])
     assert values == [learnheur.astar(grid, p).cost, 0.0]
+
+
+def test_symmetrize_is_refused_for_a_per_state_model(run):
+    with pytest.raises(ValueError, match="map-shaped"):
+        LearnedHeuristic(run, symmetrize=True)

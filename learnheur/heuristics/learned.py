@@ -47,6 +47,11 @@ class LearnedHeuristic(Heuristic):
         since). A model trained with the asymmetric loss errs low on purpose; inflating it trades path
         cost for expansions. No guarantee depends on it: :class:`BoundedHeuristic` still clips the
         result to ``[h_adm, eps * h_adm]``, so the eps bound holds for every factor.
+    symmetrize
+        Map-shaped models on a domain with ``specs.field_symmetry == "d4"`` (a 4- or 8-connected
+        grid): the field is the mean of the model's fields for the 8 rotations and reflections of the
+        map, each turned back (test-time augmentation: 8 maps in one batch, so about 8x the compute of
+        one forward pass, still once per goal). Refused for per-state models and other domains.
 
     Loading checks the checkpoint against the domain it is bound to (id, encoder, input shape) and
     raises :class:`~learnheur.models.CheckpointError` saying what differs. A NaN or infinite output
@@ -63,6 +68,7 @@ class LearnedHeuristic(Heuristic):
         device: str = "cpu",
         name: str | None = None,
         inflation: float | str = 1.0,
+        symmetrize: bool = False,
     ):
         from learnheur.models.training import load_model
 
@@ -92,6 +98,11 @@ class LearnedHeuristic(Heuristic):
             raise ValueError(f"inflation must be a finite number >= 1, got {inflation!r}")
         #: The factor every value is multiplied by (1: the model's own estimate).
         self.inflation = float(inflation)
+        self.symmetrize = bool(symmetrize)
+        if self.symmetrize and self.kind != "field":
+            raise ValueError("symmetrize applies to map-shaped (field) models; this checkpoint is per-state")
+        if name is None and self.symmetrize:
+            self.name = f"{self.name}-d4"
         if name is None and self.inflation != 1.0:
             self.name = f"{self.name}x{self.inflation:g}"
 
@@ -111,10 +122,37 @@ class LearnedHeuristic(Heuristic):
             x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
             h = torch.from_numpy(np.ascontiguousarray(domain.lower_bound_fields(ctx, goal), dtype=np.float32))
             with torch.no_grad():
-                values = self.model(x.to(self.device), h.to(self.device))[0].double().cpu().numpy()
-            self.forward_passes += 1
+                if self.symmetrize:
+                    values = self._symmetrized(domain, x, h)
+                else:
+                    values = self.model(x.to(self.device), h.to(self.device))[0].double().cpu().numpy()
+                    self.forward_passes += 1
             problem.cache[key] = values
         return values
+
+    def _symmetrized(self, domain: Domain, x, h) -> np.ndarray:
+        """The mean of the model's fields over the map's 8 rotations and reflections, each turned back."""
+        import torch
+
+        from learnheur.models.field import D4, d4_transform
+
+        if domain.specs.field_symmetry != "d4":
+            raise ValueError(
+                f"symmetrize needs a domain whose fields are symmetric under the map's rotations and "
+                f"reflections (specs.field_symmetry='d4'); {domain.id} claims {domain.specs.field_symmetry!r}"
+            )
+        square = x.shape[-1] == x.shape[-2]
+        # A square map's 8 turns are one batch; otherwise quarter turns change the shape: two batches.
+        groups = [range(len(D4))] if square else [[e for e in range(len(D4)) if D4[e][0] % 2 == q] for q in (0, 1)]
+        total = None
+        for group in groups:
+            xs = torch.cat([d4_transform(x, e) for e in group]).to(self.device)
+            hs = torch.cat([d4_transform(h, e) for e in group]).to(self.device)
+            out = self.model(xs, hs).double().cpu()
+            self.forward_passes += 1
+            back = sum(d4_transform(out[i : i + 1], e, inverse=True) for i, e in enumerate(group))
+            total = back if total is None else total + back
+        return (total[0] / len(D4)).numpy()
 
     def predict(self, domain: Domain, problem: Problem, states: Sequence[State]) -> np.ndarray:
         """Model values for ``states`` of ``problem``: batches of ``batch_size`` states, or a lookup

@@ -31,6 +31,7 @@ from learnheur._progress import Progress
 from learnheur.data.dataset import Dataset, load_dataset
 from learnheur.domain import Domain
 from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
+from learnheur.models.field import D4, d4_transform
 from learnheur.models.losses import asymmetric_loss
 from learnheur.models.zoo import MODEL_KINDS, build_model
 from learnheur.registry import make
@@ -65,6 +66,10 @@ class TrainConfig:
     #: Keyword arguments of the model's constructor (``{"width": 32}`` for a wider ``field-unet``),
     #: recorded in the checkpoint so that it loads with the same architecture.
     model_params: dict = dataclasses.field(default_factory=dict)
+    #: Map-shaped models on a domain whose ``specs.field_symmetry`` is ``"d4"``: each batch is turned
+    #: by one of the 8 rotations and reflections of the map (inputs, ``h_adm``, labels and their mask
+    #: alike), drawn from the step's generator. Off by default (the paper trains without it).
+    augment: bool = False
 
     def validate(self) -> None:
         for name in ("steps", "batch_size", "eval_every", "eval_samples", "checkpoint_every"):
@@ -175,8 +180,10 @@ class _FieldTask:
 
     kind = "field"
 
-    def __init__(self, domain: Domain, data: Dataset, exact_only: bool):
+    def __init__(self, domain: Domain, data: Dataset, exact_only: bool, augment: bool = False):
         self.domain = domain
+        self.augment = bool(augment)
+        self.element = 0
         ctx = {k: np.asarray(v) for k, v in data.context.items()}
         goal = np.asarray(data.goal)
         self.x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
@@ -208,13 +215,20 @@ class _FieldTask:
         return {"transform": "none", "scale": 1.0, "label_scale": scale}
 
     def draw(self, rng: np.random.Generator, batch_size: int) -> np.ndarray:
-        return rng.integers(0, self.problems, batch_size)
+        idx = rng.integers(0, self.problems, batch_size)
+        # One symmetry element per batch, drawn after the problems (a run without augmentation draws
+        # the same problems as one with it).
+        self.element = int(rng.integers(0, len(D4))) if self.augment else 0
+        return idx
 
     def loss(self, model, idx, scale, a, dev, memory_format) -> torch.Tensor:
         t = torch.from_numpy(idx)
-        pred = model(self.x[t].to(dev, memory_format=memory_format), self.h_adm[t].to(dev))
-        m = self.mask[t].to(dev)
-        return asymmetric_loss(pred[m] / scale, self.target[t].to(dev)[m] / scale, a)
+        x, h_adm, target, mask = (v[t] for v in (self.x, self.h_adm, self.target, self.mask))
+        if self.element:
+            x, h_adm, target, mask = (d4_transform(v, self.element) for v in (x, h_adm, target, mask))
+        pred = model(x.to(dev, memory_format=memory_format), h_adm.to(dev))
+        m = mask.to(dev)
+        return asymmetric_loss(pred[m] / scale, target.to(dev)[m] / scale, a)
 
     def test_set(self, seed: int, limit: int):
         return None
@@ -298,7 +312,18 @@ def train(
     except NotImplementedError:
         what = "a field encoder (map-shaped models)" if kind == "field" else "an encoder"
         raise ValueError(f"{config.model} needs {what}, and domain {domain.id!r} has none") from None
-    tr = task_cls(domain, train_data, config.exact_only)
+    if config.augment:
+        if kind != "field":
+            raise ValueError(f"augment applies to map-shaped models; {config.model} is a per-state model")
+        if domain.specs.field_symmetry != "d4":
+            raise ValueError(
+                f"augment needs a domain whose fields are symmetric under the map's rotations and "
+                f"reflections (specs.field_symmetry='d4'); {domain.id} claims "
+                f"{domain.specs.field_symmetry!r}"
+            )
+        tr = _FieldTask(domain, train_data, config.exact_only, augment=True)
+    else:
+        tr = task_cls(domain, train_data, config.exact_only)
     te = task_cls(domain, test_data, config.exact_only) if test_data is not None else None
     if len(tr) == 0:
         raise ValueError(f"{data}: no training samples")

@@ -72,7 +72,9 @@ class GridWorld(Domain):
     [((0, 1), 1.0), ((1, 0), 1.0)]
     """
 
-    specs = DomainSpecs(reversible=True, consistent_lower_bound=True, map_shaped=True, state_dim=2)
+    specs = DomainSpecs(
+        reversible=True, consistent_lower_bound=True, map_shaped=True, state_dim=2, field_symmetry="d4"
+    )
 
     def __init__(
         self,
