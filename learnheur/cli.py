@@ -237,6 +237,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="multiply every checkpoint's values by this factor >= 1 before the clip, or 'calibrated' "
         "(the factor 'learnheur calibrate' chose for each checkpoint)",
     )
+    p.add_argument(
+        "--symmetrize",
+        action="store_true",
+        help="map-shaped models on symmetric domains: average the field over the map's 8 rotations and "
+        "reflections (about 8x the inference)",
+    )
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", required=True)
     p.add_argument("--quiet", action="store_true")
@@ -257,6 +263,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--confidence",
         type=float,
         help="hold the upper confidence bound of the mean cost (e.g. 0.9), not the mean, to the target",
+    )
+    p.add_argument(
+        "--symmetrize",
+        action="store_true",
+        help="map-shaped models on symmetric domains: average the field over the map's 8 rotations and "
+        "reflections (about 8x the inference)",
     )
     p.add_argument("--scenarios", type=int, default=100)
     p.add_argument(
@@ -368,6 +380,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             precompute={"auto": None, "always": True, "never": False}[args.precompute],
             device=args.device,
             inflation=inflation,
+            symmetrize=args.symmetrize,
         )
         check_compatible(h.metadata, domain, where=ck)  # fail before any search, naming the checkpoint
         if h.name in heuristics:
@@ -426,6 +439,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         scenarios=args.scenarios,
         seed=args.seed,
         confidence=args.confidence,
+        symmetrize=args.symmetrize,
         device=args.device,
         progress=not args.quiet,
     )

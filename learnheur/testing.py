@@ -260,7 +260,9 @@ def _check_fields(domain: Domain, p: Problem, states: list, n: int, tol: float, 
         _check_d4(domain, ctx, goal, x, lb, n, fail)
 
 
-def _check_d4(domain: Domain, ctx: dict, goal: np.ndarray, x: np.ndarray, lb: np.ndarray, n: int, fail) -> None:
+def _check_d4(
+    domain: Domain, ctx: dict, goal: np.ndarray, x: np.ndarray, lb: np.ndarray, n: int, fail
+) -> None:
     """``field_symmetry="d4"``: the field encoders commute with the map's 8 rotations and reflections."""
     import torch
 

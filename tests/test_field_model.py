@@ -436,7 +436,12 @@ def test_augmented_training_resumes_exactly_and_is_refused_where_it_does_not_hol
     assert plain["steps"] == TINY["steps"]
     assert not all(torch.equal(aug[k], ref[k]) for k in aug)  # it did turn some batches
     with pytest.raises(ValueError, match="per-state model"):
-        train(dataset, tmp_path / "c", TrainConfig(**dict(TINY, model="paper-cnn", augment=True)), progress=False)
+        train(
+            dataset,
+            tmp_path / "c",
+            TrainConfig(**dict(TINY, model="paper-cnn", augment=True)),
+            progress=False,
+        )
 
 
 def test_a_symmetrized_field_is_exactly_equivariant(run, dataset):
@@ -461,3 +466,33 @@ def test_a_symmetrized_field_is_exactly_equivariant(run, dataset):
             got = h.field(tgrid, tgrid.problem(turned, goal, goal))
             want = d4_transform(torch.from_numpy(field), e).numpy()
             np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+
+
+def test_a_symmetrized_calibration_serves_only_a_symmetrized_heuristic(run, tmp_path):
+    import shutil
+
+    from learnheur.cli import main
+    from learnheur.experiments.calibrate import CalibrationError
+
+    ck = tmp_path / "run"
+    shutil.copytree(run, ck)
+    args = [
+        "calibrate",
+        "--checkpoint",
+        str(ck),
+        "--scenarios",
+        "3",
+        "--factors",
+        "1.5",
+        "--symmetrize",
+        "--quiet",
+    ]
+    assert main(args) == 0
+    h = LearnedHeuristic(ck, inflation="calibrated", symmetrize=True)
+    assert h.calibration["symmetrize"] is True and "-d4" in h.name
+    assert (ck / "calibration-d4.json").is_file() and not (ck / "calibration.json").exists()
+    with pytest.raises(CalibrationError, match="no calibration"):
+        LearnedHeuristic(ck, inflation="calibrated")  # the plain field has its own calibration
+    assert main(args[:-2] + ["--quiet"]) == 0  # both live side by side
+    assert LearnedHeuristic(ck, inflation="calibrated").calibration["symmetrize"] is False
+    assert LearnedHeuristic(ck, inflation="calibrated", symmetrize=True).calibration["symmetrize"] is True

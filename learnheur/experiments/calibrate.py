@@ -53,13 +53,15 @@ def _model_file(checkpoint: str | os.PathLike) -> Path:
     return path / "model.pt" if path.is_dir() else path
 
 
-def calibration_path(checkpoint: str | os.PathLike) -> Path:
+def calibration_path(checkpoint: str | os.PathLike, *, symmetrize: bool = False) -> Path:
     """Where the calibration of ``checkpoint`` lives: ``calibration.json`` in a run folder, or
-    ``<name>.calibration.json`` beside a checkpoint file."""
+    ``<name>.calibration.json`` beside a checkpoint file; ``calibration-d4.json`` (``<name>.calibration-d4.json``)
+    for the symmetrized heuristic (``LearnedHeuristic(symmetrize=True)``), whose field differs."""
     path = Path(checkpoint)
+    name = "calibration-d4.json" if symmetrize else "calibration.json"
     if path.is_dir():
-        return path / "calibration.json"
-    return path.with_name(path.stem + ".calibration.json")
+        return path / name
+    return path.with_name(f"{path.stem}.{name}")
 
 
 def calibrate_inflation(
@@ -73,6 +75,7 @@ def calibrate_inflation(
     seed: int = 2000,
     problems: Sequence[Problem] | None = None,
     confidence: float | None = None,
+    symmetrize: bool = False,
     device: str = "cpu",
     progress: bool = True,
 ) -> dict[str, Any]:
@@ -88,6 +91,10 @@ def calibrate_inflation(
     ``confidence`` (e.g. 0.9): compare the one-sided upper confidence bound of the mean cost,
     ``mean + z * standard error`` (normal approximation over the scenarios), with ``target_cost``
     instead of the mean itself: a smaller, safer factor when the held-out set is small or noisy.
+
+    ``symmetrize``: calibrate the heuristic ``LearnedHeuristic(checkpoint, symmetrize=True)`` (the
+    mean field over the map's 8 rotations and reflections); the choice is recorded and serves only
+    a heuristic built the same way.
 
     Use a ``seed`` that neither training nor evaluation uses (the default 2000 is apart from
     ``generate``'s default 0 and ``evaluate``'s 1000).
@@ -113,7 +120,7 @@ def calibrate_inflation(
         if scenarios < 1:
             raise ValueError(f"scenarios must be >= 1, got {scenarios}")
         problems = [domain.sample_problem(scenario_rng(seed, i)) for i in range(scenarios)]
-    learned = LearnedHeuristic(checkpoint, device=device)
+    learned = LearnedHeuristic(checkpoint, device=device, symmetrize=symmetrize)
     learned._check(domain)
     table = []
     with Progress(len(problems) * (1 + len(cands)), "calibrate", enabled=progress, unit=" searches") as bar:
@@ -158,6 +165,7 @@ def calibrate_inflation(
         "eps": float(eps),
         "target_cost": float(target_cost),
         "confidence": confidence,
+        "symmetrize": bool(symmetrize),
         "scenarios": len(problems),
         "seed": seed,
         "domain": {"id": domain.id, "params": domain.params()},
@@ -171,18 +179,21 @@ def save_calibration(checkpoint: str | os.PathLike, result: dict[str, Any]) -> P
     model = _model_file(checkpoint)
     if not model.is_file():
         raise CalibrationError(f"{model}: no such checkpoint")
-    out = calibration_path(checkpoint)
+    out = calibration_path(checkpoint, symmetrize=bool(result.get("symmetrize", False)))
     write_json_atomic(out, {**result, "checkpoint_sha256": file_sha256(model)})
     return out
 
 
-def load_calibration(checkpoint: str | os.PathLike) -> dict[str, Any]:
-    """The calibration saved for ``checkpoint``; :class:`CalibrationError` if there is none, it is
-    unreadable, or the checkpoint's bytes changed since (retrained or replaced)."""
-    path = calibration_path(checkpoint)
+def load_calibration(checkpoint: str | os.PathLike, *, symmetrize: bool = False) -> dict[str, Any]:
+    """The calibration saved for ``checkpoint`` (its symmetrized heuristic's with ``symmetrize``);
+    :class:`CalibrationError` if there is none, it is unreadable, or the checkpoint's bytes changed
+    since (retrained or replaced)."""
+    path = calibration_path(checkpoint, symmetrize=symmetrize)
     if not path.is_file():
+        flag = " --symmetrize" if symmetrize else ""
         raise CalibrationError(
-            f"{path}: no calibration for {checkpoint} (run 'learnheur calibrate --checkpoint {checkpoint}')"
+            f"{path}: no calibration for {checkpoint}{' symmetrized' if symmetrize else ''} "
+            f"(run 'learnheur calibrate --checkpoint {checkpoint}{flag}')"
         )
     try:
         cal = read_json(path)
@@ -197,4 +208,8 @@ def load_calibration(checkpoint: str | os.PathLike) -> dict[str, Any]:
         )
     if not (math.isfinite(factor) and factor >= 1):
         raise CalibrationError(f"{path}: factor {factor!r} is not a finite number >= 1")
+    if bool(cal.get("symmetrize", False)) != bool(symmetrize):
+        raise CalibrationError(
+            f"{path}: made with symmetrize={cal.get('symmetrize', False)}, asked for {symmetrize}"
+        )
     return cal

@@ -88,7 +88,7 @@ class LearnedHeuristic(Heuristic):
         if inflation == "calibrated":
             from learnheur.experiments.calibrate import load_calibration
 
-            self.calibration: dict[str, Any] | None = load_calibration(self.checkpoint)
+            self.calibration: dict[str, Any] | None = load_calibration(self.checkpoint, symmetrize=symmetrize)
             inflation = self.calibration["factor"]
         else:
             self.calibration = None
@@ -143,7 +143,9 @@ class LearnedHeuristic(Heuristic):
             )
         square = x.shape[-1] == x.shape[-2]
         # A square map's 8 turns are one batch; otherwise quarter turns change the shape: two batches.
-        groups = [range(len(D4))] if square else [[e for e in range(len(D4)) if D4[e][0] % 2 == q] for q in (0, 1)]
+        groups = (
+            [range(len(D4))] if square else [[e for e in range(len(D4)) if D4[e][0] % 2 == q] for q in (0, 1)]
+        )
         total = None
         for group in groups:
             xs = torch.cat([d4_transform(x, e) for e in group]).to(self.device)
@@ -203,7 +205,7 @@ class LearnedHeuristic(Heuristic):
                 from learnheur.experiments.calibrate import CalibrationError, calibration_path
 
                 raise CalibrationError(
-                    f"{calibration_path(self.checkpoint)} was calibrated on {made_for['id']} "
+                    f"{calibration_path(self.checkpoint, symmetrize=self.symmetrize)} was calibrated on {made_for['id']} "
                     f"{made_for['params']}, not on {here['id']} {here['params']}: calibrate on this domain "
                     "or pass a factor"
                 )

@@ -183,7 +183,6 @@ class _FieldTask:
     def __init__(self, domain: Domain, data: Dataset, exact_only: bool, augment: bool = False):
         self.domain = domain
         self.augment = bool(augment)
-        self.element = 0
         ctx = {k: np.asarray(v) for k, v in data.context.items()}
         goal = np.asarray(data.goal)
         self.x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
@@ -214,18 +213,20 @@ class _FieldTask:
     def target_metadata(self, scale: float) -> dict[str, Any]:
         return {"transform": "none", "scale": 1.0, "label_scale": scale}
 
-    def draw(self, rng: np.random.Generator, batch_size: int) -> np.ndarray:
-        idx = rng.integers(0, self.problems, batch_size)
-        # One symmetry element per batch, drawn after the problems (a run without augmentation draws
-        # the same problems as one with it).
-        self.element = int(rng.integers(0, len(D4))) if self.augment else 0
-        return idx
+    def draw(self, rng: np.random.Generator, batch_size: int) -> tuple[np.ndarray, int]:
+        """The batch's problems and its symmetry element (``0``, the identity, without augmentation).
 
-    def loss(self, model, idx, scale, a, dev, memory_format) -> torch.Tensor:
+        The element is drawn after the problems, so a run with augmentation sees the same problems
+        as one without."""
+        idx = rng.integers(0, self.problems, batch_size)
+        return idx, (int(rng.integers(0, len(D4))) if self.augment else 0)
+
+    def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
+        idx, element = batch
         t = torch.from_numpy(idx)
         x, h_adm, target, mask = (v[t] for v in (self.x, self.h_adm, self.target, self.mask))
-        if self.element:
-            x, h_adm, target, mask = (d4_transform(v, self.element) for v in (x, h_adm, target, mask))
+        if element:
+            x, h_adm, target, mask = (d4_transform(v, element) for v in (x, h_adm, target, mask))
         pred = model(x.to(dev, memory_format=memory_format), h_adm.to(dev))
         m = mask.to(dev)
         return asymmetric_loss(pred[m] / scale, target.to(dev)[m] / scale, a)
@@ -433,12 +434,12 @@ def train(
         bar.update(start_step)
         try:
             while step < config.steps:
-                idx = tr.draw(np.random.default_rng([config.seed, step]), config.batch_size)
+                batch = tr.draw(np.random.default_rng([config.seed, step]), config.batch_size)
                 if config.lr_schedule == "cosine":
                     for group in opt.param_groups:
                         group["lr"] = config.lr * 0.5 * (1.0 + math.cos(math.pi * step / config.steps))
                 opt.zero_grad(set_to_none=True)
-                loss = tr.loss(model, idx, scale, config.loss_a, dev, memory_format)
+                loss = tr.loss(model, batch, scale, config.loss_a, dev, memory_format)
                 if not torch.isfinite(loss):
                     raise FloatingPointError(f"training loss became {loss.item()} at step {step}; lower --lr")
                 loss.backward()
