@@ -76,6 +76,39 @@ class DomainSpecs:
 #: The symmetry groups a domain may claim in :attr:`DomainSpecs.field_symmetry`.
 FIELD_SYMMETRIES = (None, "d4")
 
+#: The 8 elements of the square's symmetry group (``"d4"``), as ``(quarter turns, then mirror the columns)``.
+D4 = tuple((k, m) for m in (False, True) for k in range(4))
+
+
+def d4_transform(a, element: int, *, inverse: bool = False):
+    """Apply ``D4[element]`` (or its inverse) to the last two (row, column) axes of ``a``.
+
+    ``a`` is a numpy array or a torch tensor (turned with torch's own functions, so it stays on its
+    device and in the autograd graph). Quarter turns of a non-square map swap its height and width.
+    """
+    k, mirror = D4[element]
+    if isinstance(a, np.ndarray):
+
+        def rot(x, q):
+            return np.rot90(x, q, axes=(-2, -1))
+
+        def flip(x):
+            return np.flip(x, axis=-1)
+    else:  # a torch tensor; torch is only imported by whoever made one
+        import torch
+
+        def rot(x, q):
+            return torch.rot90(x, q, dims=(-2, -1))
+
+        def flip(x):
+            return torch.flip(x, dims=(-1,))
+
+    if inverse:
+        a = flip(a) if mirror else a
+        return rot(a, -k) if k else a
+    a = rot(a, k) if k else a
+    return flip(a) if mirror else a
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Problem:

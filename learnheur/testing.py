@@ -264,12 +264,10 @@ def _check_d4(
     domain: Domain, ctx: dict, goal: np.ndarray, x: np.ndarray, lb: np.ndarray, n: int, fail
 ) -> None:
     """``field_symmetry="d4"``: the field encoders commute with the map's 8 rotations and reflections."""
-    import torch
-
-    from learnheur.models.field import D4, d4_transform
+    from learnheur.domain import D4, d4_transform
 
     def turn(a: np.ndarray, e: int) -> np.ndarray:
-        return d4_transform(torch.from_numpy(np.ascontiguousarray(a)), e).numpy()
+        return np.ascontiguousarray(d4_transform(np.asarray(a), e))
 
     hw = x.shape[2:]
     mark = np.zeros((1, *hw), dtype=np.float32)

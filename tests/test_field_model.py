@@ -496,3 +496,35 @@ def test_a_symmetrized_calibration_serves_only_a_symmetrized_heuristic(run, tmp_
     assert main(args[:-2] + ["--quiet"]) == 0  # both live side by side
     assert LearnedHeuristic(ck, inflation="calibrated").calibration["symmetrize"] is False
     assert LearnedHeuristic(ck, inflation="calibrated", symmetrize=True).calibration["symmetrize"] is True
+
+
+def test_d4_is_the_same_on_numpy_arrays_and_torch_tensors():
+    from learnheur.domain import D4, d4_transform
+
+    a = np.arange(2 * 5 * 7, dtype=np.float32).reshape(2, 5, 7)
+    for e in range(len(D4)):
+        np.testing.assert_array_equal(d4_transform(a, e), d4_transform(torch.from_numpy(a), e).numpy())
+
+
+def test_without_torch_the_core_checks_and_searches_a_symmetric_domain():
+    """check_domain's symmetry check is numpy only: a plugin author needs no torch to run it."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(
+        """
+        import sys
+        sys.modules["torch"] = None  # as if it were not installed
+        import numpy as np
+        import learnheur
+        from learnheur.testing import check_domain
+        grid = learnheur.make("GridWorld-v0")
+        check_domain(grid)
+        p = grid.sample_problem(np.random.default_rng(0))
+        assert learnheur.astar(grid, p).found
+        print("ok")
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

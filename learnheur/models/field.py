@@ -23,27 +23,11 @@ import math
 import torch
 from torch import nn
 
+from learnheur.domain import D4, d4_transform
+
 __all__ = ["D4", "PARAMS", "FieldCNN", "FieldUNet", "d4_transform"]
 
 PARAMS = ("factor", "ratio", "absolute")
-
-#: The 8 elements of the square's symmetry group, as ``(quarter turns, then mirror the columns)``.
-D4 = tuple((k, m) for m in (False, True) for k in range(4))
-
-
-def d4_transform(t: torch.Tensor, element: int, *, inverse: bool = False) -> torch.Tensor:
-    """Apply ``D4[element]`` (or its inverse) to the last two (row, column) axes of ``t``.
-
-    Rotations of a non-square map swap its height and width; a batch shares one element, so its
-    images keep one shape.
-    """
-    k, mirror = D4[element]
-    if inverse:
-        if mirror:
-            t = torch.flip(t, dims=(-1,))
-        return torch.rot90(t, -k, dims=(-2, -1)) if k else t
-    t = torch.rot90(t, k, dims=(-2, -1)) if k else t
-    return torch.flip(t, dims=(-1,)) if mirror else t
 
 
 class _Block(nn.Module):
