@@ -448,6 +448,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     print(f"{'factor':>8} {'expanded vs h_adm':>18} {'cost/opt mean':>14}{bound} {'max':>7}")
     for r in res["table"]:
         mark = " <-" if r["factor"] == res["factor"] else ""
+        if r.get("weighted_astar"):
+            mark += f" (= weighted A* on h_adm, w = {args.eps:g}: the model plays no part)"
         ucb = f" {r['cost_ratio_bound']:>11.4f}" if args.confidence else ""
         print(
             f"{r['factor']:>8g} {r['expanded_ratio_total']:>18.3f} {r['cost_ratio_mean']:>14.4f}{ucb} "

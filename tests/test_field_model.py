@@ -247,6 +247,10 @@ def test_calibration_picks_the_cheapest_factor_within_the_target(run, tmp_path):
     h = LearnedHeuristic(ck, inflation=2.0)
     total = sum(learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 2.0)).expanded for p in problems)
     assert res["table"][-1]["expanded_total"] == total
+    # The factor model is never below h_adm: at factor 2 = eps every value clips to 2 h_adm, which is
+    # weighted A* on h_adm with weight 2 (the engine's own weight), node for node.
+    assert [r["weighted_astar"] for r in res["table"]] == [False, False, True]
+    assert total == sum(learnheur.astar(grid, p, weight=2.0).expanded for p in problems)
 
     path = save_calibration(ck, res)
     assert path == ck / "calibration.json"

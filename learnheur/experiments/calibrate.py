@@ -100,7 +100,9 @@ def calibrate_inflation(
     ``generate``'s default 0 and ``evaluate``'s 1000).
 
     Returns ``{"factor", "met", "eps", "target_cost", "scenarios", "seed", "table"}``, the table
-    holding one row per factor (total expansions, their ratio to ``h_adm``'s, mean and max cost ratio).
+    holding one row per factor (total expansions, their ratio to ``h_adm``'s, mean and max cost ratio;
+    ``weighted_astar``: the row is weighted A* on ``h_adm`` with weight ``eps``, which happens to a
+    ``factor`` model, never below ``h_adm``, at every factor >= eps).
     """
     from learnheur.heuristics.learned import LearnedHeuristic
 
@@ -122,6 +124,9 @@ def calibrate_inflation(
         problems = [domain.sample_problem(scenario_rng(seed, i)) for i in range(scenarios)]
     learned = LearnedHeuristic(checkpoint, device=device, symmetrize=symmetrize)
     learned._check(domain)
+    # A ``factor`` model is never below h_adm, so at a factor >= eps every value clips to eps * h_adm:
+    # that row is weighted A* on h_adm, the model plays no part in it.
+    never_below = learned.kind == "field" and learned.metadata["model"]["params"].get("param") == "factor"
     table = []
     with Progress(len(problems) * (1 + len(cands)), "calibrate", enabled=progress, unit=" searches") as bar:
         optimal = []
@@ -152,6 +157,7 @@ def calibrate_inflation(
                     "cost_ratio_se": se,
                     "cost_ratio_bound": mean + z * se,
                     "cost_ratio_max": max(ratios),
+                    "weighted_astar": bool(never_below and f >= eps),
                 }
             )
     ok = [row for row in table if row["cost_ratio_bound"] <= target_cost + _TOL]
