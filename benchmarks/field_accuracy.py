@@ -42,32 +42,6 @@ def exact_field(occ: np.ndarray, goal) -> np.ndarray:
     return d
 
 
-def symmetric_fields(learned: LearnedHeuristic, grid, problem) -> np.ndarray:
-    """The model's field under each of the 8 symmetries of a square map, mapped back: ``(8, H, W)``."""
-    import torch
-
-    ctx = {k: np.asarray(v)[None] for k, v in problem.context.items()}
-    goal = grid.states_to_array([problem.goal])
-    x = torch.from_numpy(grid.encode_fields(ctx, goal).astype(np.float32))
-    h = torch.from_numpy(grid.lower_bound_fields(ctx, goal).astype(np.float32))
-    xs, hs = [], []
-    for t in range(8):
-        a, b = torch.rot90(x, t % 4, (2, 3)), torch.rot90(h, t % 4, (2, 3))
-        if t >= 4:
-            a, b = torch.flip(a, (3,)), torch.flip(b, (3,))
-        xs.append(a)
-        hs.append(b)
-    with torch.no_grad():
-        y = learned.model(torch.cat(xs), torch.cat(hs))
-    out = []
-    for t in range(8):
-        z = y[t : t + 1]
-        if t >= 4:
-            z = torch.flip(z, (3,))
-        out.append(torch.rot90(z, -(t % 4), (2, 3))[0, 0].double().numpy())
-    return np.stack(out)
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", required=True, help="a GridWorld-v0 30x30 map-shaped model")
@@ -79,12 +53,15 @@ def main(argv=None):
     args = ap.parse_args(argv)
     grid = learnheur.make("GridWorld-v0")
     learned = LearnedHeuristic(args.checkpoint)
+    symmetric = LearnedHeuristic(args.checkpoint, symmetrize=True)  # the mean over the 8 symmetries
     probs = [grid.sample_problem(np.random.default_rng([args.seed, i])) for i in range(args.scenarios)]
     optimal = [learnheur.astar(grid, p) for p in probs]
     base = sum(r.expanded for r in optimal)
     exact = [exact_field(p.context["occupancy"], tuple(p.goal)) for p in probs]
-    sym = [symmetric_fields(learned, grid, p) for p in probs]
-    fields = {"learned": [f[0] for f in sym], "learned, mean over 8 symmetries": [f.mean(0) for f in sym]}
+    fields = {
+        "learned": [learned.field(grid, p)[0] for p in probs],
+        "learned, mean over 8 symmetries": [symmetric.field(grid, p)[0] for p in probs],
+    }
     accuracy = []
     for name, fs in fields.items():
         r = np.concatenate(

@@ -237,12 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="multiply every checkpoint's values by this factor >= 1 before the clip, or 'calibrated' "
         "(the factor 'learnheur calibrate' chose for each checkpoint)",
     )
-    p.add_argument(
-        "--symmetrize",
-        action="store_true",
-        help="map-shaped models on symmetric domains: average the field over the map's 8 rotations and "
-        "reflections (about 8x the inference)",
-    )
+    _add_symmetrize(p)
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", required=True)
     p.add_argument("--quiet", action="store_true")
@@ -264,12 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="hold the upper confidence bound of the mean cost (e.g. 0.9), not the mean, to the target",
     )
-    p.add_argument(
-        "--symmetrize",
-        action="store_true",
-        help="map-shaped models on symmetric domains: average the field over the map's 8 rotations and "
-        "reflections (about 8x the inference)",
-    )
+    _add_symmetrize(p)
     p.add_argument("--scenarios", type=int, default=100)
     p.add_argument(
         "--seed", type=int, default=2000, help="scenario seed: one neither training nor evaluation uses"
@@ -300,6 +290,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_reproduce)
     return parser
+
+
+def _add_symmetrize(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--symmetrize",
+        action="store_true",
+        help="map-shaped models on symmetric domains: average the field over the map's 8 rotations and "
+        "reflections (about 8x the inference)",
+    )
 
 
 def _ratio_list(text: str, option: str = "--eps") -> list[float]:

@@ -76,6 +76,16 @@ class DomainSpecs:
 #: The symmetry groups a domain may claim in :attr:`DomainSpecs.field_symmetry`.
 FIELD_SYMMETRIES = (None, "d4")
 
+
+def require_d4(domain: Domain, what: str) -> None:
+    """``ValueError`` unless ``domain`` claims ``specs.field_symmetry == "d4"`` (``what`` needs it)."""
+    if domain.specs.field_symmetry != "d4":
+        raise ValueError(
+            f"{what} needs a domain whose fields are symmetric under the map's rotations and reflections "
+            f"(specs.field_symmetry='d4'); {domain.id} claims {domain.specs.field_symmetry!r}"
+        )
+
+
 #: The 8 elements of the square's symmetry group (``"d4"``), as ``(quarter turns, then mirror the columns)``.
 D4 = tuple((k, m) for m in (False, True) for k in range(4))
 

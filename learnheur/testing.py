@@ -273,7 +273,8 @@ def _check_d4(
     mark = np.zeros((1, *hw), dtype=np.float32)
     mark[(0, *domain.field_index(goal)[1:])] = 1.0  # the goal's cell, turned with the map
     for e in range(1, len(D4)):
-        cell = np.unravel_index(int(np.argmax(turn(mark, e))), turn(mark, e).shape[1:])
+        turned = turn(mark, e)
+        cell = np.unravel_index(int(np.argmax(turned)), turned.shape[1:])
         g = goal.copy()
         g[0, :2] = cell
         tctx = {k: turn(v, e) if np.ndim(v) >= 3 and np.shape(v)[-2:] == hw else v for k, v in ctx.items()}

@@ -377,7 +377,7 @@ def test_a_calibration_serves_only_the_domain_it_was_made_on(run, tmp_path):
 
 # ------------------------------------------------------------------ symmetry augmentation (D4)
 def test_d4_elements_are_distinct_and_inverted_exactly():
-    from learnheur.models.field import D4, d4_transform
+    from learnheur.domain import D4, d4_transform
 
     t = torch.arange(2 * 3 * 5 * 7, dtype=torch.float32).reshape(2, 3, 5, 7)  # not square
     images = [d4_transform(t, e) for e in range(len(D4))]
@@ -390,7 +390,7 @@ def test_turned_labels_are_the_exact_cost_to_go_of_the_turned_map(dataset):
     """The augmentation's claim, against BFS: a turned batch's labels are exact on the turned map."""
     from oracles import bfs_distances
 
-    from learnheur.models.field import D4, d4_transform
+    from learnheur.domain import D4, d4_transform
 
     grid = learnheur.make("GridWorld-v0")
     data = load_dataset(dataset)
@@ -450,7 +450,7 @@ def test_augmented_training_resumes_exactly_and_is_refused_where_it_does_not_hol
 
 def test_a_symmetrized_field_is_exactly_equivariant(run, dataset):
     """Mean over the 8 turns: the field of a turned map is the turned field (also on a 17x23 map)."""
-    from learnheur.models.field import D4, d4_transform
+    from learnheur.domain import D4, d4_transform
 
     for size in (30, (17, 23)):
         grid = learnheur.make("GridWorld-v0", size=size)

@@ -196,9 +196,9 @@ def load_calibration(checkpoint: str | os.PathLike, *, symmetrize: bool = False)
     since (retrained or replaced)."""
     path = calibration_path(checkpoint, symmetrize=symmetrize)
     if not path.is_file():
-        flag = " --symmetrize" if symmetrize else ""
+        what, flag = (" symmetrized", " --symmetrize") if symmetrize else ("", "")
         raise CalibrationError(
-            f"{path}: no calibration for {checkpoint}{' symmetrized' if symmetrize else ''} "
+            f"{path}: no calibration for {checkpoint}{what} "
             f"(run 'learnheur calibrate --checkpoint {checkpoint}{flag}')"
         )
     try:

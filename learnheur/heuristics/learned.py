@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from learnheur.domain import Domain, Problem, State
+from learnheur.domain import D4, Domain, Problem, State, d4_transform, require_d4
 from learnheur.heuristics.base import BatchFn, Heuristic, NonFiniteHeuristicError, ZeroHeuristic, with_scalar
 
 __all__ = ["LearnedHeuristic", "OracleHeuristic"]
@@ -134,13 +134,7 @@ class LearnedHeuristic(Heuristic):
         """The mean of the model's fields over the map's 8 rotations and reflections, each turned back."""
         import torch
 
-        from learnheur.models.field import D4, d4_transform
-
-        if domain.specs.field_symmetry != "d4":
-            raise ValueError(
-                f"symmetrize needs a domain whose fields are symmetric under the map's rotations and "
-                f"reflections (specs.field_symmetry='d4'); {domain.id} claims {domain.specs.field_symmetry!r}"
-            )
+        require_d4(domain, "symmetrize")
         square = x.shape[-1] == x.shape[-2]
         # A square map's 8 turns are one batch; otherwise quarter turns change the shape: two batches.
         groups = (

@@ -23,9 +23,7 @@ import math
 import torch
 from torch import nn
 
-from learnheur.domain import D4, d4_transform
-
-__all__ = ["D4", "PARAMS", "FieldCNN", "FieldUNet", "d4_transform"]
+__all__ = ["PARAMS", "FieldCNN", "FieldUNet"]
 
 PARAMS = ("factor", "ratio", "absolute")
 

@@ -29,9 +29,8 @@ import torch
 from learnheur._io import atomic_write, write_json_atomic
 from learnheur._progress import Progress
 from learnheur.data.dataset import Dataset, load_dataset
-from learnheur.domain import Domain
+from learnheur.domain import D4, Domain, d4_transform, require_d4
 from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
-from learnheur.models.field import D4, d4_transform
 from learnheur.models.losses import asymmetric_loss
 from learnheur.models.zoo import MODEL_KINDS, build_model
 from learnheur.registry import make
@@ -316,15 +315,11 @@ def train(
     if config.augment:
         if kind != "field":
             raise ValueError(f"augment applies to map-shaped models; {config.model} is a per-state model")
-        if domain.specs.field_symmetry != "d4":
-            raise ValueError(
-                f"augment needs a domain whose fields are symmetric under the map's rotations and "
-                f"reflections (specs.field_symmetry='d4'); {domain.id} claims "
-                f"{domain.specs.field_symmetry!r}"
-            )
-        tr = _FieldTask(domain, train_data, config.exact_only, augment=True)
+        require_d4(domain, "augment")
+    if kind == "field":
+        tr = _FieldTask(domain, train_data, config.exact_only, augment=config.augment)
     else:
-        tr = task_cls(domain, train_data, config.exact_only)
+        tr = _StateTask(domain, train_data, config.exact_only)
     te = task_cls(domain, test_data, config.exact_only) if test_data is not None else None
     if len(tr) == 0:
         raise ValueError(f"{data}: no training samples")
