@@ -21,6 +21,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -40,10 +41,15 @@ REPO = Path(__file__).resolve().parents[1]
 SEED = 9000
 
 
+@functools.cache
+def _grid():
+    """The domain, made once per worker process."""
+    return learnheur.make("GridWorld-v0")
+
+
 def _map(i: int):
     """Inputs (obstacles, goal, Euclid / 32), the Euclidean bound and the reference of scenario ``i``."""
-    grid = learnheur.make("GridWorld-v0")
-    p = grid.sample_problem(scenario_rng(SEED, i))
+    p = _grid().sample_problem(scenario_rng(SEED, i))
     occ = p.context["occupancy"]
     gr, gc = (v + 0.5 for v in p.goal)
     rr, cc = np.indices(occ.shape)
