@@ -532,3 +532,43 @@ def test_without_torch_the_core_checks_and_searches_a_symmetric_domain():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+@pytest.mark.parametrize("cls", [FieldCNN, FieldUNet])
+def test_batch_norm_fields_do_not_depend_on_their_batch_at_inference(cls):
+    torch.manual_seed(0)
+    net = cls(3, 1, width=8, norm="batch")
+    x, hadm = torch.rand(3, 3, 17, 23), torch.rand(3, 1, 17, 23) * 10
+    net.train()
+    net(x, hadm).mean().backward()  # one training pass moves the running statistics
+    net.eval()
+    with torch.no_grad():
+        together = net(x, hadm)
+        alone = torch.cat([net(x[i : i + 1], hadm[i : i + 1]) for i in range(3)])
+    assert torch.allclose(together, alone, atol=1e-5)
+    with pytest.raises(ValueError, match="norm must be one of none, batch, group"):
+        cls(3, 1, norm="layer")
+
+
+def test_norm_travels_with_the_checkpoint_and_old_checkpoints_load_without_it(dataset, tmp_path):
+    from learnheur.models.checkpoint import load_checkpoint, save_checkpoint
+    from learnheur.models.training import load_model
+
+    cfg = TrainConfig(**dict(TINY, model="field-unet", model_params={"width": 4, "norm": "batch"}))
+    train(dataset, tmp_path / "bn", cfg, progress=False)
+    model, meta = load_model(tmp_path / "bn")
+    assert meta["model"]["params"]["norm"] == "batch" and not model.training
+    assert isinstance(model.enc[0][0].norm, torch.nn.BatchNorm2d)
+    # a run without the option records the constructor's default explicitly
+    train(dataset, tmp_path / "plain", TrainConfig(**dict(TINY, model="field-unet")), progress=False)
+    ckpt = load_checkpoint(tmp_path / "plain")
+    norm = ckpt["metadata"]["model"]["params"]["norm"]
+    assert norm == FieldUNet(3).norm
+    # a checkpoint saved before the option existed had no normalisation, and loads as such
+    legacy = FieldUNet(3, 1, width=4, norm="none")
+    meta = dict(
+        ckpt["metadata"], model={**ckpt["metadata"]["model"], "params": {"width": 4, "param": "factor"}}
+    )
+    save_checkpoint(tmp_path / "legacy.pt", meta, {"model": legacy.state_dict()})
+    model, _ = load_model(tmp_path / "legacy.pt")
+    assert model.norm == "none" and isinstance(model.enc[0][0].norm, torch.nn.Identity)

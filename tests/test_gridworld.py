@@ -138,6 +138,51 @@ def test_domain_on_a_map_file_samples_on_that_map():
     assert g.size == (32, 32) and any(np.array_equal(p.context["occupancy"], m) for m in maps)
 
 
+def test_crops_are_windows_of_the_map_inside_the_region():
+    path = shared_file("movingai/dao/den312d.map")
+    occ = load_movingai_map(path)
+    region = (5, 0, 60, 40)
+    g = learnheur.make("GridWorld-v0", map_file=str(path), crop=(16, 24), crop_region=region)
+    assert g.size == (16, 24) and g.params()["crop"] == [16, 24] and g.params()["crop_region"] == list(region)
+    for i in range(30):
+        p = g.sample_problem(np.random.default_rng(i))
+        win = p.context["occupancy"]
+        assert win.shape == (16, 24) and not win[p.start] and not win[p.goal]
+        assert p.goal in bfs_distances(win, p.start)  # connected inside the window itself
+        where = [
+            (r, c)
+            for r in range(region[0], region[2] - 16 + 1)
+            for c in range(region[1], region[3] - 24 + 1)
+            if np.array_equal(occ[r : r + 16, c : c + 24], win)
+        ]
+        assert where, "the window is not a window of the map's region"
+    # the same domain is made again from its params (datasets and checkpoints record them)
+    again = learnheur.make("GridWorld-v0", **g.params())
+    q = again.sample_problem(np.random.default_rng(3))
+    assert np.array_equal(
+        q.context["occupancy"], g.sample_problem(np.random.default_rng(3)).context["occupancy"]
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"crop": 8}, "crop needs map_file"),
+        ({"crop": 100}, "does not fit"),
+        ({"crop": 8, "crop_region": (0, 0, 4, 60)}, "does not fit"),
+        ({"crop": 8, "crop_region": (0, 0, 90, 60)}, "not a non-empty window of the 81x65 map"),
+        ({"crop": 8, "crop_region": (0, 0, 9)}, "must be"),
+        ({"crop_region": (0, 0, 9, 9)}, "only applies with crop"),
+        ({"crop": 0}, "crop: size must leave room"),
+    ],
+)
+def test_bad_crops_are_refused(kwargs, message):
+    if "needs map_file" not in message:
+        kwargs = {"map_file": str(shared_file("movingai/dao/den312d.map")), **kwargs}
+    with pytest.raises(ValueError, match=message):
+        learnheur.make("GridWorld-v0", **kwargs)
+
+
 @pytest.mark.parametrize(
     "text, message",
     [

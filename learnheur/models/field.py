@@ -23,19 +23,40 @@ import math
 import torch
 from torch import nn
 
-__all__ = ["PARAMS", "FieldCNN", "FieldUNet"]
+__all__ = ["NORMS", "PARAMS", "FieldCNN", "FieldUNet"]
 
 PARAMS = ("factor", "ratio", "absolute")
 
 
 class _Block(nn.Module):
-    def __init__(self, width: int, dilation: int):
+    def __init__(self, width: int, dilation: int, norm: str = "none"):
         super().__init__()
         self.conv = nn.Conv2d(width, width, 3, padding=dilation, dilation=dilation)
+        self.norm = _norm(norm, width)
         self.act = nn.SiLU()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x + self.act(self.conv(x))
+        return x + self.act(self.norm(self.conv(x)))
+
+
+#: Normalisation inside each residual block: ``"batch"`` (batch statistics in training, running
+#: ones at inference, so a field never depends on the rest of its batch or on the map's size),
+#: ``"group"`` (per map: 8 groups of channels) or ``"none"``.
+NORMS = ("none", "batch", "group")
+
+
+def _check_norm(norm: str) -> str:
+    if norm not in NORMS:
+        raise ValueError(f"norm must be one of {', '.join(NORMS)}, got {norm!r}")
+    return norm
+
+
+def _norm(norm: str, width: int) -> nn.Module:
+    if _check_norm(norm) == "batch":
+        return nn.BatchNorm2d(width)
+    if norm == "group":
+        return nn.GroupNorm(min(8, width // 4) or 1, width)
+    return nn.Identity()
 
 
 class FieldCNN(nn.Module):
@@ -58,11 +79,13 @@ class FieldCNN(nn.Module):
         dilations: tuple[int, ...] = (1, 2, 4, 8, 16, 1, 2, 4, 8, 16),
         param: str = "factor",
         scale: float = 1.0,
+        norm: str = "none",
     ):
         super().__init__()
         _setup(self, in_channels, values_per_cell, param, scale)
+        self.norm = _check_norm(norm)
         self.stem = nn.Conv2d(self.in_channels, width, 3, padding=1)
-        self.blocks = nn.Sequential(*(_Block(width, d) for d in dilations))
+        self.blocks = nn.Sequential(*(_Block(width, d, norm) for d in dilations))
         self.head = nn.Conv2d(width, self.values_per_cell, 1)
         _init_head(self.head, param)
 
@@ -111,6 +134,11 @@ class FieldUNet(nn.Module):
     coarsest level sees the whole of a 30x30 or 64x64 map. Inputs of any size are padded to a multiple
     of 8 with obstacles (so padding reads as walls) and the output is cropped back: it runs on map
     sizes it was not trained on.
+
+    ``norm`` (:data:`NORMS`) normalises inside each residual block. Batch normalisation trains the
+    same U-Net to a lower loss in the same steps (held-out loss 171 against 201 after 1800 steps on
+    D_PHS 40,000; see the README); in inference mode it is a fixed per-channel affine map, so the
+    field of a map depends neither on its batch nor on the map's size.
     """
 
     field_model = True
@@ -126,15 +154,17 @@ class FieldUNet(nn.Module):
         param: str = "factor",
         scale: float = 1.0,
         obstacle_channel: int = 0,
+        norm: str = "none",
     ):
         super().__init__()
         _setup(self, in_channels, values_per_cell, param, scale)
+        self.norm = _check_norm(norm)
         self.depth = int(depth)
         self.obstacle_channel = int(obstacle_channel)
         widths = [width * min(2**i, 4) for i in range(self.depth + 1)]
         self.stem = nn.Conv2d(self.in_channels, widths[0], 3, padding=1)
         self.enc = nn.ModuleList(
-            nn.Sequential(*(_Block(widths[i], 1 if i < self.depth else 1 + j) for j in range(blocks)))
+            nn.Sequential(*(_Block(widths[i], 1 if i < self.depth else 1 + j, norm) for j in range(blocks)))
             for i in range(self.depth + 1)
         )
         self.down = nn.ModuleList(
@@ -142,7 +172,7 @@ class FieldUNet(nn.Module):
         )
         self.up = nn.ModuleList(nn.Conv2d(widths[i + 1], widths[i], 1) for i in range(self.depth))
         self.dec = nn.ModuleList(
-            nn.Sequential(*(_Block(widths[i], 1) for _ in range(blocks))) for i in range(self.depth)
+            nn.Sequential(*(_Block(widths[i], 1, norm) for _ in range(blocks))) for i in range(self.depth)
         )
         self.head = nn.Conv2d(widths[0], self.values_per_cell, 1)
         _init_head(self.head, param)

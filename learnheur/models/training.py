@@ -342,11 +342,20 @@ def train(
         },
     }
 
+    ckpt_path = out / "checkpoint.pt"
+    ckpt = load_checkpoint(ckpt_path) if ckpt_path.exists() else None
+    if ckpt is not None and ckpt["metadata"]["model"]["name"] == config.model:
+        # A run resumes with the architecture it began with, even where a default changed since.
+        model_params = saved_model_params(ckpt["metadata"])
+        metadata["model"]["params"] = model_params
     torch.manual_seed(config.seed)
     try:
         model = build_model(config.model, input_shape, **model_params)
     except TypeError as exc:
         raise ValueError(f"{config.model} does not take model_params {config.model_params}: {exc}") from None
+    if hasattr(model, "norm"):
+        # recorded explicitly, so that the checkpoint does not depend on the constructor's default
+        model_params["norm"] = model.norm
     # ~1.8x faster convolutions on CPU for the paper's CNN (measured); map-shaped inputs are images too
     channels_last = dev.type == "cpu" and (len(input_shape) == 3 or kind == "field")
     memory_format = torch.channels_last if channels_last else torch.contiguous_format
@@ -356,9 +365,7 @@ def train(
     start_step = 0
     elapsed_before = 0.0
 
-    ckpt_path = out / "checkpoint.pt"
-    if ckpt_path.exists():
-        ckpt = load_checkpoint(ckpt_path)
+    if ckpt is not None:
         old = ckpt["metadata"]
         # Options added after a run began take their defaults: such a run resumes unchanged.
         old_training = {**dataclasses.asdict(TrainConfig()), **old["training"]}
@@ -487,11 +494,22 @@ def train(
     return summary
 
 
+def saved_model_params(metadata: dict[str, Any]) -> dict[str, Any]:
+    """The constructor arguments a checkpoint's model was built with.
+
+    Field models saved before their ``norm`` option existed had no normalisation: they get
+    ``norm="none"``, whatever the constructor's default is now, so old checkpoints load unchanged."""
+    params = dict(metadata["model"]["params"])
+    if metadata["model"]["name"] in ("field-cnn", "field-unet"):
+        params.setdefault("norm", "none")
+    return params
+
+
 def load_model(path: str | os.PathLike, *, domain: Domain | None = None, device: str = "cpu"):
     """A trained model ready for inference, with its checkpoint metadata: ``(model, metadata)``."""
     ckpt = load_checkpoint(path, domain=domain, map_location="cpu")
     meta = ckpt["metadata"]
-    model = build_model(meta["model"]["name"], tuple(meta["input_shape"]), **meta["model"]["params"])
+    model = build_model(meta["model"]["name"], tuple(meta["input_shape"]), **saved_model_params(meta))
     model.load_state_dict(ckpt["model"])
     model.eval()
     return model.to(resolve_device(device)), meta

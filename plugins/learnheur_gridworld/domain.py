@@ -49,6 +49,14 @@ class GridWorld(Domain):
         map of the split for ``.npz``) with random connected start and goal.
     map_split
         ``train``, ``val`` or ``test``: which split of an ``.npz`` to draw from.
+    crop
+        With ``map_file``: draw each problem on a random ``crop`` window of the map (``n`` or
+        ``(height, width)``) instead of the whole map, start and goal inside the window and connected
+        within it. The way to learn a large map's texture from images a CPU trains on.
+    crop_region
+        With ``crop``: ``(row0, col0, row1, col1)``, the part of the map (rows ``row0 .. row1 - 1``,
+        columns ``col0 .. col1 - 1``) every window lies in; the whole map by default. Hold a region
+        back for testing by training on the rest.
     corner_cutting
         Let a diagonal pass between two blocked cells (``connectivity == 8`` only). Off by default
         (MovingAI's rule); the MP dataset's reference distances allow it.
@@ -86,6 +94,8 @@ class GridWorld(Domain):
         map_split: str = "train",
         corner_cutting: bool = False,
         max_resample: int = 10_000,
+        crop: int | Sequence[int] | None = None,
+        crop_region: Sequence[int] | None = None,
     ):
         if connectivity not in (4, 8):
             raise ValueError(f"connectivity must be 4 or 8, got {connectivity!r}")
@@ -109,11 +119,18 @@ class GridWorld(Domain):
         self.map_split = map_split
         self.map_file = None if map_file is None else str(map_file)
         self._maps: np.ndarray | None = None
+        self.crop: tuple[int, int] | None = None
+        self.crop_region: tuple[int, int, int, int] | None = None
         if self.map_file is not None:
             self._maps = load_map(self.map_file, map_split)
             self.size = tuple(int(x) for x in self._maps.shape[1:])
         else:
             self.size = _parse_size(size)
+        if crop is not None:
+            self.crop, self.crop_region = self._check_crop(crop, crop_region)
+            self.size = self.crop
+        elif crop_region is not None:
+            raise ValueError("crop_region only applies with crop")
         moves: list[tuple[int, int, float]] = [(dr, dc, 1.0) for dr, dc in _FOUR]
         if self.connectivity == 8:
             moves += [(dr, dc, self.diagonal_cost) for dr, dc in _DIAG]
@@ -132,7 +149,29 @@ class GridWorld(Domain):
             "map_file": self.map_file,
             "map_split": self.map_split,
             "corner_cutting": self.corner_cutting,
+            "crop": None if self.crop is None else list(self.crop),
+            "crop_region": None if self.crop_region is None else list(self.crop_region),
         }
+
+    def _check_crop(self, crop, region) -> tuple[tuple[int, int], tuple[int, int, int, int]]:
+        if self._maps is None:
+            raise ValueError("crop needs map_file: it draws windows of a loaded map")
+        try:
+            ch, cw = _parse_size(crop)
+        except ValueError as exc:
+            raise ValueError(f"crop: {exc}") from None
+        mh, mw = self.size
+        if region is None:
+            region = (0, 0, mh, mw)
+        try:
+            r0, c0, r1, c1 = (int(v) for v in region)
+        except (TypeError, ValueError):
+            raise ValueError(f"crop_region must be (row0, col0, row1, col1), got {region!r}") from None
+        if not (0 <= r0 < r1 <= mh and 0 <= c0 < c1 <= mw):
+            raise ValueError(f"crop_region {region!r} is not a non-empty window of the {mh}x{mw} map")
+        if r1 - r0 < ch or c1 - c0 < cw:
+            raise ValueError(f"crop {ch}x{cw} does not fit in crop_region {r1 - r0}x{c1 - c0}")
+        return (ch, cw), (r0, c0, r1, c1)
 
     def problem(self, occupancy: Any, start: Sequence[int], goal: Sequence[int]) -> Problem:
         """A problem from user data: ``occupancy`` a 2-D bool array (``True`` = blocked).
@@ -177,6 +216,10 @@ class GridWorld(Domain):
                 occ = rng.random(self.size) < self.density
             else:
                 occ = self._maps[int(rng.integers(len(self._maps)))] if len(self._maps) > 1 else self._maps[0]
+                if self.crop is not None:
+                    (ch, cw), (r0, c0, r1, c1) = self.crop, self.crop_region
+                    r, c = int(rng.integers(r0, r1 - ch + 1)), int(rng.integers(c0, c1 - cw + 1))
+                    occ = np.ascontiguousarray(occ[r : r + ch, c : c + cw])
             free = np.flatnonzero(~occ.ravel())
             if len(free) < 2:
                 continue
