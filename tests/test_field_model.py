@@ -572,3 +572,29 @@ def test_norm_travels_with_the_checkpoint_and_old_checkpoints_load_without_it(da
     save_checkpoint(tmp_path / "legacy.pt", meta, {"model": legacy.state_dict()})
     model, _ = load_model(tmp_path / "legacy.pt")
     assert model.norm == "none" and isinstance(model.enc[0][0].norm, torch.nn.Identity)
+
+
+def test_a_run_begun_before_norm_existed_resumes_without_it(dataset, tmp_path):
+    from learnheur.models.checkpoint import load_checkpoint, save_checkpoint
+
+    cfg = TrainConfig(**dict(TINY, model="field-unet", model_params={"width": 4}))
+
+    def interrupt(step):
+        if step == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(dataset, tmp_path / "old", cfg, progress=False, _on_step=interrupt)
+    # rewrite the checkpoint as an older learnheur wrote it: no norm in the params, no norm layers
+    path = tmp_path / "old" / "checkpoint.pt"
+    ckpt = load_checkpoint(path)
+    params = {k: v for k, v in ckpt["metadata"]["model"]["params"].items() if k != "norm"}
+    legacy = FieldUNet(3, 1, norm="none", **params)
+    meta = dict(ckpt["metadata"], model={**ckpt["metadata"]["model"], "params": params})
+    state = {k: ckpt[k] for k in ("step", "curves", "seconds")}
+    state.update(model=legacy.state_dict(), optimizer=torch.optim.Adam(legacy.parameters()).state_dict())
+    save_checkpoint(path, meta, state)
+    train(dataset, tmp_path / "old", cfg, progress=False)
+    final = load_checkpoint(tmp_path / "old")
+    assert final["metadata"]["model"]["params"]["norm"] == "none" and final["metadata"]["steps_done"] == 6
+    assert not any("running_mean" in k for k in final["model"])

@@ -65,7 +65,8 @@ class FieldCNN(nn.Module):
     Input ``x`` ``(n, C, H, W)`` from the domain's field encoder and ``h_adm`` ``(n, V, H, W)`` (the
     admissible bound from every state slot to the goal); output ``(n, V, H, W)`` in cost units.
     Dilations 1, 2, 4, 8, 16 (twice by default) give a receptive field of 125 cells, so every cell of
-    a 30x30 or 64x64 map sees the goal and the obstacles between.
+    a 30x30 or 64x64 map sees the goal and the obstacles between. ``norm`` as for
+    :class:`FieldUNet`, but off by default (the ``reproduce`` row's setting).
     """
 
     field_model = True
@@ -135,10 +136,11 @@ class FieldUNet(nn.Module):
     of 8 with obstacles (so padding reads as walls) and the output is cropped back: it runs on map
     sizes it was not trained on.
 
-    ``norm`` (:data:`NORMS`) normalises inside each residual block. Batch normalisation trains the
-    same U-Net to a lower loss in the same steps (held-out loss 171 against 201 after 1800 steps on
-    D_PHS 40,000; see the README); in inference mode it is a fixed per-channel affine map, so the
-    field of a map depends neither on its batch nor on the map's size.
+    ``norm`` (:data:`NORMS`) normalises inside each residual block. Batch normalisation, the
+    default, trains the same U-Net to half the loss in the same steps (held-out loss 97 against 190
+    after 3600 steps on D_PHS 40,000; see the README). In inference mode it is a fixed per-channel
+    affine map, so the field of a map depends neither on its batch nor on the map's size.
+    Checkpoints made before the option existed load with ``norm="none"``.
     """
 
     field_model = True
@@ -154,7 +156,7 @@ class FieldUNet(nn.Module):
         param: str = "factor",
         scale: float = 1.0,
         obstacle_channel: int = 0,
-        norm: str = "none",
+        norm: str = "batch",
     ):
         super().__init__()
         _setup(self, in_channels, values_per_cell, param, scale)
