@@ -97,7 +97,8 @@ def run_heuristic(grid, problems, hname, h, args):
             )
             obj = first.world.objective
             returned = getattr(obj, "returned", {})
-            over = sum(v > ref.values[k] + 1e-9 for k, v in returned.items())
+            excess = [v - ref.values[k] for k, v in returned.items()]
+            over = sum(e > 1e-9 for e in excess)
             fixed = lo.plan_with_ompl(
                 grid, p, planner, h, time=args.time, samples=args.samples, first_solution=False, **opts
             )
@@ -115,6 +116,10 @@ def run_heuristic(grid, problems, hname, h, args):
                     "heuristic_calls": first.heuristic_calls,
                     "checked_cells": len(returned),
                     "overestimated_cells": int(over),
+                    # the largest over-estimate, relative to the reference cost there
+                    "overestimate_max_rel": max(
+                        [max(e, 0.0) / max(ref.values[k], 1e-9) for e, k in zip(excess, returned)], default=0.0
+                    ),
                     "cost_fixed": fixed.cost if fixed.exact else None,
                 }
             )
@@ -234,6 +239,7 @@ def main(argv=None):
                     "fixed_solved_rate": len(fixed) / len(rs),
                     "heuristic_calls_median": statistics.median([r["heuristic_calls"] for r in rs]),
                     "overestimated_cells": sum(r["overestimated_cells"] for r in rs),
+                    "overestimate_max_rel": max(r["overestimate_max_rel"] for r in rs),
                     "checked_cells": sum(r["checked_cells"] for r in rs),
                 }
             )
@@ -264,7 +270,7 @@ def main(argv=None):
         f"Model trained on `{trained['id']}` `{json.dumps(trained['params'])}`. "
         f"Calibration ({args.calibration} held-out scenarios): `{json.dumps(ctg.calibration)}`",
         "",
-        "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | vs euclid (geometric mean) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells |",
+        "| planner | heuristic | success | iterations to 1st (median) | vs euclid (total) | vs euclid (median) | vs euclid (geometric mean) | state checks | time to 1st s (median) | cost after fixed time / best | heuristic calls | over-estimated cells (largest, % of the cost there) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -273,7 +279,7 @@ def main(argv=None):
             f"{f(r['iterations_ratio_total'])} | {f(r['iterations_ratio_median'])} | {f(r['iterations_ratio_geomean'])} | "
             f"{f(r['state_checks_median'], 0)} | "
             f"{f(r['time_first_median_s'])} | {f(r['cost_fixed_vs_best_mean'], 4)} | {f(r['heuristic_calls_median'], 0)} | "
-            f"{r['overestimated_cells']} / {r['checked_cells']} |"
+            f"{r['overestimated_cells']} / {r['checked_cells']} ({100 * r['overestimate_max_rel']:.2f} %) |"
         )
     (out / "bench_ompl.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

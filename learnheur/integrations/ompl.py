@@ -267,6 +267,13 @@ class GridCostToGo:
         ``problems`` must be held out from training and from the problems you then plan on; the
         over-estimation rate on *those* is what :func:`plan_with_ompl` with ``record=True`` measures.
         ``heuristic_domain``: see the class's ``domain``.
+
+        What the margin promises: the offset is the worst residual of ``n`` calibration cells, so a
+        fresh cell drawn like them exceeds it with probability at most ``1 / (n + 1)``; it is a
+        measured rate, not a guarantee for every cell. More calibration problems lower that rate and
+        raise the margin (for a learned 4-connected field the residuals are heavy-tailed: with
+        109,001 cells the offset was 13.4 where 11,205 cells gave 3.8; see the README's OMPL
+        benchmark).
         """
         pairs = []
         for p in problems:
