@@ -118,7 +118,8 @@ def run_heuristic(grid, problems, hname, h, args):
                     "overestimated_cells": int(over),
                     # the largest over-estimate, relative to the reference cost there
                     "overestimate_max_rel": max(
-                        [max(e, 0.0) / max(ref.values[k], 1e-9) for e, k in zip(excess, returned)], default=0.0
+                        [max(e, 0.0) / max(ref.values[k], 1e-9) for e, k in zip(excess, returned)],
+                        default=0.0,
                     ),
                     "cost_fixed": fixed.cost if fixed.exact else None,
                 }

@@ -1,15 +1,17 @@
-"""Learning one large map: train on windows of its left half, plan the ``.scen`` queries of its right half.
+"""Learning one large map: train on windows of one half of it, plan the ``.scen`` queries of the other half.
 
-The issue's "held-back regions" protocol for the MovingAI maps, per map (``W`` its width):
+The issue's "held-back regions" protocol for the MovingAI maps, per map (``W`` its width, ``H`` its
+height):
 
-* **training region**, columns ``[0, W/2)``: a D_PHS on ``--scenarios`` random ``--crop`` x ``--crop``
+* **training region**, columns ``[0, W/2)`` (rows ``[0, H/2)`` where the column split leaves fewer
+  than ``--queries`` queries on a side, see :func:`split_queries`): a D_PHS on ``--scenarios`` random ``--crop`` x ``--crop``
   windows lying in it (``GridWorld(map_file=..., crop=..., crop_region=...)``), start and goal inside
   each window; one ``field-unet`` trained on it (``--steps`` steps of ``--batch`` windows, cosine lr);
 * **calibration**: the map's ``.scen`` queries with both endpoints in the training region (up to
   ``--queries`` of them, spread over the file), full map, ``learnheur calibrate``'s rule (fewest
   expansions at mean cost <= ``--target-cost`` x optimal at ``--eps``);
-* **test**: the ``.scen`` queries with both endpoints in the other half, columns ``[W/2, W)``, never
-  seen by training or calibration, planned on the whole map (a path may cross into the left half).
+* **test**: the ``.scen`` queries with both endpoints in the other half, never seen by training or
+  calibration, planned on the whole map (a path may cross into the training half).
 
 Rows, all in the compiled engine on the same test queries: Manhattan A*, weighted A* on Manhattan at
 ``w = eps`` (the bound's own baseline), the procedural model ``--baseline`` (random 30x30 maps, never
@@ -50,19 +52,27 @@ from bench_search import DATA, bfs, scen_of  # noqa: E402 - the sibling script's
 MAPS = ["mazes/maze512-8-0.map", "dao/arena2.map", "cities/Berlin_0_256.map", "random/random512-25-0.map"]
 
 
-def split_queries(problems, width: int, count: int):
-    """The queries with both endpoints left of ``width / 2`` and those with both right of it, each
-    thinned to ``count`` spread evenly over the file (the file orders them by length)."""
+def split_queries(problems, shape: tuple[int, int], count: int):
+    """Split the map in half across its columns (left: training, right: test), or across its rows
+    (top: training, bottom: test) when either side of the column split has fewer than ``count``
+    queries with both endpoints in it; returns ``(training region, calibration queries, test queries)``.
+
+    The training half's queries calibrate, the other half's test. Each list is thinned to ``count``
+    queries spread evenly over the file (the file orders them by length)."""
 
     def spread(ps):
         if len(ps) <= count:
             return ps
         return [ps[i] for i in np.linspace(0, len(ps) - 1, count).round().astype(int)]
 
-    half = width // 2
-    left = [p for p in problems if p.start[1] < half and p.goal[1] < half]
-    right = [p for p in problems if p.start[1] >= half and p.goal[1] >= half]
-    return spread(left), spread(right)
+    h, w = shape
+    for axis, half in ((1, w // 2), (0, h // 2)):
+        first = [p for p in problems if p.start[axis] < half and p.goal[axis] < half]
+        second = [p for p in problems if p.start[axis] >= half and p.goal[axis] >= half]
+        if min(len(first), len(second)) >= count:
+            break
+    region = [0, 0, h, half] if axis == 1 else [0, 0, half, w]
+    return region, spread(first), spread(second)
 
 
 def run_rows(grid, problems, optimal, eps, rows_spec):
@@ -72,8 +82,9 @@ def run_rows(grid, problems, optimal, eps, rows_spec):
     for label, heuristic, weight, extra in rows_spec:
         expanded, ratios, seconds, heuristic_s = 0, [], 0.0, 0.0
         for p, opt in zip(problems, optimal):
-            # a fresh problem object, so that no field cached by an earlier row or by calibration is reused
-            q = grid.problem(p.context["occupancy"], p.start, p.goal)
+            # The map's search graph is shared (built once, before timing); a field is cached per
+            # heuristic object, and each row has its own, so no row reuses another's forward pass.
+            q = p.with_endpoints(p.start, p.goal)
             t0 = time.perf_counter()
             r = learnheur.astar(grid, q, heuristic=heuristic, weight=weight, engine="compiled")
             seconds += time.perf_counter() - t0
@@ -129,8 +140,11 @@ def main(argv=None):
         problems = full.problems_from_scen(DATA / scen_of(m), DATA / m)
         occ = problems[0].context["occupancy"]
         h, w = occ.shape
-        calib, test = split_queries(problems, w, args.queries)
-        region = [0, 0, h, w // 2]
+        region, calib, test = split_queries(problems, (h, w), args.queries)
+        if len(test) < 4 or len(calib) < 4:
+            print(f"skipping {m}: fewer than 4 queries on one side of either split", file=sys.stderr)
+            continue
+        work = work / f"rows-{region[2]}-cols-{region[3]}"
         windows = learnheur.make("GridWorld-v0", map_file=str(DATA / m), crop=args.crop, crop_region=region)
 
         t0 = time.perf_counter()
@@ -177,20 +191,22 @@ def main(argv=None):
             )
         mine = LearnedHeuristic(work / "model")
         spec.append(("this map's model, raw", BoundedHeuristic(mine, eps), 1.0, {"factor": 1.0}))
-        mine_cal = LearnedHeuristic(work / "model", inflation=factors["map"])
-        spec.append(
-            (
-                f"this map's model, x{factors['map']:g}",
-                BoundedHeuristic(mine_cal, eps),
-                1.0,
-                {"factor": factors["map"]},
+        if factors["map"] != 1.0:
+            mine_cal = LearnedHeuristic(work / "model", inflation=factors["map"])
+            spec.append(
+                (
+                    f"this map's model, x{factors['map']:g}",
+                    BoundedHeuristic(mine_cal, eps),
+                    1.0,
+                    {"factor": factors["map"]},
+                )
             )
-        )
         rows = run_rows(full, test, optimal, eps, spec)
         results.append(
             {
                 "map": m,
                 "size": [h, w],
+                "region": region,
                 "test_queries": len(test),
                 "calibration_queries": len(calib),
                 "windows": args.scenarios,
@@ -206,13 +222,14 @@ def main(argv=None):
     cmd = "python benchmarks/movingai_heldout.py " + " ".join(argv if argv is not None else sys.argv[1:])
     (out / "movingai_heldout.json").write_text(json.dumps({"command": cmd, "maps": results}, indent=2) + "\n")
     lines = [
-        f"`{cmd}` (eps {eps:g}; windows {args.crop}x{args.crop} of the left half, {args.scenarios} of them, "
-        f"{args.steps} steps of {args.batch}; test queries in the right half, compiled engine)",
+        f"`{cmd}` (eps {eps:g}; {args.scenarios} windows of {args.crop}x{args.crop} in the training half, "
+        f"{args.steps} steps of {args.batch}; test queries in the other half; compiled engine)",
         "",
     ]
     for r in results:
         lines += [
-            f"**{r['map']}** ({r['size'][0]}x{r['size'][1]}; {r['test_queries']} test and "
+            f"**{r['map']}** ({r['size'][0]}x{r['size'][1]}, trained on rows < {r['region'][2]} and columns < "
+            f"{r['region'][3]}; {r['test_queries']} test and "
             f"{r['calibration_queries']} calibration queries; data {r['generate_s']:.0f} s, training "
             f"{r['train_s']:.0f} s)",
             "",

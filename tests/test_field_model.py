@@ -598,3 +598,26 @@ def test_a_run_begun_before_norm_existed_resumes_without_it(dataset, tmp_path):
     final = load_checkpoint(tmp_path / "old")
     assert final["metadata"]["model"]["params"]["norm"] == "none" and final["metadata"]["steps_done"] == 6
     assert not any("running_mean" in k for k in final["model"])
+
+
+def test_a_run_resumes_after_its_dataset_was_moved(dataset, tmp_path):
+    import shutil
+
+    cfg = TrainConfig(**TINY)
+    moved = tmp_path / "data"
+    shutil.copytree(dataset, moved)
+
+    def interrupt(step):
+        if step == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(moved, tmp_path / "run", cfg, progress=False, _on_step=interrupt)
+    elsewhere = tmp_path / "elsewhere"
+    moved.rename(elsewhere)
+    summary = train(elsewhere, tmp_path / "run", cfg, progress=False)
+    assert summary["steps"] == 6
+    # the same weights as a run that never stopped, on the original folder
+    train(dataset, tmp_path / "straight", cfg, progress=False)
+    wa, wb = (torch.load(tmp_path / r / "model.pt", weights_only=True)["model"] for r in ("run", "straight"))
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)

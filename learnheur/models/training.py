@@ -268,6 +268,11 @@ def _dataset_ident(data: Dataset) -> dict[str, Any]:
     }
 
 
+def _where_free(ident: dict[str, Any] | None) -> dict[str, Any] | None:
+    """A dataset's identity without its path: a moved dataset is the same dataset."""
+    return None if ident is None else {k: v for k, v in ident.items() if k != "path"}
+
+
 def train(
     data: str | os.PathLike,
     out: str | os.PathLike,
@@ -371,8 +376,8 @@ def train(
         old_training = {**dataclasses.asdict(TrainConfig()), **old["training"]}
         if (
             old_training != metadata["training"]
-            or old["dataset"] != metadata["dataset"]
-            or old["dataset_test"] != metadata["dataset_test"]
+            or _where_free(old["dataset"]) != _where_free(metadata["dataset"])
+            or _where_free(old["dataset_test"]) != _where_free(metadata["dataset_test"])
         ):
             raise CheckpointError(
                 f"{out} holds a training run of another configuration or dataset; use another --out"
