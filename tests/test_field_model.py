@@ -621,3 +621,27 @@ def test_a_run_resumes_after_its_dataset_was_moved(dataset, tmp_path):
     train(dataset, tmp_path / "straight", cfg, progress=False)
     wa, wb = (torch.load(tmp_path / r / "model.pt", weights_only=True)["model"] for r in ("run", "straight"))
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_queries_sharing_a_map_cache_each_get_their_own_goals_field(run, engine):
+    # Problems made with with_endpoints share one cache (the map's graph, per-goal fields): a field or
+    # value table cached for one goal must never serve a query to another goal.
+    grid = learnheur.make("GridWorld-v0")
+    base = grid.sample_problem(np.random.default_rng(5))
+    free = [tuple(map(int, c)) for c in np.argwhere(~base.context["occupancy"])]
+    rng = np.random.default_rng(0)
+    queries = [tuple(free[i] for i in rng.choice(len(free), 2, replace=False)) for _ in range(6)]
+    shared = LearnedHeuristic(run)
+    for precompute in (None, False) if engine == "python" else (None,):  # compiled: array form only
+        shared.precompute = precompute
+        for s, g in queries:
+            q = base.with_endpoints(s, g)
+            if not learnheur.astar(grid, q).found:
+                continue
+            alone = grid.problem(base.context["occupancy"], s, g)  # a cache of its own
+            fresh = LearnedHeuristic(run, precompute=precompute)
+            a = learnheur.astar(grid, q, heuristic=BoundedHeuristic(shared, 3.0), engine=engine)
+            b = learnheur.astar(grid, alone, heuristic=BoundedHeuristic(fresh, 3.0), engine=engine)
+            assert (a.expanded, a.cost, a.path) == (b.expanded, b.cost, b.path)
+            assert shared.bind(grid, q)([g])[0] == pytest.approx(fresh.bind(grid, alone)([g])[0])

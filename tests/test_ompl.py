@@ -56,6 +56,18 @@ def test_a_heuristic_of_another_grid_domain_serves_the_world(grid, calibrated):
     assert res.solved and res.heuristic_calls > 0
 
 
+def test_queries_sharing_a_map_cache_get_their_own_goal_in_another_domain(grid):
+    # Problems made with with_endpoints share one cache; the heuristic domain's copy of a problem is
+    # cached there too, so it must be one per pair of endpoints.
+    octile = learnheur.make("GridWorld-v0", connectivity=8)
+    ctg = lo.GridCostToGo(OracleHeuristic(), 1.0, domain=octile)
+    base = grid.sample_problem(scenario_rng(6200, 1))
+    other = base.with_endpoints(base.goal, base.start)
+    for q in (base, other):
+        alone = grid.problem(q.context["occupancy"], q.start, q.goal)
+        np.testing.assert_array_equal(ctg.cell_values(grid, q), ctg.cell_values(grid, alone))
+
+
 def test_reference_field_is_below_what_ompl_finds(grid):
     """The oracle's field never exceeds the cost of any path BIT* finds (an upper bound of the exact cost)."""
     solved = 0

@@ -210,8 +210,11 @@ class LearnedHeuristic(Heuristic):
             raise ValueError("a learned cost-to-go estimates the cost to the goal: use it in forward search")
         self._check(domain)
         key = domain.key
-        # Values live in the problem's cache: searches of one problem at several eps share them.
-        cache: dict[Any, float] = problem.cache.setdefault((self._token, "values", self.inflation), {})
+        # Values live in the problem's cache: searches of one problem at several eps share them. The
+        # cache is shared by every problem made with ``with_endpoints``, so the key holds the goal.
+        cache: dict[Any, float] = problem.cache.setdefault(
+            (self._token, "values", self.inflation, key(problem.goal)), {}
+        )
         if self.precompute is True and not cache:
             states = domain.enumerate_states(problem)
             cache.update(zip(map(key, states), self.predict(domain, problem, states).tolist()))
@@ -236,7 +239,7 @@ class LearnedHeuristic(Heuristic):
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
         self._check(domain)
-        key = (self._token, "table", id(graph), self.inflation)
+        key = (self._token, "table", id(graph), self.inflation, domain.key(problem.goal))
         field = problem.cache.get(key)
         if field is None:
             if self.kind == "field":

@@ -228,7 +228,13 @@ class GridCostToGo:
         if self.domain is not None:
             # The same map and endpoints in the heuristic's domain, made once per problem so that a
             # field model's forward pass is cached with it.
-            key = ("learnheur.ompl.problem_in", id(self.domain))
+            # (keyed by the endpoints too: problems made with ``with_endpoints`` share one cache)
+            key = (
+                "learnheur.ompl.problem_in",
+                id(self.domain),
+                domain.key(problem.start),
+                domain.key(problem.goal),
+            )
             if key not in problem.cache:
                 problem.cache[key] = self.domain.problem(occ, problem.start, problem.goal)
             domain, problem = self.domain, problem.cache[key]
