@@ -147,7 +147,6 @@ def main(argv=None):
         work = work / f"rows-{region[2]}-cols-{region[3]}"
         windows = learnheur.make("GridWorld-v0", map_file=str(DATA / m), crop=args.crop, crop_region=region)
 
-        t0 = time.perf_counter()
         summary = generate(
             windows,
             BackwardPHS(k_expl=4.25),
@@ -157,13 +156,10 @@ def main(argv=None):
             workers=args.workers,
             progress=False,
         )
-        gen_s = time.perf_counter() - t0
         config = TrainConfig(
             model="field-unet", steps=args.steps, batch_size=args.batch, lr_schedule="cosine", eval_every=250
         )
-        t0 = time.perf_counter()
         run = train(work / "data", work / "model", config, progress=False)
-        train_s = time.perf_counter() - t0
 
         learnheur.astar(full, problems[0], engine="compiled")  # JIT warm-up and graph build, not timed
         optimal = [bfs(occ, p.start)[p.goal] for p in test]
@@ -211,8 +207,9 @@ def main(argv=None):
                 "calibration_queries": len(calib),
                 "windows": args.scenarios,
                 "samples": summary.get("samples"),
-                "generate_s": round(gen_s, 1),
-                "train_s": round(train_s, 1),
+                # compute spent on them, also when this call found them done and only resumed
+                "generate_s": round(sum(sh.get("seconds") or 0.0 for sh in summary["shards"]), 1),
+                "train_s": run["train_seconds"],
                 "train_test_loss": run["final"]["test_loss"],
                 "rows": rows,
             }
@@ -230,7 +227,7 @@ def main(argv=None):
         lines += [
             f"**{r['map']}** ({r['size'][0]}x{r['size'][1]}, trained on rows < {r['region'][2]} and columns < "
             f"{r['region'][3]}; {r['test_queries']} test and "
-            f"{r['calibration_queries']} calibration queries; data {r['generate_s']:.0f} s, training "
+            f"{r['calibration_queries']} calibration queries; data {r['generate_s']:.0f} s of exploration, training "
             f"{r['train_s']:.0f} s)",
             "",
             "| heuristic | expansions (mean) | vs Manhattan | cost / optimal mean (max) | ms/query (of which field) |",
