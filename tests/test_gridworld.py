@@ -138,6 +138,12 @@ def test_domain_on_a_map_file_samples_on_that_map():
     assert g.size == (32, 32) and any(np.array_equal(p.context["occupancy"], m) for m in maps)
 
 
+def test_a_domain_without_crop_has_the_params_it_had_before_the_option():
+    # datasets, checkpoints and calibrations record params(); a new option must not change them
+    assert "crop" not in learnheur.make("GridWorld-v0").params()
+    assert "crop_region" not in learnheur.make("GridWorld-v0", connectivity=8).params()
+
+
 def test_crops_are_windows_of_the_map_inside_the_region():
     path = shared_file("movingai/dao/den312d.map")
     occ = load_movingai_map(path)

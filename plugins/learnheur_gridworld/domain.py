@@ -149,8 +149,13 @@ class GridWorld(Domain):
             "map_file": self.map_file,
             "map_split": self.map_split,
             "corner_cutting": self.corner_cutting,
-            "crop": None if self.crop is None else list(self.crop),
-            "crop_region": None if self.crop_region is None else list(self.crop_region),
+            # only when set, so that datasets, checkpoints and calibrations made before the option
+            # existed still match a domain made without it
+            **(
+                {"crop": list(self.crop), "crop_region": list(self.crop_region)}
+                if self.crop is not None
+                else {}
+            ),
         }
 
     def _check_crop(self, crop, region) -> tuple[tuple[int, int], tuple[int, int, int, int]]:
