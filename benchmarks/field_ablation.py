@@ -42,6 +42,7 @@ def main(argv=None):
     ap.add_argument("--params", default="factor,ratio,absolute")
     ap.add_argument("--model", default="field-unet", help="field-unet or field-cnn")
     ap.add_argument("--lr-schedule", default="cosine")
+    ap.add_argument("--norm", help="the model's normalisation, none/batch/group (default: the model's own)")
     ap.add_argument(
         "--closed-only-k",
         default="4.25",
@@ -81,6 +82,7 @@ def main(argv=None):
                 param=prm,
                 lr_schedule=args.lr_schedule,
                 eval_every=max(1, args.steps // 4),
+                model_params={"norm": args.norm} if args.norm else {},
             )
             t0 = time.perf_counter()
             summary = train(work / "data" / slug, work / "runs" / f"{slug}-{prm}", cfg, progress=False)

@@ -66,7 +66,7 @@ def run(tau: float, data, args) -> dict:
     usable = torch.isfinite(ref) & (euclid > 0.5)
     n = args.maps
     torch.manual_seed(0)
-    net = FieldUNet(3, 1, param="factor")  # euclid * (1 + softplus): never below Euclid
+    net = FieldUNet(3, 1, param="factor", norm=args.norm)  # euclid * (1 + softplus): never below Euclid
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
@@ -111,6 +111,7 @@ def main(argv=None) -> None:
     ap.add_argument("--calibration", type=int, default=20)
     ap.add_argument("--test", type=int, default=30)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--norm", default="none", help="the U-Net's normalisation (the tracked results: none)")
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--tau", default="0.05,0.3", help="comma-separated quantile levels")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
