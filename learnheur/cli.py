@@ -259,6 +259,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="hold the upper confidence bound of the mean cost (e.g. 0.9), not the mean, to the target",
     )
+    p.add_argument(
+        "--min-optimal",
+        type=float,
+        help="also require this share of optimal paths (e.g. 0.95, Neural A*'s Opt); "
+        "'--target-cost inf' holds this criterion alone",
+    )
     _add_symmetrize(p)
     p.add_argument("--scenarios", type=int, default=100)
     p.add_argument(
@@ -438,13 +444,14 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         scenarios=args.scenarios,
         seed=args.seed,
         confidence=args.confidence,
+        min_optimal=args.min_optimal,
         symmetrize=args.symmetrize,
         device=args.device,
         progress=not args.quiet,
     )
     path = save_calibration(args.checkpoint, res)
     bound = f" {'bound ' + format(args.confidence, 'g'):>11}" if args.confidence else ""
-    print(f"{'factor':>8} {'expanded vs h_adm':>18} {'cost/opt mean':>14}{bound} {'max':>7}")
+    print(f"{'factor':>8} {'expanded vs h_adm':>18} {'cost/opt mean':>14}{bound} {'max':>7} {'optimal':>8}")
     for r in res["table"]:
         mark = " <-" if r["factor"] == res["factor"] else ""
         if r.get("weighted_astar"):
@@ -452,10 +459,13 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         ucb = f" {r['cost_ratio_bound']:>11.4f}" if args.confidence else ""
         print(
             f"{r['factor']:>8g} {r['expanded_ratio_total']:>18.3f} {r['cost_ratio_mean']:>14.4f}{ucb} "
-            f"{r['cost_ratio_max']:>7.3f}{mark}"
+            f"{r['cost_ratio_max']:>7.3f} {100 * r['optimal_fraction']:>7.1f}%{mark}"
         )
     if not res["met"]:
-        print(f"no factor keeps the mean cost within {args.target_cost:g} x optimal; chose the cheapest")
+        crit = [f"the mean cost within {args.target_cost:g} x optimal"] if math.isfinite(args.target_cost) else []
+        if args.min_optimal is not None:
+            crit.append(f"{100 * args.min_optimal:g} % optimal paths")
+        print(f"no factor keeps {' and '.join(crit)}; chose the cheapest")
     print(f"factor {res['factor']:g} at eps {args.eps:g} written to {path}")
     return 0
 

@@ -275,7 +275,47 @@ def test_calibration_picks_the_cheapest_factor_within_the_target(run, tmp_path):
         assert res["met"] and safe["factor"] in [r["factor"] for r in ok]
 
 
+def test_calibration_can_hold_a_share_of_optimal_paths(run, tmp_path):
+    """``min_optimal`` (Neural A*'s Opt on held-out data): the share is what A* gives, and it decides."""
+    import json
+    import math
+    import shutil
+
+    from learnheur.experiments.calibrate import calibrate_inflation, save_calibration
+
+    grid = learnheur.make("GridWorld-v0")
+    ck = tmp_path / "run"
+    shutil.copytree(run, ck)
+    res = calibrate_inflation(
+        grid, ck, eps=2.0, target_cost=math.inf, min_optimal=0.9, factors=(1.5, 2.0), scenarios=8, progress=False
+    )
+    problems = [grid.sample_problem(learnheur.data.generation.scenario_rng(2000, i)) for i in range(8)]
+    for row in res["table"]:
+        h = BoundedHeuristic(LearnedHeuristic(ck, inflation=row["factor"]), 2.0)
+        hits = sum(
+            abs(learnheur.astar(grid, p, heuristic=h).cost - learnheur.astar(grid, p).cost) < 1e-9 for p in problems
+        )
+        assert row["optimal_fraction"] == hits / 8
+    ok = [r for r in res["table"] if r["optimal_fraction"] >= 0.9]
+    assert res["met"] == bool(ok) and res["min_optimal"] == 0.9 and res["target_cost"] is None
+    if ok:
+        assert res["factor"] == min(ok, key=lambda r: (r["expanded_total"], r["factor"]))["factor"]
+    save_calibration(ck, res)  # JSON without Infinity
+    assert json.loads((ck / "calibration.json").read_text())["target_cost"] is None
+    # Both criteria together: a chosen factor meets both.
+    both = calibrate_inflation(
+        grid, ck, target_cost=1.05, min_optimal=0.75, factors=(1.5, 2.0), scenarios=8, progress=False
+    )
+    chosen = next(r for r in both["table"] if r["factor"] == both["factor"])
+    if both["met"]:
+        assert chosen["cost_ratio_mean"] <= 1.05 + 1e-9 and chosen["optimal_fraction"] >= 0.75
+    for bad in (1.5, -0.1, True, "0.9"):
+        with pytest.raises(ValueError, match="min_optimal"):
+            calibrate_inflation(grid, ck, min_optimal=bad, scenarios=1, progress=False)
+
+
 def test_cli_calibrates_and_evaluates_with_the_calibrated_factor(run, tmp_path, capsys):
+    import json
     import shutil
 
     from learnheur.cli import main
@@ -308,6 +348,13 @@ def test_cli_calibrates_and_evaluates_with_the_calibrated_factor(run, tmp_path, 
     assert (out / "results.json").is_file()
     assert main(["evaluate", "--checkpoint", str(ck), "--inflation", "0.5", "--out", str(out)]) == 2
     assert "--inflation must be" in capsys.readouterr().err
+    # The Opt criterion alone: the printed table has the share of optimal paths, the file the criterion.
+    args = ["calibrate", "--checkpoint", str(ck), "--scenarios", "4", "--factors", "1.5", "--quiet"]
+    assert main([*args, "--target-cost", "inf", "--min-optimal", "0.75"]) == 0
+    printed = capsys.readouterr().out
+    saved = json.loads((ck / "calibration.json").read_text())
+    assert "optimal" in printed and saved["min_optimal"] == 0.75 and saved["target_cost"] is None
+    assert saved["met"] == any(r["optimal_fraction"] >= 0.75 for r in saved["table"])
 
 
 @pytest.mark.parametrize("inflation", [1.0, 1.5])

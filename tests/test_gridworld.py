@@ -130,6 +130,39 @@ def test_mpd_distances_match_the_datasets_own(name):
         np.testing.assert_array_equal(ours[~occ[i]], reference[i][~occ[i]])
 
 
+def test_mpd_problems_follow_neural_astars_bands_of_the_stored_distances():
+    """Neural A*'s protocol, checked against the dataset's own stored cost-to-go (not our search)."""
+    path = shared_file("mpd/mazes_032_moore_c8.npz")
+    g = learnheur.make("GridWorld-v0", size=32, connectivity=8, diagonal_cost=1.0, corner_cutting=True)
+    occ, goals = load_mpd(path, "val")
+    with np.load(path) as z:
+        stored = -z["arr_7"][:, 0]  # val distances, stored negated; 1024 = unreachable
+    problems = g.problems_from_mpd(path, "val", starts=2, seed=5)
+    assert len(problems) == 6 * len(occ)  # every val map has a free goal and all three bands
+    for k, p in enumerate(problems):
+        m = k // 6
+        d = stored[m]
+        assert p.goal == tuple(int(v) for v in goals[m]) and np.array_equal(p.context["occupancy"], occ[m])
+        dmax = d[(d < 1024) & ~occ[m]].max()
+        lo, hi = ((0.85, 1.0), (0.70, 0.85), (0.55, 0.70))[(k % 6) // 2]
+        # Neural A*'s edges: int() of the negated thresholds (truncation toward zero).
+        assert int(-hi * dmax) <= -d[p.start] < int(-lo * dmax)
+    assert problems[0].cache is problems[5].cache and problems[0].cache is not problems[6].cache
+    again = g.problems_from_mpd(path, "val", starts=2, seed=5)
+    assert [(p.start, p.goal) for p in again] == [(p.start, p.goal) for p in problems]
+    rand = g.problems_from_mpd(path, "val", protocol="random", starts=4, seed=5)
+    assert len(rand) == 4 * len(occ)
+    for k in range(0, len(rand), 4):
+        starts = {p.start for p in rand[k : k + 4]}
+        assert len(starts) == 4 and all(stored[k // 4][s] < 1024 and s != rand[k].goal for s in starts)
+    with pytest.raises(ValueError, match="protocol"):
+        g.problems_from_mpd(path, protocol="hard")
+    with pytest.raises(ValueError, match="starts"):
+        g.problems_from_mpd(path, starts=0)
+    with pytest.raises(ValueError, match="32x32 maps, but this domain is"):
+        learnheur.make("GridWorld-v0").problems_from_mpd(path)
+
+
 def test_domain_on_a_map_file_samples_on_that_map():
     path = shared_file("mpd/forest_032_moore_c8.npz")
     g = learnheur.make("GridWorld-v0", map_file=str(path), map_split="val")

@@ -8,7 +8,7 @@ expansions, and that trade is measured here, on scenarios no training set used, 
 
 :func:`calibrate_inflation` runs A* with ``clip(s * h, h_adm, eps * h_adm)`` for each candidate ``s``
 and picks the one with the fewest total expansions whose mean cost stays within ``target_cost`` x
-optimal. :func:`save_calibration` writes the result beside the checkpoint, bound to its exact bytes
+optimal (and, with ``min_optimal``, whose share of optimal paths stays at or above it). :func:`save_calibration` writes the result beside the checkpoint, bound to its exact bytes
 (SHA-256); ``LearnedHeuristic(checkpoint, inflation="calibrated")`` reads it back and refuses a
 calibration made for another checkpoint.
 """
@@ -75,6 +75,7 @@ def calibrate_inflation(
     seed: int = 2000,
     problems: Sequence[Problem] | None = None,
     confidence: float | None = None,
+    min_optimal: float | None = None,
     symmetrize: bool = False,
     device: str = "cpu",
     progress: bool = True,
@@ -92,6 +93,10 @@ def calibrate_inflation(
     ``mean + z * standard error`` (normal approximation over the scenarios), with ``target_cost``
     instead of the mean itself: a smaller, safer factor when the held-out set is small or noisy.
 
+    ``min_optimal`` (e.g. 0.95): a factor qualifies only if it also returns an optimal path (cost equal
+    to A*'s on ``h_adm``) on at least this share of the problems: Neural A*'s *Opt* metric, held on
+    held-out data. Pass ``target_cost=math.inf`` to hold this criterion alone.
+
     ``symmetrize``: calibrate the heuristic ``LearnedHeuristic(checkpoint, symmetrize=True)`` (the
     mean field over the map's 8 rotations and reflections); the choice is recorded and serves only
     a heuristic built the same way.
@@ -99,8 +104,9 @@ def calibrate_inflation(
     Use a ``seed`` that neither training nor evaluation uses (the default 2000 is apart from
     ``generate``'s default 0 and ``evaluate``'s 1000).
 
-    Returns ``{"factor", "met", "eps", "target_cost", "scenarios", "seed", "table"}``, the table
-    holding one row per factor (total expansions, their ratio to ``h_adm``'s, mean and max cost ratio;
+    Returns ``{"factor", "met", "eps", "target_cost", "min_optimal", "scenarios", "seed", "table"}``, the
+    table holding one row per factor (total expansions, their ratio to ``h_adm``'s, mean and max cost
+    ratio, the share of optimal paths;
     ``weighted_astar``: the row is weighted A* on ``h_adm`` with weight ``eps``, which happens to a
     ``factor`` model, never below ``h_adm``, at every factor >= eps).
     """
@@ -108,7 +114,7 @@ def calibrate_inflation(
 
     if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1):
         raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
-    if not (isinstance(target_cost, (int, float)) and target_cost >= 1):
+    if not (isinstance(target_cost, (int, float)) and not math.isnan(target_cost) and target_cost >= 1):
         raise ValueError(
             f"target_cost must be a number >= 1 (a ratio to the optimal cost), got {target_cost!r}"
         )
@@ -117,6 +123,10 @@ def calibrate_inflation(
         raise ValueError(f"every factor must be a finite number >= 1, got {list(factors)}")
     if confidence is not None and not (isinstance(confidence, (int, float)) and 0.5 <= confidence < 1):
         raise ValueError(f"confidence must be in [0.5, 1), got {confidence!r}")
+    if min_optimal is not None and not (
+        isinstance(min_optimal, (int, float)) and not isinstance(min_optimal, bool) and 0 <= min_optimal <= 1
+    ):
+        raise ValueError(f"min_optimal must be a share in [0, 1], got {min_optimal!r}")
     z = NormalDist().inv_cdf(confidence) if confidence is not None else 0.0
     if problems is None:
         if scenarios < 1:
@@ -136,7 +146,7 @@ def calibrate_inflation(
         base = max(1, sum(r.expanded for r in optimal))
         for f in cands:
             learned.inflation = f  # the field stays cached on each problem; only the values scale
-            expanded, ratios = 0, []
+            expanded, ratios, n_opt = 0, [], 0
             for p, o in zip(problems, optimal):
                 r = astar(domain, p, BoundedHeuristic(learned, eps))
                 if not r.found or r.cost > eps * o.cost + _TOL * (1 + o.cost):
@@ -145,6 +155,7 @@ def calibrate_inflation(
                     )
                 expanded += r.expanded
                 ratios.append(r.cost / o.cost if o.cost > 0 else 1.0)
+                n_opt += abs(r.cost - o.cost) <= _TOL * (1 + o.cost)
                 bar.update(1)
             mean = sum(ratios) / len(ratios)
             se = stdev(ratios) / math.sqrt(len(ratios)) if len(ratios) > 1 else 0.0
@@ -157,20 +168,27 @@ def calibrate_inflation(
                     "cost_ratio_se": se,
                     "cost_ratio_bound": mean + z * se,
                     "cost_ratio_max": max(ratios),
+                    "optimal_fraction": n_opt / len(problems),
                     "weighted_astar": bool(never_below and f >= eps),
                 }
             )
-    ok = [row for row in table if row["cost_ratio_bound"] <= target_cost + _TOL]
+    ok = [
+        row
+        for row in table
+        if row["cost_ratio_bound"] <= target_cost + _TOL
+        and (min_optimal is None or row["optimal_fraction"] >= min_optimal - _TOL)
+    ]
     if ok:
         best = min(ok, key=lambda row: (row["expanded_total"], row["factor"]))
     else:
-        best = min(table, key=lambda row: (row["cost_ratio_mean"], row["factor"]))
+        best = min(table, key=lambda row: (row["cost_ratio_mean"], -row["optimal_fraction"], row["factor"]))
     return {
         "factor": best["factor"],
         "met": bool(ok),
         "eps": float(eps),
-        "target_cost": float(target_cost),
+        "target_cost": float(target_cost) if math.isfinite(target_cost) else None,  # None: no cost criterion
         "confidence": confidence,
+        "min_optimal": min_optimal,
         "symmetrize": bool(symmetrize),
         "scenarios": len(problems),
         "seed": seed,

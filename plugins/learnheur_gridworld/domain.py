@@ -12,7 +12,10 @@ from typing import Any
 import numpy as np
 
 from learnheur.domain import Domain, DomainSpecs, Problem, Transition
-from learnheur_gridworld.maps import MovingAIQuery, load_map, load_movingai_map, load_movingai_scen
+from learnheur_gridworld.maps import MovingAIQuery, load_map, load_movingai_map, load_movingai_scen, load_mpd
+
+#: Neural A*'s bands of distance to the goal (hard, medium, easy), as fractions of the map's largest.
+NEURAL_ASTAR_BANDS = (1.0, 0.85, 0.70, 0.55)
 
 __all__ = ["GridWorld"]
 
@@ -213,6 +216,63 @@ class GridWorld(Domain):
             self.validate_state(p, p.goal, role="goal")
             problems.append(p)
         return problems
+
+    def problems_from_mpd(
+        self,
+        path: str | os.PathLike,
+        split: str = "test",
+        *,
+        protocol: str = "neural-astar",
+        starts: int = 5,
+        seed: int = 0,
+    ) -> list[Problem]:
+        """Problems on the maps of one split of an MP-dataset ``.npz``, each with the map's stored goal.
+
+        ``protocol="neural-astar"`` (Neural A*'s evaluation): for each map, ``starts`` starts drawn with
+        replacement in each of three bands of cost-to-go, [55 %, 70 %), [70 %, 85 %) and [85 %, 100 %]
+        of the map's largest (band edges truncated to integers as Neural A*'s
+        ``get_hard_medium_easy_masks`` does), so ``3 * starts`` problems per map, hard band first.
+        ``protocol="random"``: ``starts`` distinct uniformly random cells that reach the goal.
+        Cost-to-go is this domain's own (exact, by backward Dijkstra); with
+        ``connectivity=8, diagonal_cost=1, corner_cutting=True`` it is the dataset's stored one.
+        Problems of one map share a cache (:meth:`Problem.with_endpoints`), so a map-shaped model
+        computes one field per map. Maps whose goal is blocked or reaches no other cell are skipped.
+        """
+        from learnheur.heuristics.base import ZeroHeuristic
+        from learnheur.search.astar import best_first
+
+        if protocol not in ("neural-astar", "random"):
+            raise ValueError(f"protocol must be 'neural-astar' or 'random', not {protocol!r}")
+        if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
+            raise ValueError(f"starts must be a positive integer, got {starts!r}")
+        maps, goals = load_mpd(path, split)
+        if tuple(maps.shape[1:]) != self.size:
+            raise ValueError(f"{path}: {maps.shape[1]}x{maps.shape[2]} maps, but this domain is {self.size}")
+        rng = np.random.default_rng(seed)
+        out: list[Problem] = []
+        for occ, goal in zip(maps, goals):
+            g = (int(goal[0]), int(goal[1]))
+            if occ[g]:
+                continue
+            base = self.problem(occ, g, g)
+            dist = best_first(self, base, ZeroHeuristic(), direction="backward", prolong=math.inf).g
+            cells = [s for s in dist if s != g]
+            if not cells:
+                continue
+            if protocol == "random":
+                picks = list(rng.choice(len(cells), size=min(starts, len(cells)), replace=False))
+            else:
+                # Neural A* bands the negated cost-to-go: band i holds t[i] <= -d < t[i + 1],
+                # t = int(-max_d * NEURAL_ASTAR_BANDS) (truncation toward zero).
+                neg = -np.array([dist[s] for s in cells])
+                t = (np.array(NEURAL_ASTAR_BANDS) * neg.min()).astype(int)
+                picks = []
+                for i in range(3):
+                    band = np.flatnonzero((t[i] <= neg) & (neg < t[i + 1]))
+                    if len(band):
+                        picks.extend(rng.choice(band, size=starts, replace=True))
+            out.extend(base.with_endpoints(cells[int(i)], g) for i in picks)
+        return out
 
     def sample_problem(self, rng: np.random.Generator) -> Problem:
         """A random scenario with free, connected start and goal (resampled until they are)."""
