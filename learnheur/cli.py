@@ -462,7 +462,11 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
             f"{r['cost_ratio_max']:>7.3f} {100 * r['optimal_fraction']:>7.1f}%{mark}"
         )
     if not res["met"]:
-        crit = [f"the mean cost within {args.target_cost:g} x optimal"] if math.isfinite(args.target_cost) else []
+        crit = (
+            [f"the mean cost within {args.target_cost:g} x optimal"]
+            if math.isfinite(args.target_cost)
+            else []
+        )
         if args.min_optimal is not None:
             crit.append(f"{100 * args.min_optimal:g} % optimal paths")
         print(f"no factor keeps {' and '.join(crit)}; chose the cheapest")

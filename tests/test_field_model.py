@@ -287,13 +287,21 @@ def test_calibration_can_hold_a_share_of_optimal_paths(run, tmp_path):
     ck = tmp_path / "run"
     shutil.copytree(run, ck)
     res = calibrate_inflation(
-        grid, ck, eps=2.0, target_cost=math.inf, min_optimal=0.9, factors=(1.5, 2.0), scenarios=8, progress=False
+        grid,
+        ck,
+        eps=2.0,
+        target_cost=math.inf,
+        min_optimal=0.9,
+        factors=(1.5, 2.0),
+        scenarios=8,
+        progress=False,
     )
     problems = [grid.sample_problem(learnheur.data.generation.scenario_rng(2000, i)) for i in range(8)]
     for row in res["table"]:
         h = BoundedHeuristic(LearnedHeuristic(ck, inflation=row["factor"]), 2.0)
         hits = sum(
-            abs(learnheur.astar(grid, p, heuristic=h).cost - learnheur.astar(grid, p).cost) < 1e-9 for p in problems
+            abs(learnheur.astar(grid, p, heuristic=h).cost - learnheur.astar(grid, p).cost) < 1e-9
+            for p in problems
         )
         assert row["optimal_fraction"] == hits / 8
     ok = [r for r in res["table"] if r["optimal_fraction"] >= 0.9]
