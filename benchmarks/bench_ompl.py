@@ -7,7 +7,9 @@ Euclidean heuristic through learnheur's Python objective), ``learned`` (a checkp
 margin calibrated on ``--calibration`` held-out scenarios, seed 5000, evaluated in the grid the model was
 trained on: 4- or 8-connected), ``grid-oracle`` (with ``--grid-oracle``: that grid's exact cost,
 calibrated the same way), ``oracle`` (the reference field); with ``--inadmissible`` also
-``euclid-noprune`` and ``learned-eps`` (the eps-bounded estimate in ``motionCostHeuristic``, pruning off).
+``euclid-noprune``, ``learned-eps`` (the eps-bounded estimate in ``motionCostHeuristic``, pruning off)
+and ``learned-anytime`` (the same until BIT*'s first solution, then the admissible ``learned`` value:
+``plan_with_ompl(inadmissible="until-solution")``).
 
 Per planner and heuristic: success rate and iterations / state checks / time to the first solution
 (limit ``--first-limit`` s), cost after ``--time`` s (relative to the best cost any heuristic reached
@@ -73,14 +75,16 @@ def movingai_problems(grid, per_map: int, seed: int):
 
 
 #: Rows that plan with pruning off; ``-eps`` rows also give the eps-bounded estimate to
-#: ``motionCostHeuristic`` (``plan_with_ompl(inadmissible=True)``).
-NO_PRUNING = ("euclid-noprune", "learned-eps")
+#: ``motionCostHeuristic`` (``plan_with_ompl(inadmissible=True)``), ``-anytime`` rows until the first
+#: solution (``inadmissible="until-solution"``).
+NO_PRUNING = ("euclid-noprune", "learned-eps", "learned-anytime")
+INADMISSIBLE = {"learned-eps": True, "learned-anytime": "until-solution"}
 
 
 def run_heuristic(grid, problems, hname, h, args):
     """Every problem and planner with one heuristic (in a process of its own: see ``main``)."""
     runs = []
-    opts = {"prune": hname not in NO_PRUNING, "inadmissible": hname.endswith("-eps")}
+    opts = {"prune": hname not in NO_PRUNING, "inadmissible": INADMISSIBLE.get(hname, False)}
     for pi, (source, p) in enumerate(problems):
         ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
         for planner in args.planners.split(","):
@@ -149,7 +153,8 @@ def main(argv=None):
     ap.add_argument(
         "--inadmissible",
         action="store_true",
-        help="add learned-eps (the eps-bounded estimate in motionCostHeuristic, pruning off) and euclid-noprune",
+        help="add learned-eps (the eps-bounded estimate in motionCostHeuristic, pruning off), learned-anytime "
+        "(the same until the first solution) and euclid-noprune",
     )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--only", help=argparse.SUPPRESS)  # worker: run this heuristic only
@@ -182,6 +187,7 @@ def main(argv=None):
         # (suboptimal by design, within eps), next to Euclid with pruning off.
         builders["euclid-noprune"] = lambda: None
         builders["learned-eps"] = builders["learned"]
+        builders["learned-anytime"] = builders["learned"]
     if args.only:
         # A worker: one heuristic, OMPL seeded afresh, so every heuristic's k-th planner samples as
         # every other's (OMPL seeds each planner's sampler from one process-wide sequence).

@@ -11,6 +11,11 @@ optimal cost is checked against BFS), A* in the compiled engine with
 and the wall-clock of each, the learned one *including* the forward pass and the clip. Every path cost
 is compared with the optimum and must stay within eps of it.
 
+Amortisation: the same query is then solved again on the same problem object, whose cache holds the
+goal's field, as every further query to that goal would find it (``Problem.with_endpoints``). That
+time is the search alone; ``field / (Manhattan - reused)`` is the number of queries one goal must
+serve before the learned heuristic wins on wall-clock (``-`` where the search alone is slower).
+
 Usage::
 
     python benchmarks/movingai_learned.py --checkpoint runs/u-phs40000-3600 [--queries 16 --eps 2]
@@ -65,7 +70,7 @@ def main(argv=None):
         occ = problems[0].context["occupancy"]
         learnheur.astar(grid, problems[0], engine="compiled")  # JIT warm-up and graph build, not timed
         base = {"expanded": 0, "s": 0.0}
-        mine = {"expanded": 0, "s": 0.0, "heuristic_s": 0.0}
+        mine = {"expanded": 0, "s": 0.0, "heuristic_s": 0.0, "reused_s": 0.0}
         ratios = []
         for p in problems:
             opt = bfs(occ, p.start)[p.goal]
@@ -78,6 +83,10 @@ def main(argv=None):
             b = learnheur.astar(grid, q, heuristic=BoundedHeuristic(learned, args.eps), engine="compiled")
             mine["s"] += time.perf_counter() - t0
             mine["heuristic_s"] += b.time_heuristic_s
+            t0 = time.perf_counter()  # again, the goal's field cached on q: what a further query pays
+            b2 = learnheur.astar(grid, q, heuristic=BoundedHeuristic(learned, args.eps), engine="compiled")
+            mine["reused_s"] += time.perf_counter() - t0
+            assert b2.expanded == b.expanded and b2.cost == b.cost
             assert a.cost == opt, (m, p.start, p.goal, a.cost, opt)
             assert b.cost <= args.eps * opt + 1e-9, (m, p.start, p.goal, b.cost, opt)
             base["expanded"] += a.expanded
@@ -96,8 +105,13 @@ def main(argv=None):
                 "manhattan_ms_per_query": 1e3 * base["s"] / len(problems),
                 "learned_ms_per_query": 1e3 * mine["s"] / len(problems),
                 "learned_heuristic_ms_per_query": 1e3 * mine["heuristic_s"] / len(problems),
+                "learned_reused_field_ms_per_query": 1e3 * mine["reused_s"] / len(problems),
             }
         )
+        r = rows[-1]
+        gain = r["manhattan_ms_per_query"] - r["learned_reused_field_ms_per_query"]
+        field_ms = r["learned_ms_per_query"] - r["learned_reused_field_ms_per_query"]
+        r["break_even_queries_per_goal"] = field_ms / gain if gain > 0 else None
         print(json.dumps(rows[-1]), flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -108,15 +122,18 @@ def main(argv=None):
         f"`{cmd}` (eps {args.eps:g}, inflation {learned.inflation:g}, compiled engine, one forward pass per query)",
         "",
         "| map | size | Manhattan expansions (mean) | learned expansions vs Manhattan | cost / optimal mean (max) "
-        "| Manhattan ms/query | learned ms/query (of which field + clip) | wall-clock learned / Manhattan |",
-        "|---|---|---|---|---|---|---|---|",
+        "| Manhattan ms/query | learned ms/query (of which field + clip) | wall-clock learned / Manhattan "
+        "| learned ms/query, goal's field reused | queries per goal to break even |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['map']} | {r['size'][0]}x{r['size'][1]} | {r['manhattan_expanded_mean']:,.0f} | "
             f"{r['learned_expanded_ratio_total']:.3f} | {r['cost_ratio_mean']:.4f} ({r['cost_ratio_max']:.3f}) | "
             f"{r['manhattan_ms_per_query']:.2f} | {r['learned_ms_per_query']:.2f} ({r['learned_heuristic_ms_per_query']:.2f}) | "
-            f"{r['learned_ms_per_query'] / r['manhattan_ms_per_query']:.1f}x |"
+            f"{r['learned_ms_per_query'] / r['manhattan_ms_per_query']:.1f}x | "
+            f"{r['learned_reused_field_ms_per_query']:.2f} | "
+            f"{'-' if r['break_even_queries_per_goal'] is None else format(r['break_even_queries_per_goal'], '.0f')} |"
         )
     (out / "movingai_learned.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -100,6 +100,54 @@ def test_planners_call_the_field_and_it_stays_below_the_reference(grid, calibrat
         assert returned and all(v <= ref.values[k] + 1e-9 for k, v in returned.items())
 
 
+def _state(world, xy):
+    s = world.space.allocState()
+    s[0], s[1] = xy
+    world._kept = [*getattr(world, "_kept", []), s]  # dropping a state frees its C++ memory
+    return s
+
+
+def test_inflated_modes_keep_the_start_admissible_and_until_solution_switches_back(grid, calibrated):
+    """BIT* computes its termination bound h(start) once: it must stay admissible in every mode."""
+    p = grid.sample_problem(scenario_rng(6400, 0))
+    world = lo.OMPLWorld(p)
+    huge = lo.Field(np.full(world.occupancy.shape, 1e6), 1.0)  # clips to eps * euclid everywhere
+    other = next(
+        (r + 0.5, c + 0.5) for r, c in np.argwhere(~world.occupancy) if (r, c) not in (p.start, p.goal)
+    )
+    g, a, s0 = _state(world, world.goal), _state(world, other), _state(world, world.start)
+    ea, es = np.hypot(*np.subtract(other, world.goal)), np.hypot(*np.subtract(world.start, world.goal))
+    obj = lo.CostToGoObjective(
+        world.si, world.goal, 0.5, None, huge, eps=2.0, inadmissible=True, start=world.start
+    )
+    assert obj.motionCostHeuristic(a, g).value() == pytest.approx(2 * ea)
+    assert obj.motionCostHeuristic(s0, g).value() == pytest.approx(es)  # admissible at the start
+    solved = [False]
+    until = lo.CostToGoObjective(
+        world.si, world.goal, 0.5, None, huge, eps=2.0, inadmissible="until-solution", start=world.start
+    )
+    until.watch(lambda: solved[0])
+    assert [until.motionCostHeuristic(a, g).value() for _ in range(40)] == pytest.approx([2 * ea] * 40)
+    assert until.switched_at is None
+    solved[0] = True  # asked every 32 queries: within 32 calls the values are admissible, and stay so
+    values = [until.motionCostHeuristic(a, g).value() for _ in range(32)]
+    assert values[-1] == pytest.approx(ea) and until.switched_at is not None
+    solved[0] = False
+    assert until.motionCostHeuristic(a, g).value() == pytest.approx(ea)
+    with pytest.raises(ValueError, match="inadmissible must be"):
+        lo.CostToGoObjective(world.si, world.goal, 0.5, inadmissible="sometimes")
+    # End to end: BIT* finds a first solution with inflated values, then the objective turns admissible.
+    res = lo.plan_with_ompl(
+        grid, p, "BITstar", calibrated, time=0.3, first_solution=False, inadmissible="until-solution"
+    )
+    obj = res.world.objective
+    assert res.solved and res.exact and obj.switched_at is not None and obj.switched_at > 0
+    lower, est = calibrated.fields(grid, p)
+    admissible = lo.CostToGoObjective(res.world.si, res.world.goal, 0.5, lower, est)
+    ga, aa = _state(res.world, res.world.goal), _state(res.world, other)
+    assert obj.motionCostHeuristic(aa, ga).value() == admissible.motionCostHeuristic(aa, ga).value()
+
+
 def test_cpp_objective_and_euclidean_baseline(grid):
     p = grid.sample_problem(scenario_rng(6300, 0))
     for h in ("cpp", None, "oracle"):
@@ -197,11 +245,13 @@ def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_
             for n in range(300):
                 p = problems[n % len(problems)]
                 # learned lower bound with pruning on and off, the Euclidean Python objective with pruning
-                # on, and the eps-bounded value in motionCostHeuristic (pruning off)
-                mode = n % 4
+                # on, the eps-bounded value in motionCostHeuristic (pruning off), and the same until the first
+                # solution only
+                mode = n % 5
                 t0 = time.perf_counter()
+                inadmissible = True if mode == 3 else ("until-solution" if mode == 4 else False)
                 res = lo.plan_with_ompl(grid, p, "BITstar", None if mode == 2 else ctg, time=0.05, samples=200,
-                                        inadmissible=(mode == 3), prune=(mode in (0, 2)), first_solution=False)
+                                        inadmissible=inadmissible, prune=(mode in (0, 2)), first_solution=False)
                 worst = max(worst, time.perf_counter() - t0)
                 if n in (50, 299):
                     rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)

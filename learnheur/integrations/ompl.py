@@ -17,7 +17,14 @@ OMPL reads a cost-to-go only through the objective's virtual methods (``costToGo
 
 With ``inadmissible=True`` the eps-bounded value goes to ``motionCostHeuristic`` as well and BIT*
 pruning is switched off; the first solution is then no longer guaranteed to be near-optimal, and BIT*
-may stop early, declaring converged a path up to about eps times worse than the best.
+may stop refining early: it skips edges whose inflated estimate says they cannot improve the path.
+With ``inadmissible="until-solution"`` it does so only until the problem holds its first exact
+solution, then every value is admissible again: the first solution comes as early as with the
+inflated value, and the refinement after it is BIT*'s own, asymptotically optimal (pruning stays
+off: it was decided before the solve). In both modes the value at the *start state* stays
+admissible: BIT* computes its termination bound ``minCost = h(start)`` once, when the start enters the
+graph, and stops as soon as a path is no costlier than it (an inflated ``h(start)`` made it declare a
+path converged up to eps times worse than the best).
 
 All values come from fields computed once per goal (one batched evaluation of the model over the
 map's free cells) and read with an O(1) lookup; no network runs inside an OMPL callback.
@@ -351,7 +358,11 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
         A central estimate (or ``None``) for ``motionCostBestEstimate``, clipped to
         ``[euclid, eps * euclid]`` (eps-bounded, possibly over-estimating).
     inadmissible
-        Also give the eps-bounded estimate to ``motionCostHeuristic`` (then switch BIT* pruning off).
+        ``True``: also give the eps-bounded estimate to ``motionCostHeuristic`` (then switch BIT* pruning
+        off), except at ``start``. ``"until-solution"``: the same until :meth:`watch`'s callable says
+        the planner holds an exact solution, the admissible value from then on. ``False``: admissible.
+    start
+        The start point: its own cost-to-go stays admissible in every mode (BIT*'s termination bound).
 
     ``calls`` counts the goal queries answered from a field; ``error`` holds the first exception a
     callback raised (the callback then returns the Euclidean distance and ``should_stop()`` is true).
@@ -366,16 +377,24 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
         estimate: Field | None = None,
         *,
         eps: float = 2.0,
-        inadmissible: bool = False,
+        inadmissible: bool | str = False,
         record: bool = False,
+        start: Sequence[float] | None = None,
     ):
+        if inadmissible not in (False, True, "until-solution"):
+            raise ValueError(f"inadmissible must be False, True or 'until-solution', got {inadmissible!r}")
         super().__init__(si)
         self.goal = (float(goal[0]), float(goal[1]))
         self.tolerance = float(goal_tolerance)
         self._lower = lower.lookup() if lower is not None else None
         self._estimate = estimate.lookup() if estimate is not None else None
         self.eps = float(eps)
-        self.inadmissible = bool(inadmissible)
+        self.inadmissible = inadmissible
+        self.start = None if start is None else (float(start[0]), float(start[1]))
+        self._has_solution: Callable[[], bool] | None = None
+        self._countdown = 0
+        #: Call count at which ``"until-solution"`` switched to admissible values (``None``: not yet).
+        self.switched_at: int | None = None
         self.calls = 0
         self.error: BaseException | None = None
         self.record = record
@@ -384,6 +403,28 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
 
     def should_stop(self) -> bool:
         return self.error is not None
+
+    def watch(self, has_solution: Callable[[], bool]) -> None:
+        """What ends ``"until-solution"``'s inflated phase: a callable that is true once the planner
+        holds an exact solution (asked every 32 goal queries). For BIT*, whose problem definition
+        learns of a solution only when ``solve`` returns, :func:`plan_with_ompl` passes "the planner's
+        ``bestCost()`` is finite"."""
+        self._has_solution = has_solution
+
+    def _inflated(self, a) -> bool:
+        """Whether the eps-bounded estimate may go to ``motionCostHeuristic`` for state ``a`` now."""
+        if not self.inadmissible or self.switched_at is not None:
+            return False
+        if self.start is not None and a[0] == self.start[0] and a[1] == self.start[1]:
+            return False
+        if self.inadmissible == "until-solution" and self._has_solution is not None:
+            self._countdown -= 1
+            if self._countdown <= 0:
+                self._countdown = 32
+                if self._has_solution():
+                    self.switched_at = self.calls
+                    return False
+        return True
 
     def _goal_offset(self, b) -> float | None:
         d = math.hypot(b[0] - self.goal[0], b[1] - self.goal[1])
@@ -402,8 +443,10 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
             if off is None:
                 return ob.Cost(euclid)
             self.calls += 1
-            if self.inadmissible:
+            if self._inflated(a):
                 return ob.Cost(float(self._bounded(a, euclid)))
+            if self._lower is None:
+                return ob.Cost(euclid)
             field = self._lower(a[0], a[1])
             if self.record:
                 key = (int(a[0] * 4), int(a[1] * 4))
@@ -573,7 +616,7 @@ def plan_with_ompl(
     first_solution: bool = True,
     samples: int | None = 2000,
     prune: bool | None = None,
-    inadmissible: bool = False,
+    inadmissible: bool | str = False,
     resolution: float = 0.1,
     goal_tolerance: float = 0.5,
     clearance: float = 0.05,
@@ -584,8 +627,10 @@ def plan_with_ompl(
     ``heuristic``: ``None`` (Euclidean, through the same Python objective), ``"cpp"`` (OMPL's own C++
     path-length objective: the wall-clock reference), ``"oracle"`` (the :func:`reference_field`), or a
     :class:`GridCostToGo` (a calibrated learned heuristic). ``time`` bounds the solve in seconds;
-    ``first_solution`` stops BIT* at its first solution. ``inadmissible`` gives the eps-bounded
-    estimate to ``motionCostHeuristic`` and switches pruning off.
+    ``first_solution`` stops BIT* at its first solution. ``inadmissible=True`` gives the eps-bounded
+    estimate to ``motionCostHeuristic`` and switches pruning off; ``inadmissible="until-solution"``
+    does so until the first exact solution, then gives admissible values (the first solution of
+    ``True``, the refinement of an admissible heuristic; see :class:`CostToGoObjective`).
 
     ``prune`` (BIT*'s graph pruning): ``None`` (the default) switches it on unless ``inadmissible``.
     BIT* prunes with ``motionCostHeuristic``, so it needs a value that never exceeds OMPL's own
@@ -624,6 +669,7 @@ def plan_with_ompl(
                 eps=eps,
                 inadmissible=inadmissible,
                 record=record,
+                start=world.start,
             )
         )
     else:
@@ -636,6 +682,12 @@ def plan_with_ompl(
     )
     world.set_planner(p)
     obj = world.objective
+    if inadmissible == "until-solution" and isinstance(obj, CostToGoObjective):
+        if hasattr(p, "bestCost"):  # BIT*: its problem definition hears of a solution only at the end
+            obj.watch(lambda: math.isfinite(p.bestCost().value()))
+        else:
+            pdef = world.setup.getProblemDefinition()
+            obj.watch(pdef.hasExactSolution)
     stop = ob.PlannerTerminationCondition(
         lambda: world.error is not None or (isinstance(obj, CostToGoObjective) and obj.should_stop())
     )
