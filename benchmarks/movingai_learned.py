@@ -11,10 +11,11 @@ optimal cost is checked against BFS), A* in the compiled engine with
 and the wall-clock of each, the learned one *including* the forward pass and the clip. Every path cost
 is compared with the optimum and must stay within eps of it.
 
-Amortisation: the same query is then solved again on the same problem object, whose cache holds the
-goal's field, as every further query to that goal would find it (``Problem.with_endpoints``). That
-time is the search alone; ``field / (Manhattan - reused)`` is the number of queries one goal must
-serve before the learned heuristic wins on wall-clock (``-`` where the search alone is slower).
+Amortisation: the same query is then solved again, the goal's field and its clipped table cached on
+the problem, as every further query to that goal finds them (the queries of a map share one cache,
+``Problem.with_endpoints``). That time is the search alone; ``field / (Manhattan - reused)`` is the
+number of queries one goal must serve before the learned heuristic wins on wall-clock (``-`` where the
+search alone is slower). Manhattan and reused times are medians of ``--repeat`` runs.
 
 Usage::
 
@@ -46,6 +47,16 @@ from bench_search import MAPS as SEARCH_MAPS  # noqa: E402
 MAPS = [*SEARCH_MAPS[:-1], "cities/Berlin_0_256.map", "random/random512-25-0.map", SEARCH_MAPS[-1]]
 
 
+def _median_time(repeat: int, run, *args, **kwargs) -> float:
+    """The median wall-clock of ``repeat`` calls ``run(*args, **kwargs)`` (this machine is shared and noisy)."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run(*args, **kwargs)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", required=True, help="a GridWorld-v0 (4-connected) map-shaped model")
@@ -53,6 +64,9 @@ def main(argv=None):
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--inflation", default="1", help="a factor >= 1 or 'calibrated'")
     ap.add_argument("--maps", help="comma-separated subset of the maps (paths under movingai/)")
+    ap.add_argument(
+        "--repeat", type=int, default=5, help="Manhattan and reused-field times: median of this many runs"
+    )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     inflation = args.inflation if args.inflation == "calibrated" else float(args.inflation)
@@ -70,22 +84,26 @@ def main(argv=None):
         occ = problems[0].context["occupancy"]
         learnheur.astar(grid, problems[0], engine="compiled")  # JIT warm-up and graph build, not timed
         base = {"expanded": 0, "s": 0.0}
-        mine = {"expanded": 0, "s": 0.0, "heuristic_s": 0.0, "reused_s": 0.0}
+        mine = {"expanded": 0, "s": 0.0, "heuristic_s": 0.0, "reused_s": 0.0, "fields": 0}
         ratios = []
         for p in problems:
             opt = bfs(occ, p.start)[p.goal]
-            t0 = time.perf_counter()
+            # Every query's problem shares the map's cache (graph built once, as for Manhattan); the
+            # field is cached per goal, so the first learned search of a goal computes it.
+            base["s"] += _median_time(args.repeat, learnheur.astar, grid, p, engine="compiled")
             a = learnheur.astar(grid, p, engine="compiled")
-            base["s"] += time.perf_counter() - t0
-            # A fresh problem object: nothing cached from another run (the field is computed here).
-            q = grid.problem(occ, p.start, p.goal)
+            bounded = BoundedHeuristic(learned, args.eps)
+            passes = learned.forward_passes
             t0 = time.perf_counter()
-            b = learnheur.astar(grid, q, heuristic=BoundedHeuristic(learned, args.eps), engine="compiled")
+            b = learnheur.astar(grid, p, heuristic=bounded, engine="compiled")
             mine["s"] += time.perf_counter() - t0
             mine["heuristic_s"] += b.time_heuristic_s
-            t0 = time.perf_counter()  # again, the goal's field cached on q: what a further query pays
-            b2 = learnheur.astar(grid, q, heuristic=BoundedHeuristic(learned, args.eps), engine="compiled")
-            mine["reused_s"] += time.perf_counter() - t0
+            mine["fields"] += learned.forward_passes - passes
+            # again, the goal's field and its clip cached: what every further query to this goal pays
+            mine["reused_s"] += _median_time(
+                args.repeat, learnheur.astar, grid, p, heuristic=bounded, engine="compiled"
+            )
+            b2 = learnheur.astar(grid, p, heuristic=bounded, engine="compiled")
             assert b2.expanded == b.expanded and b2.cost == b.cost
             assert a.cost == opt, (m, p.start, p.goal, a.cost, opt)
             assert b.cost <= args.eps * opt + 1e-9, (m, p.start, p.goal, b.cost, opt)
@@ -106,6 +124,7 @@ def main(argv=None):
                 "learned_ms_per_query": 1e3 * mine["s"] / len(problems),
                 "learned_heuristic_ms_per_query": 1e3 * mine["heuristic_s"] / len(problems),
                 "learned_reused_field_ms_per_query": 1e3 * mine["reused_s"] / len(problems),
+                "forward_passes": mine["fields"],
             }
         )
         r = rows[-1]

@@ -121,6 +121,53 @@ def test_engine_compiled_refuses_what_it_cannot_run(grid):
         learnheur.astar(grid, p, engine="fortran")
 
 
+class _GoalTable(learnheur.heuristics.Heuristic):
+    """A table heuristic cached per goal on the problem (as a learned field is): random values >= 0."""
+
+    def _table(self, domain, problem, n):
+        key = ("test.goal-table", problem.goal)
+        if key not in problem.cache:
+            rng = np.random.default_rng(list(problem.goal))
+            problem.cache[key] = rng.uniform(0, 60, n)
+        return problem.cache[key]
+
+    def bind(self, domain, problem, *, direction="forward"):
+        raise NotImplementedError("this test heuristic exists for the compiled engine only")
+
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        return compiled.ArrayHeuristic(
+            compiled.TABLE, table=self._table(domain, problem, len(graph.indptr) - 1)
+        )
+
+
+def test_the_clipped_table_is_reused_per_goal_and_eps_and_never_served_stale(grid):
+    """BoundedHeuristic keeps its clipped table on the problem; problems sharing a cache (with_endpoints)
+    with other goals, other eps and fresh problems all get exactly what an uncached search gives."""
+    p = grid.sample_problem(np.random.default_rng(3))
+    q = p.with_endpoints(p.goal, p.start)  # the same map and cache, another goal
+    inner = _GoalTable()
+    for _ in range(2):
+        for prob in (p, q):
+            for eps in (1.5, 3.0):
+                fresh = grid.problem(prob.context["occupancy"], prob.start, prob.goal)
+                got = best_first(grid, prob, BoundedHeuristic(inner, eps), engine="compiled")
+                same(got, best_first(grid, fresh, BoundedHeuristic(inner, eps), engine="compiled"))
+    # one clipped table per (eps, goal), made once and then served from the cache
+    made = [k for k in p.cache if isinstance(k, tuple) and k[0] == "learnheur.bounded"]
+    assert len(made) == 4 and p.cache is q.cache
+    before = {k: p.cache[k][2] for k in made}
+    best_first(grid, p, BoundedHeuristic(inner, 1.5), engine="compiled")
+    assert all(p.cache[k][2] is before[k] for k in made)
+    # a new inner table for the goal (another model, say) is not answered from the old clip
+    p.cache[("test.goal-table", p.goal)] = np.full_like(p.cache[("test.goal-table", p.goal)], 1e9)
+    fresh = grid.problem(p.context["occupancy"], p.start, p.goal)
+    fresh.cache[("test.goal-table", p.goal)] = p.cache[("test.goal-table", p.goal)]
+    same(
+        best_first(grid, p, BoundedHeuristic(inner, 1.5), engine="compiled"),
+        best_first(grid, fresh, BoundedHeuristic(inner, 1.5), engine="compiled"),
+    )
+
+
 def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch):
     # Force a tiny first capacity: the loop must report it and be run again, with the same result.
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))

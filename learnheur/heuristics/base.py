@@ -205,6 +205,13 @@ class BoundedHeuristic(Heuristic):
         return bounded
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
+        """The clipped table over ``graph``'s nodes, cached on the problem.
+
+        Clipping touches every node (about 1.5 ms on a 512x512 map, more than a whole short search),
+        so the table is kept in the problem's cache and reused while the inner and lower forms are
+        the same objects: every further search to the same goal with a cached learned field then
+        costs the search alone.
+        """
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
         if lo_form is None or self.eps == 1.0:
             return lo_form
@@ -213,11 +220,27 @@ class BoundedHeuristic(Heuristic):
             return None
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
+        target = problem.goal if direction == "forward" else problem.start
+        key = ("learnheur.bounded", self.eps, id(graph), direction, domain.key(target))
+        made = problem.cache.get(key)
+        if made is not None and _same_form(made[0], inner) and _same_form(made[1], lo_form):
+            return made[2]
         table = self._clip(inner.values(graph.coords), lo_form.values(graph.coords), graph.state_of)
-        return ArrayHeuristic(TABLE, table=table)
+        form = ArrayHeuristic(TABLE, table=table)
+        problem.cache[key] = (inner, lo_form, form)
+        return form
 
     def __repr__(self) -> str:
         return f"BoundedHeuristic({self.inner!r}, eps={self.eps:g})"
+
+
+def _same_form(a, b) -> bool:
+    """Whether two array forms give the same values: the same table object, or the same closed form."""
+    if a.kind != b.kind:
+        return False
+    if a.table is not None or b.table is not None:
+        return a.table is b.table
+    return a.k == b.k and tuple(a.target) == tuple(b.target)
 
 
 def as_heuristic(h: Any) -> Heuristic:
