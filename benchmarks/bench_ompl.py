@@ -1,6 +1,6 @@
 """OMPL planners with the default, the learned and the oracle cost-to-go, on 50+ grid problems.
 
-Problems: random 30x30 scenarios of GridWorld-v0 (seed 8000) and 30x30 crops of the shared MovingAI
+Problems: random 30x30 scenarios of GridWorld-v0 (seed ``--problem-seed``, 8000) and 30x30 crops of the shared MovingAI
 MAPF maps (random, maze, room, empty: the centre 30x30 of each 32x32 map, random free start and goal).
 Heuristics: ``cpp`` (OMPL's C++ path-length objective: the wall-clock reference), ``euclid`` (the same
 Euclidean heuristic through learnheur's Python objective), ``learned`` (a checkpoint's field with the
@@ -8,8 +8,10 @@ margin calibrated on ``--calibration`` held-out scenarios, seed 5000, evaluated 
 trained on: 4- or 8-connected), ``grid-oracle`` (with ``--grid-oracle``: that grid's exact cost,
 calibrated the same way), ``oracle`` (the reference field); with ``--inadmissible`` also
 ``euclid-noprune``, ``learned-eps`` (the eps-bounded estimate in ``motionCostHeuristic``, pruning off)
-and ``learned-anytime`` (the same until BIT*'s first solution, then the admissible ``learned`` value:
-``plan_with_ompl(inadmissible="until-solution")``).
+``learned-anytime`` (the same until BIT*'s first solution, then the admissible ``learned`` value:
+``plan_with_ompl(inadmissible="until-solution")``) and ``learned-anytime-raw`` (the model's own value,
+not deflated to the median ratio, until the first solution, then Euclid alone:
+``refine_with_lower=False``).
 
 Per planner and heuristic: success rate and iterations / state checks / time to the first solution
 (limit ``--first-limit`` s), cost after ``--time`` s (relative to the best cost any heuristic reached
@@ -32,6 +34,7 @@ Writes ``bench_ompl.json`` and ``bench_ompl.md`` under ``--out`` (default ``benc
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -77,14 +80,20 @@ def movingai_problems(grid, per_map: int, seed: int):
 #: Rows that plan with pruning off; ``-eps`` rows also give the eps-bounded estimate to
 #: ``motionCostHeuristic`` (``plan_with_ompl(inadmissible=True)``), ``-anytime`` rows until the first
 #: solution (``inadmissible="until-solution"``).
-NO_PRUNING = ("euclid-noprune", "learned-eps", "learned-anytime")
-INADMISSIBLE = {"learned-eps": True, "learned-anytime": "until-solution"}
+NO_PRUNING = ("euclid-noprune", "learned-eps", "learned-anytime", "learned-anytime-raw")
+INADMISSIBLE = {
+    "learned-eps": True,
+    "learned-anytime": "until-solution",
+    "learned-anytime-raw": "until-solution",
+}
 
 
 def run_heuristic(grid, problems, hname, h, args):
     """Every problem and planner with one heuristic (in a process of its own: see ``main``)."""
     runs = []
     opts = {"prune": hname not in NO_PRUNING, "inadmissible": INADMISSIBLE.get(hname, False)}
+    if hname == "learned-anytime-raw":
+        opts["refine_with_lower"] = False  # Euclid alone after the first solution
     for pi, (source, p) in enumerate(problems):
         ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5))
         for planner in args.planners.split(","):
@@ -136,6 +145,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", required=True, help="a GridWorld-v0 30x30 training run folder")
     ap.add_argument("--random", type=int, default=34)
+    ap.add_argument(
+        "--problem-seed",
+        type=int,
+        default=8000,
+        help="seed of the random scenarios (another one: fresh problems)",
+    )
     ap.add_argument("--per-map", type=int, default=4)
     ap.add_argument("--planners", default="BITstar,FMT")
     ap.add_argument("--time", type=float, default=0.5, help="fixed budget for the cost comparison (s)")
@@ -156,6 +171,12 @@ def main(argv=None):
         help="add learned-eps (the eps-bounded estimate in motionCostHeuristic, pruning off), learned-anytime "
         "(the same until the first solution) and euclid-noprune",
     )
+    ap.add_argument(
+        "--estimate-scale",
+        type=float,
+        help="the eps-bounded estimate's factor on the learned value (default: the calibrated median "
+        "ratio of the reference to it)",
+    )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--only", help=argparse.SUPPRESS)  # worker: run this heuristic only
     ap.add_argument("--only-out", help=argparse.SUPPRESS)
@@ -163,7 +184,9 @@ def main(argv=None):
     args = ap.parse_args(raw_argv)
     lo.seed(args.seed)
     grid = learnheur.make("GridWorld-v0")
-    problems = [("random", grid.sample_problem(scenario_rng(8000, i))) for i in range(args.random)]
+    problems = [
+        ("random", grid.sample_problem(scenario_rng(args.problem_seed, i))) for i in range(args.random)
+    ]
     problems += movingai_problems(grid, args.per_map, args.seed)
     learned = LearnedHeuristic(args.checkpoint, name="learned")
     # The model is evaluated in the grid it was trained on (4- or 8-connected), the world planned in
@@ -172,8 +195,15 @@ def main(argv=None):
     hdomain = learnheur.make(trained["id"], **trained["params"])
     held_out = [grid.sample_problem(scenario_rng(5000, i)) for i in range(args.calibration)]
 
-    def calibrated(h):
-        return lambda: lo.GridCostToGo.calibrate(grid, h, held_out, heuristic_domain=hdomain)
+    def calibrated(h, estimate_scale=None):
+        def build():
+            ctg = lo.GridCostToGo.calibrate(grid, h, held_out, heuristic_domain=hdomain)
+            scale = estimate_scale if estimate_scale is not None else args.estimate_scale
+            if scale is not None:
+                ctg = dataclasses.replace(ctg, estimate_scale=scale)
+            return ctg
+
+        return build
 
     # Built on demand: a worker builds (and calibrates) only the heuristic it runs.
     builders = {"cpp": lambda: "cpp", "euclid": lambda: None, "learned": calibrated(learned)}
@@ -188,6 +218,8 @@ def main(argv=None):
         builders["euclid-noprune"] = lambda: None
         builders["learned-eps"] = builders["learned"]
         builders["learned-anytime"] = builders["learned"]
+        # the model's own (undeflated) value until the first solution, Euclid alone after it
+        builders["learned-anytime-raw"] = calibrated(learned, estimate_scale=1.0)
     if args.only:
         # A worker: one heuristic, OMPL seeded afresh, so every heuristic's k-th planner samples as
         # every other's (OMPL seeds each planner's sampler from one process-wide sequence).

@@ -146,6 +146,30 @@ def test_inflated_modes_keep_the_start_admissible_and_until_solution_switches_ba
     admissible = lo.CostToGoObjective(res.world.si, res.world.goal, 0.5, lower, est)
     ga, aa = _state(res.world, res.world.goal), _state(res.world, other)
     assert obj.motionCostHeuristic(aa, ga).value() == admissible.motionCostHeuristic(aa, ga).value()
+    # Refining with Euclid alone: after the switch no field is read at all.
+    lower, est = calibrated.fields(grid, p)
+    plain = lo.CostToGoObjective(
+        world.si, world.goal, 0.5, lower, est, inadmissible="until-solution", refine_with_lower=False
+    )
+    flag = [False]
+    plain.watch(lambda: flag[0])
+    assert plain.motionCostHeuristic(a, g).value() > ea  # inflated before the solution
+    flag[0] = True
+    for _ in range(32):
+        plain.motionCostHeuristic(a, g)
+    calls = plain.calls
+    assert plain.motionCostHeuristic(a, g).value() == pytest.approx(ea) and plain.calls == calls
+    res = lo.plan_with_ompl(
+        grid,
+        p,
+        "BITstar",
+        calibrated,
+        time=0.2,
+        first_solution=False,
+        inadmissible="until-solution",
+        refine_with_lower=False,
+    )
+    assert res.solved and res.world.objective.switched_at is not None
 
 
 def test_cpp_objective_and_euclidean_baseline(grid):
@@ -246,12 +270,13 @@ def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_
                 p = problems[n % len(problems)]
                 # learned lower bound with pruning on and off, the Euclidean Python objective with pruning
                 # on, the eps-bounded value in motionCostHeuristic (pruning off), and the same until the first
-                # solution only
+                # solution only (half of those refining with Euclid alone)
                 mode = n % 5
                 t0 = time.perf_counter()
                 inadmissible = True if mode == 3 else ("until-solution" if mode == 4 else False)
                 res = lo.plan_with_ompl(grid, p, "BITstar", None if mode == 2 else ctg, time=0.05, samples=200,
-                                        inadmissible=inadmissible, prune=(mode in (0, 2)), first_solution=False)
+                                        inadmissible=inadmissible, prune=(mode in (0, 2)), first_solution=False,
+                                        refine_with_lower=(n % 10 != 4))
                 worst = max(worst, time.perf_counter() - t0)
                 if n in (50, 299):
                     rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)

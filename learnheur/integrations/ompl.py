@@ -361,6 +361,11 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
         ``True``: also give the eps-bounded estimate to ``motionCostHeuristic`` (then switch BIT* pruning
         off), except at ``start``. ``"until-solution"``: the same until :meth:`watch`'s callable says
         the planner holds an exact solution, the admissible value from then on. ``False``: admissible.
+    refine_with_lower
+        With ``"until-solution"``: after the switch, ``max(euclid, lower)`` (``True``, the default) or
+        the Euclidean distance alone (``False``: no lookup per call, so the refinement runs as fast as
+        the plain Euclidean objective; better when the deflated field adds little, as measured in the
+        README's OMPL benchmark).
     start
         The start point: its own cost-to-go stays admissible in every mode (BIT*'s termination bound).
 
@@ -380,6 +385,7 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
         inadmissible: bool | str = False,
         record: bool = False,
         start: Sequence[float] | None = None,
+        refine_with_lower: bool = True,
     ):
         if inadmissible not in (False, True, "until-solution"):
             raise ValueError(f"inadmissible must be False, True or 'until-solution', got {inadmissible!r}")
@@ -391,6 +397,9 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
         self.eps = float(eps)
         self.inadmissible = inadmissible
         self.start = None if start is None else (float(start[0]), float(start[1]))
+        self.refine_with_lower = bool(refine_with_lower)
+        #: Whether a goal query reads a field at all (``False``: the Euclidean fast path).
+        self._fields = self._lower is not None or bool(inadmissible)
         self._has_solution: Callable[[], bool] | None = None
         self._countdown = 0
         #: Call count at which ``"until-solution"`` switched to admissible values (``None``: not yet).
@@ -423,6 +432,9 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
                 self._countdown = 32
                 if self._has_solution():
                     self.switched_at = self.calls
+                    if not self.refine_with_lower:
+                        self._lower = None
+                        self._fields = False
                     return False
         return True
 
@@ -439,7 +451,7 @@ class CostToGoObjective(ob.PathLengthOptimizationObjective):
     def motionCostHeuristic(self, a, b):  # noqa: N802 - OMPL's name
         try:
             euclid = _below_distance(a, b)
-            off = self._goal_offset(b) if self._lower is not None or self.inadmissible else None
+            off = self._goal_offset(b) if self._fields else None
             if off is None:
                 return ob.Cost(euclid)
             self.calls += 1
@@ -617,6 +629,7 @@ def plan_with_ompl(
     samples: int | None = 2000,
     prune: bool | None = None,
     inadmissible: bool | str = False,
+    refine_with_lower: bool = True,
     resolution: float = 0.1,
     goal_tolerance: float = 0.5,
     clearance: float = 0.05,
@@ -630,7 +643,8 @@ def plan_with_ompl(
     ``first_solution`` stops BIT* at its first solution. ``inadmissible=True`` gives the eps-bounded
     estimate to ``motionCostHeuristic`` and switches pruning off; ``inadmissible="until-solution"``
     does so until the first exact solution, then gives admissible values (the first solution of
-    ``True``, the refinement of an admissible heuristic; see :class:`CostToGoObjective`).
+    ``True``, the refinement of an admissible heuristic; see :class:`CostToGoObjective`), the
+    learned lower bound or, with ``refine_with_lower=False``, the Euclidean distance alone.
 
     ``prune`` (BIT*'s graph pruning): ``None`` (the default) switches it on unless ``inadmissible``.
     BIT* prunes with ``motionCostHeuristic``, so it needs a value that never exceeds OMPL's own
@@ -670,6 +684,7 @@ def plan_with_ompl(
                 inadmissible=inadmissible,
                 record=record,
                 start=world.start,
+                refine_with_lower=refine_with_lower,
             )
         )
     else:
