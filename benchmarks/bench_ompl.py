@@ -158,7 +158,10 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument(
-        "--calibration", type=int, default=20, help="held-out scenarios for the margin (seed 5000)"
+        "--calibration",
+        type=int,
+        default=200,
+        help="held-out scenarios for the margin (seed 5000; 20 leave a few cells over-estimated)",
     )
     ap.add_argument(
         "--grid-oracle",

@@ -7,6 +7,7 @@ README's ``learnheur reproduce`` gives a better one). Needs ``pip install "learn
 """
 
 import argparse
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -64,10 +65,20 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-fig, axes = plt.subplots(2, 2, figsize=(10, 10))
+# Three ways to plan: the default Euclidean heuristic; the calibrated, admissible learned value; and the
+# anytime mode, the model's own (possibly over-estimating, eps-bounded) value until the first solution,
+# pruning off, then Euclid alone (the README's OMPL benchmark: 0.35x BIT*'s iterations to the first
+# solution, the same cost after a fixed time).
+anytime = dataclasses.replace(learned, estimate_scale=1.0)
+variants = (
+    ("Euclidean (default)", None, {}),
+    ("learned, calibrated", learned, {}),
+    ("learned, anytime", anytime, {"inadmissible": "until-solution", "refine_with_lower": False}),
+)
+fig, axes = plt.subplots(2, 3, figsize=(15, 10))
 for row, planner in enumerate(("BITstar", "FMT")):
-    for col, (label, h) in enumerate((("Euclidean (default)", None), ("learned, calibrated", learned))):
-        res = lo.plan_with_ompl(grid, problem, planner, h, time=args.time, samples=1000)
+    for col, (label, h, opts) in enumerate(variants):
+        res = lo.plan_with_ompl(grid, problem, planner, h, time=args.time, samples=1000, **opts)
         data = ob.PlannerData(res.world.si)
         res.world.planner.getPlannerData(data)
         samples = np.array(

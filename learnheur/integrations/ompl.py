@@ -18,10 +18,11 @@ OMPL reads a cost-to-go only through the objective's virtual methods (``costToGo
 With ``inadmissible=True`` the eps-bounded value goes to ``motionCostHeuristic`` as well and BIT*
 pruning is switched off; the first solution is then no longer guaranteed to be near-optimal, and BIT*
 may stop refining early: it skips edges whose inflated estimate says they cannot improve the path.
-With ``inadmissible="until-solution"`` it does so only until the problem holds its first exact
+With ``inadmissible="until-solution"`` it does so only until the planner holds its first exact
 solution, then every value is admissible again: the first solution comes as early as with the
-inflated value, and the refinement after it is BIT*'s own, asymptotically optimal (pruning stays
-off: it was decided before the solve). In both modes the value at the *start state* stays
+inflated value (and, like it, is guaranteed only to be a solution: BIT* ordered its search by an
+over-estimate), and the refinement after it is BIT*'s own, asymptotically optimal again (pruning
+stays off: it was decided before the solve). In both modes the value at the *start state* stays
 admissible: BIT* computes its termination bound ``minCost = h(start)`` once, when the start enters the
 graph, and stops as soon as a path is no costlier than it (an inflated ``h(start)`` made it declare a
 path converged up to eps times worse than the best).
@@ -284,9 +285,10 @@ class GridCostToGo:
         What the margin promises: the offset is the worst residual of ``n`` calibration cells, so a
         fresh cell drawn like them exceeds it with probability at most ``1 / (n + 1)``; it is a
         measured rate, not a guarantee for every cell. More calibration problems lower that rate and
-        raise the margin (for a learned 4-connected field the residuals are heavy-tailed: with
-        109,001 cells the offset was 13.4 where 11,205 cells gave 3.8; see the README's OMPL
-        benchmark).
+        raise the margin (for a learned 4-connected field the residuals are heavy-tailed: 200
+        problems, 109,001 cells, set the offset to 13.8 where 20 problems, 11,205 cells, gave 3.6;
+        on the README's OMPL benchmark the first left 0 of 5,409 checked cells over the reference,
+        the second 2 of 10,485, and the deflated field added nothing over Euclid either way).
         """
         pairs = []
         for p in problems:
