@@ -153,11 +153,11 @@ def test_the_clipped_table_is_reused_per_goal_and_eps_and_never_served_stale(gri
                 got = best_first(grid, prob, BoundedHeuristic(inner, eps), engine="compiled")
                 same(got, best_first(grid, fresh, BoundedHeuristic(inner, eps), engine="compiled"))
     # one clipped table per (eps, goal), made once and then served from the cache
-    made = [k for k in p.cache if isinstance(k, tuple) and k[0] == "learnheur.bounded"]
-    assert len(made) == 4 and p.cache is q.cache
-    before = {k: p.cache[k][2] for k in made}
+    goals = p.cache[("learnheur.bounded", "per-goal")]
+    assert p.cache is q.cache and len(goals) == 2 and all(len(slot) == 2 for slot in goals.values())
+    before = {(g, k): made[2] for g, slot in goals.items() for k, made in slot.items()}
     best_first(grid, p, BoundedHeuristic(inner, 1.5), engine="compiled")
-    assert all(p.cache[k][2] is before[k] for k in made)
+    assert all(goals[g][k][2] is form for (g, k), form in before.items())
     # a new inner table for the goal (another model, say) is not answered from the old clip
     p.cache[("test.goal-table", p.goal)] = np.full_like(p.cache[("test.goal-table", p.goal)], 1e9)
     fresh = grid.problem(p.context["occupancy"], p.start, p.goal)

@@ -136,6 +136,36 @@ def test_one_forward_pass_per_map_and_goal(run):
     assert r1.cost <= 2.0 * base.cost + 1e-9
 
 
+def test_a_shared_cache_keeps_the_latest_goals_only(run):
+    """Every query of a map shares one cache; fields of old goals are dropped, not kept forever."""
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(5))
+    free = [s for s in grid.enumerate_states(p) if s != p.start]
+    a, b, c = (p.with_endpoints(p.start, g) for g in free[:3])
+    h = LearnedHeuristic(run, cached_goals=2)
+    first = {}
+    for q in (a, b, c):
+        first[q.goal] = h.field(grid, q).copy()
+        learnheur.astar(grid, q, heuristic=BoundedHeuristic(h, 2.0), engine="compiled")
+    assert h.forward_passes == 3
+    slots = p.cache[(h._token, "per-goal")]
+    assert len(slots) == 2 and a.goal not in slots  # the oldest goal went, with its tables
+    assert len(p.cache[("learnheur.bounded", "per-goal")]) <= 16
+    h.field(grid, c)
+    assert h.forward_passes == 3  # kept
+    again = h.field(grid, a)  # dropped: recomputed, and the same field
+    assert h.forward_passes == 4 and np.array_equal(again, first[a.goal])
+    for q in (a, b, c):  # and every search still gets its own goal's values
+        fresh = grid.problem(q.context["occupancy"], q.start, q.goal)
+        assert (
+            learnheur.astar(grid, q, heuristic=BoundedHeuristic(h, 2.0), engine="compiled").expanded
+            == learnheur.astar(grid, fresh, heuristic=BoundedHeuristic(h, 2.0), engine="compiled").expanded
+        )
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="cached_goals"):
+            LearnedHeuristic(run, cached_goals=bad)
+
+
 def test_a_field_model_runs_on_another_map_size_but_not_another_domain(run):
     big = learnheur.make("GridWorld-v0", size=41)
     p = big.sample_problem(np.random.default_rng(1))

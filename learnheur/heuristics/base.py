@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from learnheur._cache import per_goal
 from learnheur.domain import Domain, Problem, State
 
 __all__ = [
@@ -208,8 +209,9 @@ class BoundedHeuristic(Heuristic):
         """The clipped table over ``graph``'s nodes, cached on the problem.
 
         Clipping touches every node (about 1.5 ms on a 512x512 map, more than a whole short search),
-        so the table is kept in the problem's cache and reused while the inner and lower forms are
-        the same objects: every further search to the same goal with a cached learned field then
+        so the table is kept in the problem's cache (for the latest
+        :data:`~learnheur._cache.CACHED_GOALS` targets) and reused while the inner and lower forms
+        are the same objects: every further search to the same goal with a cached learned field then
         costs the search alone.
         """
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
@@ -221,13 +223,14 @@ class BoundedHeuristic(Heuristic):
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
         target = problem.goal if direction == "forward" else problem.start
-        key = ("learnheur.bounded", self.eps, id(graph), direction, domain.key(target))
-        made = problem.cache.get(key)
+        slot = per_goal(problem.cache, "learnheur.bounded", (direction, domain.key(target)))
+        key = (self.eps, id(graph))
+        made = slot.get(key)
         if made is not None and _same_form(made[0], inner) and _same_form(made[1], lo_form):
             return made[2]
         table = self._clip(inner.values(graph.coords), lo_form.values(graph.coords), graph.state_of)
         form = ArrayHeuristic(TABLE, table=table)
-        problem.cache[key] = (inner, lo_form, form)
+        slot[key] = (inner, lo_form, form)
         return form
 
     def __repr__(self) -> str:

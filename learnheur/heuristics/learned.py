@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from learnheur._cache import CACHED_GOALS, per_goal
 from learnheur.domain import D4, Domain, Problem, State, d4_transform, require_d4
 from learnheur.heuristics.base import BatchFn, Heuristic, NonFiniteHeuristicError, ZeroHeuristic, with_scalar
 
@@ -47,6 +48,10 @@ class LearnedHeuristic(Heuristic):
         since). A model trained with the asymmetric loss errs low on purpose; inflating it trades path
         cost for expansions. No guarantee depends on it: :class:`BoundedHeuristic` still clips the
         result to ``[h_adm, eps * h_adm]``, so the eps bound holds for every factor.
+    cached_goals
+        How many goals' fields and tables are kept in a shared problem cache (problems made with
+        ``Problem.with_endpoints``, e.g. every query of a ``.scen`` file); older goals are dropped
+        and recomputed if queried again. Each costs a few map-sized arrays (about 6 MB on 512x512).
     symmetrize
         Map-shaped models on a domain with ``specs.field_symmetry == "d4"`` (a 4- or 8-connected
         grid): the field is the mean of the model's fields for the 8 rotations and reflections of the
@@ -69,9 +74,13 @@ class LearnedHeuristic(Heuristic):
         name: str | None = None,
         inflation: float | str = 1.0,
         symmetrize: bool = False,
+        cached_goals: int = CACHED_GOALS,
     ):
         from learnheur.models.training import load_model
 
+        if isinstance(cached_goals, bool) or not isinstance(cached_goals, int) or cached_goals < 1:
+            raise ValueError(f"cached_goals must be a positive integer, got {cached_goals!r}")
+        self.cached_goals = cached_goals
         self.checkpoint = str(checkpoint)
         self.model, self.metadata = load_model(checkpoint, device=device)
         self.device = next(self.model.parameters()).device
@@ -114,8 +123,8 @@ class LearnedHeuristic(Heuristic):
         """
         import torch
 
-        key = (self._token, "field", domain.key(problem.goal))
-        values = problem.cache.get(key)
+        slot = self._slot(domain, problem)
+        values = slot.get("field")
         if values is None:
             ctx = {k: np.asarray(v)[None] for k, v in problem.context.items()}
             goal = domain.states_to_array([problem.goal])
@@ -127,8 +136,12 @@ class LearnedHeuristic(Heuristic):
                 else:
                     values = self.model(x.to(self.device), h.to(self.device))[0].double().cpu().numpy()
                     self.forward_passes += 1
-            problem.cache[key] = values
+            slot["field"] = values
         return values
+
+    def _slot(self, domain: Domain, problem: Problem) -> dict:
+        """This heuristic's cache for ``problem``'s goal (the ``cached_goals`` latest goals are kept)."""
+        return per_goal(problem.cache, self._token, domain.key(problem.goal), self.cached_goals)
 
     def _symmetrized(self, domain: Domain, x, h) -> np.ndarray:
         """The mean of the model's fields over the map's 8 rotations and reflections, each turned back."""
@@ -211,10 +224,8 @@ class LearnedHeuristic(Heuristic):
         self._check(domain)
         key = domain.key
         # Values live in the problem's cache: searches of one problem at several eps share them. The
-        # cache is shared by every problem made with ``with_endpoints``, so the key holds the goal.
-        cache: dict[Any, float] = problem.cache.setdefault(
-            (self._token, "values", self.inflation, key(problem.goal)), {}
-        )
+        # cache is shared by every problem made with ``with_endpoints``, so it is kept per goal.
+        cache: dict[Any, float] = self._slot(domain, problem).setdefault(("values", self.inflation), {})
         if self.precompute is True and not cache:
             states = domain.enumerate_states(problem)
             cache.update(zip(map(key, states), self.predict(domain, problem, states).tolist()))
@@ -239,8 +250,9 @@ class LearnedHeuristic(Heuristic):
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
         self._check(domain)
-        key = (self._token, "table", id(graph), self.inflation, domain.key(problem.goal))
-        field = problem.cache.get(key)
+        slot = self._slot(domain, problem)
+        key = ("table", id(graph), self.inflation)
+        field = slot.get(key)
         if field is None:
             if self.kind == "field":
                 # Every node's slot and cell straight from the graph's coordinates: no state objects.
@@ -248,7 +260,7 @@ class LearnedHeuristic(Heuristic):
             else:
                 states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
                 field = self.predict(domain, problem, states)
-            problem.cache[key] = field
+            slot[key] = field
         return ArrayHeuristic(TABLE, table=field)
 
 

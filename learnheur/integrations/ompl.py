@@ -234,18 +234,14 @@ class GridCostToGo:
         """The heuristic on every free cell of ``problem`` (``inf`` on blocked cells), one batch."""
         occ = problem.context["occupancy"]
         if self.domain is not None:
-            # The same map and endpoints in the heuristic's domain, made once per problem so that a
-            # field model's forward pass is cached with it.
-            # (keyed by the endpoints too: problems made with ``with_endpoints`` share one cache)
-            key = (
-                "learnheur.ompl.problem_in",
-                id(self.domain),
-                domain.key(problem.start),
-                domain.key(problem.goal),
-            )
-            if key not in problem.cache:
-                problem.cache[key] = self.domain.problem(occ, problem.start, problem.goal)
-            domain, problem = self.domain, problem.cache[key]
+            # The same map in the heuristic's domain, made once per (shared) problem cache; each query
+            # derives its endpoints from it, so a field model's forward pass is cached per goal there
+            # (the heuristic keeps its latest goals) and shared by every start.
+            key = ("learnheur.ompl.map_in", id(self.domain))
+            base = problem.cache.get(key)
+            if base is None:
+                base = problem.cache[key] = self.domain.problem(occ, problem.start, problem.goal)
+            domain, problem = self.domain, base.with_endpoints(problem.start, problem.goal)
         cells = [(int(r), int(c)) for r, c in np.argwhere(~occ)]
         values = np.full(occ.shape, np.inf)
         if cells:
