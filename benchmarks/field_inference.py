@@ -18,26 +18,21 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 import warnings
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from learnheur.models.training import load_model
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import median_time  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def _median_ms(repeat: int, fn, *inputs) -> float:
-    fn(*inputs)  # warm-up
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn(*inputs)
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
+    return 1e3 * median_time(repeat, fn, *inputs, warmup=True)[0]
 
 
 def main(argv=None):

@@ -40,21 +40,12 @@ from learnheur.heuristics.learned import LearnedHeuristic
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import median_time  # noqa: E402
 from bench_search import DATA, bfs, scen_of  # noqa: E402 - the sibling script's map helpers
 from bench_search import MAPS as SEARCH_MAPS  # noqa: E402
 
 # bench_search's maps, with a city and a random 512x512 map before the 512x512 maze
 MAPS = [*SEARCH_MAPS[:-1], "cities/Berlin_0_256.map", "random/random512-25-0.map", SEARCH_MAPS[-1]]
-
-
-def _median_time(repeat: int, run, *args, **kwargs) -> float:
-    """The median wall-clock of ``repeat`` calls ``run(*args, **kwargs)`` (this machine is shared and noisy)."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        run(*args, **kwargs)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def main(argv=None):
@@ -90,8 +81,8 @@ def main(argv=None):
             opt = bfs(occ, p.start)[p.goal]
             # Every query's problem shares the map's cache (graph built once, as for Manhattan); the
             # field is cached per goal, so the first learned search of a goal computes it.
-            base["s"] += _median_time(args.repeat, learnheur.astar, grid, p, engine="compiled")
-            a = learnheur.astar(grid, p, engine="compiled")
+            t, a = median_time(args.repeat, learnheur.astar, grid, p, engine="compiled")
+            base["s"] += t
             bounded = BoundedHeuristic(learned, args.eps)
             passes = learned.forward_passes
             t0 = time.perf_counter()
@@ -100,10 +91,8 @@ def main(argv=None):
             mine["heuristic_s"] += b.time_heuristic_s
             mine["fields"] += learned.forward_passes - passes
             # again, the goal's field and its clip cached: what every further query to this goal pays
-            mine["reused_s"] += _median_time(
-                args.repeat, learnheur.astar, grid, p, heuristic=bounded, engine="compiled"
-            )
-            b2 = learnheur.astar(grid, p, heuristic=bounded, engine="compiled")
+            t, b2 = median_time(args.repeat, learnheur.astar, grid, p, heuristic=bounded, engine="compiled")
+            mine["reused_s"] += t
             assert b2.expanded == b.expanded and b2.cost == b.cost
             assert a.cost == opt, (m, p.start, p.goal, a.cost, opt)
             assert b.cost <= args.eps * opt + 1e-9, (m, p.start, p.goal, b.cost, opt)

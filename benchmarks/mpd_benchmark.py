@@ -45,7 +45,7 @@ import numpy as np
 import learnheur
 from learnheur.data import generate
 from learnheur.experiments.calibrate import calibrate_inflation
-from learnheur.experiments.evaluate import evaluate
+from learnheur.experiments.evaluate import evaluate, neural_astar_metrics
 from learnheur.explore import make_explorer
 from learnheur.heuristics.learned import LearnedHeuristic
 from learnheur.models import TrainConfig, train
@@ -67,15 +67,10 @@ def pooled(per: dict, name: str, eps: float) -> dict:
         cost += runs["cost"]
         base += cls["h_adm"]["expanded"]
         opt += cls["h_adm"]["cost"]
-    exp, base, cost, opt = map(np.asarray, (exp, base, cost, opt))
-    o = 100 * float(np.mean(np.abs(cost - opt) <= 1e-9 * (1 + opt)))
-    e = 100 * float(np.mean(np.maximum(0.0, 1.0 - exp / np.maximum(base, 1))))
     return {
         "problems": len(exp),
-        "opt": o,
-        "exp": e,
-        "hmean": 0.0 if o + e == 0 else 2 * o * e / (o + e),
-        "expanded_ratio_total": float(exp.sum() / base.sum()),
+        **neural_astar_metrics(exp, cost, base, opt),
+        "expanded_ratio_total": float(np.sum(exp) / np.sum(base)),
     }
 
 

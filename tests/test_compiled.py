@@ -168,6 +168,17 @@ def test_the_clipped_table_is_reused_per_goal_and_eps_and_never_served_stale(gri
     )
 
 
+def test_clipped_tables_are_kept_for_the_latest_goals_only(grid):
+    from learnheur._cache import CACHED_GOALS
+
+    p = grid.problem(np.zeros((12, 12), bool), (0, 0), (11, 11))
+    goals = [(r, c) for r in range(12) for c in range(12)][1 : CACHED_GOALS + 5]
+    for g in goals:
+        best_first(grid, p.with_endpoints((0, 0), g), BoundedHeuristic(_GoalTable(), 2.0), engine="compiled")
+    kept = p.cache[("learnheur.bounded", "per-goal")]
+    assert len(kept) == CACHED_GOALS and list(kept) == [("forward", g) for g in goals[-CACHED_GOALS:]]
+
+
 def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch):
     # Force a tiny first capacity: the loop must report it and be run again, with the same result.
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))

@@ -150,7 +150,7 @@ def test_a_shared_cache_keeps_the_latest_goals_only(run):
     assert h.forward_passes == 3
     slots = p.cache[(h._token, "per-goal")]
     assert len(slots) == 2 and a.goal not in slots  # the oldest goal went, with its tables
-    assert len(p.cache[("learnheur.bounded", "per-goal")]) <= 16
+    assert len(p.cache[("learnheur.bounded", "per-goal")]) == 3  # one clipped table per goal searched
     h.field(grid, c)
     assert h.forward_passes == 3  # kept
     again = h.field(grid, a)  # dropped: recomputed, and the same field

@@ -17,7 +17,7 @@ from learnheur.heuristics.base import AdmissibleHeuristic, BoundedHeuristic, Heu
 from learnheur.heuristics.learned import OracleHeuristic
 from learnheur.search.astar import SearchResult, astar
 
-__all__ = ["BoundViolation", "evaluate", "summarise"]
+__all__ = ["BoundViolation", "evaluate", "neural_astar_metrics", "summarise"]
 
 _TOL = 1e-9
 
@@ -26,8 +26,14 @@ class BoundViolation(AssertionError):
     """A search returned a path costlier than eps x optimal: a bug, never an expected outcome."""
 
 
-def _hmean(a: float, b: float) -> float:
-    return 0.0 if a + b == 0 else 2 * a * b / (a + b)
+def neural_astar_metrics(expanded, cost, base_expanded, base_cost) -> dict[str, float]:
+    """Neural A*'s metrics of searches against the ``h_adm`` searches of the same problems:
+    ``opt`` = % optimal paths, ``exp`` = mean % of expansions saved, ``hmean`` = their harmonic mean."""
+    exp, base = np.asarray(expanded, dtype=np.float64), np.asarray(base_expanded, dtype=np.float64)
+    cost, opt = np.asarray(cost, dtype=np.float64), np.asarray(base_cost, dtype=np.float64)
+    o = 100 * float(np.mean(np.abs(cost - opt) <= _TOL * (1 + opt)))
+    e = 100 * float(np.mean(np.maximum(0.0, 1.0 - exp / np.maximum(base, 1))))
+    return {"opt": o, "exp": e, "hmean": 0.0 if o + e == 0 else 2 * o * e / (o + e)}
 
 
 def summarise(
@@ -40,8 +46,7 @@ def summarise(
     opt = np.array([r.cost for r in baseline])
     ratio = np.where(opt > 0, cost / np.where(opt > 0, opt, 1), 1.0)
     optimal = np.abs(cost - opt) <= _TOL * (1 + opt)
-    reduction = np.maximum(0.0, 1.0 - exp / np.maximum(base, 1))
-    opt_pct, exp_pct = 100 * float(optimal.mean()), 100 * float(reduction.mean())
+    na = neural_astar_metrics(exp, cost, base, opt)
     t_all = sum(r.time_s for r in results)
     t_h = sum(r.time_heuristic_s for r in results)
     return {
@@ -58,9 +63,9 @@ def summarise(
         "optimal_fraction": float(optimal.mean()),
         "reopened_total": int(sum(r.reopened for r in results)),
         # Neural A*'s metrics: Opt = % optimal paths, Exp = mean % of expansions saved vs A*, Hmean of both.
-        "neural_astar_opt": opt_pct,
-        "neural_astar_exp": exp_pct,
-        "neural_astar_hmean": _hmean(opt_pct, exp_pct),
+        "neural_astar_opt": na["opt"],
+        "neural_astar_exp": na["exp"],
+        "neural_astar_hmean": na["hmean"],
         "time_total_s": t_all,
         "time_search_s": t_all - t_h,
         "time_heuristic_s": t_h,
