@@ -285,6 +285,16 @@ class Domain(ABC):
         (any value where no state exists: it is never read)."""
         raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")
 
+    def base_fields(self, context: Mapping[str, np.ndarray], goal: np.ndarray) -> np.ndarray:
+        """The admissible bound map-shaped models build on, ``(n, V, H, W)`` float32 and finite.
+
+        At least :meth:`lower_bound_fields` and never above the exact cost-to-go (checked by
+        :func:`~learnheur.testing.check_domain`); a model's ``"factor"`` output is this times a factor
+        ``>= 1``. Defaults to :meth:`lower_bound_fields`; a domain with a stronger bound that is
+        cheap for a whole map (one search over the map's cells, not its states) returns it here.
+        """
+        return self.lower_bound_fields(context, goal)
+
     def field_index(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(slot, row, col)`` of each row of a state array in a ``(V, H, W)`` field."""
         raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")

@@ -59,7 +59,8 @@ def check_domain(
     and state arrays round-trip; that ``params()`` is JSON and rebuilds the domain; and that the
     encoder, if any, gives finite arrays of a fixed shape; and that the field encoder, if any
     (map-shaped models), gives ``(1, C, H, W)`` inputs with its declared channels and a ``lower_bound_fields``
-    that equals ``lower_bound`` at every state's ``field_index``.
+    that equals ``lower_bound`` at every state's ``field_index``, and a ``base_fields`` at least as large
+    that never exceeds the exact cost-to-go.
 
     Returns a small report (counts of what was checked); raises :class:`DomainCheckError` listing every
     violation found.
@@ -215,13 +216,16 @@ def check_domain(
             elif encoder_shape is not None and x.shape[1:] != encoder_shape:
                 fail("encoder", f"encode's per-state shape changed from {encoder_shape} to {x.shape[1:]}")
             encoder_shape = x.shape[1:]
-        _check_fields(domain, p, states, n, tol, fail)
+        exact_states = [(exact.states[k], exact.g[k]) for k in exact.closed]
+        _check_fields(domain, p, states, n, tol, fail, exact_states)
     if failures:
         raise DomainCheckError(failures)
     return checked
 
 
-def _check_fields(domain: Domain, p: Problem, states: list, n: int, tol: float, fail) -> None:
+def _check_fields(
+    domain: Domain, p: Problem, states: list, n: int, tol: float, fail, exact: list | None = None
+) -> None:
     """The field-encoder contract on one problem (skipped when the domain defines no field encoder)."""
     try:
         info = domain.field_encoder_info()
@@ -256,6 +260,7 @@ def _check_fields(domain: Domain, p: Problem, states: list, n: int, tol: float, 
             f"problem {n}: lower_bound_fields gives {got[i]} at {states[i]!r} (field_index "
             f"{(int(slot[i]), int(r[i]), int(c[i]))}), lower_bound gives {want[i]}",
         )
+    _check_base(domain, ctx, goal, lb, n, tol, fail, exact or [])
     if domain.specs.field_symmetry == "d4":
         _check_d4(domain, ctx, goal, x, lb, n, fail)
 
@@ -293,3 +298,32 @@ def _check_d4(
                 f"map turned by {what} is not the turned field",
             )
             return
+
+
+def _check_base(domain: Domain, ctx, goal, lb: np.ndarray, n: int, tol: float, fail, exact: list) -> None:
+    """``base_fields``: the shape of ``lower_bound_fields``, never below it, never above the exact cost."""
+    try:
+        base = np.asarray(domain.base_fields(ctx, goal), dtype=np.float64)
+    except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
+        fail("field base", f"problem {n}: base_fields failed: {type(exc).__name__}: {exc}")
+        return
+    if base.shape != lb.shape or np.isnan(base).any():
+        fail("field base", f"problem {n}: base_fields gives shape {base.shape} or NaN, lower_bound_fields {lb.shape}")
+        return
+    if not exact:
+        return
+    states = [s for s, _ in exact]
+    slot, r, c = domain.field_index(domain.states_to_array(states))
+    lo, got = lb[0, slot, r, c], base[0, slot, r, c]
+    g = np.array([v for _, v in exact], dtype=np.float64)
+    slack = 1e-5 + tol  # the fields are float32
+    for what, bad in (
+        ("is below lower_bound_fields", got < lo - slack * (1 + np.abs(lo))),
+        ("exceeds the exact cost-to-go", got > g + slack * (1 + g)),
+    ):
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            fail(
+                "field base",
+                f"problem {n}: base_fields {what} at {states[i]!r}: {got[i]} (h_adm {lo[i]}, exact {g[i]})",
+            )

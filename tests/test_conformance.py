@@ -67,10 +67,22 @@ class FieldBoundDisagrees(GridWorld):
         return 0.5 * super().lower_bound_fields(context, goal)
 
 
+class BaseOverestimates(GridWorld):
+    def base_fields(self, context, goal):
+        return 3.0 * super().base_fields(context, goal) + 1.0
+
+
+class BaseBelowBound(GridWorld):
+    def base_fields(self, context, goal):
+        return 0.5 * super().base_fields(context, goal)
+
+
 @pytest.mark.parametrize(
     "cls, message",
     [
         (FieldBoundDisagrees, "lower_bound_fields gives"),
+        (BaseOverestimates, "base_fields exceeds the exact cost-to-go"),
+        (BaseBelowBound, "base_fields is below lower_bound_fields"),
         (Inadmissible, "exceeds the exact cost-to-go"),
         (OneWay, "has no match in"),
         (FastBoundDisagrees, "lower_bound_to/from give"),

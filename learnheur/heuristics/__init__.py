@@ -7,6 +7,7 @@ from learnheur.heuristics.base import (
     FunctionHeuristic,
     Heuristic,
     NonFiniteHeuristicError,
+    WeightedHeuristic,
     ZeroHeuristic,
     as_heuristic,
 )
@@ -24,6 +25,7 @@ __all__ = [
     "LearnedHeuristic",
     "NonFiniteHeuristicError",
     "OracleHeuristic",
+    "WeightedHeuristic",
     "ZeroHeuristic",
     "as_heuristic",
 ]

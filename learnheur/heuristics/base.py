@@ -31,6 +31,7 @@ __all__ = [
     "FunctionHeuristic",
     "Heuristic",
     "NonFiniteHeuristicError",
+    "WeightedHeuristic",
     "ZeroHeuristic",
     "as_heuristic",
 ]
@@ -255,3 +256,53 @@ def as_heuristic(h: Any) -> Heuristic:
     if callable(h):
         return FunctionHeuristic(h)
     raise TypeError(f"heuristic must be None, a learnheur Heuristic or a callable, not {type(h).__name__}")
+
+
+class WeightedHeuristic(Heuristic):
+    """``eps * h_lower``: weighted A*'s heuristic, the practitioner's baseline at a given eps.
+
+    Guarantee
+    ---------
+    ``eps * h_lower <= eps * h*`` when ``h_lower`` is admissible, so A* with re-opening returns a path
+    within ``eps`` times the optimum (the same bound :class:`BoundedHeuristic` gives a learned value,
+    obtained without learning: what any learned heuristic must beat at equal ``eps``). It equals
+    ``BoundedHeuristic(h, eps)`` for an inner ``h`` that is always ``+inf``.
+
+    Parameters
+    ----------
+    eps
+        The weight, ``>= 1``.
+    lower
+        The admissible heuristic to inflate; the domain's ``h_adm`` by default.
+    """
+
+    def __init__(self, eps: float, lower: Heuristic | None = None):
+        if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1.0):
+            raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
+        self.eps = float(eps)
+        self.lower = lower if lower is not None else AdmissibleHeuristic()
+        self.name = f"weighted-{getattr(self.lower, 'name', 'h')}"
+
+    @property
+    def admissible(self) -> bool:  # type: ignore[override]
+        return self.eps == 1.0 and self.lower.admissible
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        lo_fn = self.lower.bind(domain, problem, direction=direction)
+        w = self.eps
+        if w == 1.0:
+            return lo_fn
+        scalar = getattr(lo_fn, "scalar", None)
+        batch = lambda states: [w * v for v in lo_fn(states)]  # noqa: E731
+        return with_scalar(batch, lambda s: w * scalar(s)) if scalar is not None else batch
+
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
+        if lo_form is None or self.eps == 1.0:
+            return lo_form
+        from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+        return ArrayHeuristic(TABLE, table=self.eps * lo_form.values(graph.coords))
+
+    def __repr__(self) -> str:
+        return f"WeightedHeuristic(eps={self.eps:g})"

@@ -129,7 +129,7 @@ class LearnedHeuristic(Heuristic):
             ctx = {k: np.asarray(v)[None] for k, v in problem.context.items()}
             goal = domain.states_to_array([problem.goal])
             x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
-            h = torch.from_numpy(np.ascontiguousarray(domain.lower_bound_fields(ctx, goal), dtype=np.float32))
+            h = torch.from_numpy(np.ascontiguousarray(domain.base_fields(ctx, goal), dtype=np.float32))
             with torch.no_grad():
                 if self.symmetrize:
                     values = self._symmetrized(domain, x, h)

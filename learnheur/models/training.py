@@ -185,11 +185,11 @@ class _FieldTask:
         ctx = {k: np.asarray(v) for k, v in data.context.items()}
         goal = np.asarray(data.goal)
         self.x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
-        self.h_adm = torch.from_numpy(
-            np.ascontiguousarray(domain.lower_bound_fields(ctx, goal), dtype=np.float32)
+        self.base = torch.from_numpy(
+            np.ascontiguousarray(domain.base_fields(ctx, goal), dtype=np.float32)
         )
-        y = np.zeros(self.h_adm.shape, dtype=np.float32)
-        mask = np.zeros(self.h_adm.shape, dtype=bool)
+        y = np.zeros(self.base.shape, dtype=np.float32)
+        mask = np.zeros(self.base.shape, dtype=bool)
         rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))
         slot, r, c = domain.field_index(data.state[rows])
         p = data.sample_problem[rows]
@@ -223,7 +223,7 @@ class _FieldTask:
     def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
         idx, element = batch
         t = torch.from_numpy(idx)
-        x, h_adm, target, mask = (v[t] for v in (self.x, self.h_adm, self.target, self.mask))
+        x, h_adm, target, mask = (v[t] for v in (self.x, self.base, self.target, self.mask))
         if element:
             x, h_adm, target, mask = (d4_transform(v, element) for v in (x, h_adm, target, mask))
         pred = model(x.to(dev, memory_format=memory_format), h_adm.to(dev))
@@ -238,7 +238,7 @@ class _FieldTask:
         for i in range(0, self.problems, 64):
             sl = slice(i, i + 64)
             pred = (
-                model(self.x[sl].to(dev, memory_format=memory_format), self.h_adm[sl].to(dev)).float().cpu()
+                model(self.x[sl].to(dev, memory_format=memory_format), self.base[sl].to(dev)).float().cpu()
             )
             m = self.mask[sl]
             preds.append(pred[m])

@@ -36,8 +36,8 @@ __all__ = ["DoubleIntegrator", "min_time_table", "swept_offsets"]
 State = tuple[int, int, int, int]
 ENCODER_NAME = "map-position-goal-velocity"
 ENCODER_VERSION = 1
-FIELD_ENCODER_NAME = "di-obstacle-goal-hadm"
-FIELD_ENCODER_VERSION = 1
+FIELD_ENCODER_NAME = "di-obstacle-goal-hadm-d8"
+FIELD_ENCODER_VERSION = 2
 FIELD_SCALE = 32.0
 
 
@@ -113,7 +113,12 @@ class DoubleIntegrator(Domain):
     size
         ``n`` for an ``n x n`` map, or ``(height, width)``. 30 keeps the paper's CNN applicable.
     density
-        Probability that a cell of a sampled map is blocked, in ``[0, 1)``.
+        Probability that a cell of a sampled map is blocked, in ``[0, 1)`` (for ``family="random"``;
+        the other families read it as their clutter level, see :mod:`learnheur.mapgen`).
+    family
+        The procedural map family :meth:`sample_problem` draws from: ``"random"`` (uniform clutter,
+        the default), ``"rooms"``, ``"corridors"``, ``"bugtraps"`` or ``"mixed"``
+        (:mod:`learnheur.mapgen`).
     max_speed
         Speed limit per axis (cells per step), ``>= 1``.
     max_accel
@@ -157,8 +162,14 @@ class DoubleIntegrator(Domain):
         max_accel: int = 1,
         effort_weight: float = 0.0,
         max_resample: int = 10_000,
+        family: str = "random",
     ):
+        from learnheur.mapgen import FAMILIES
+
         self.size = _parse_size(size)
+        if family not in (*FAMILIES, "mixed"):
+            raise ValueError(f"unknown map family {family!r}; choose one of {', '.join([*FAMILIES, 'mixed'])}")
+        self.family = str(family)
         if not (isinstance(density, (int, float)) and 0.0 <= density < 1.0):
             raise ValueError(f"density must be in [0, 1), got {density!r}")
         for name, v in (("max_speed", max_speed), ("max_accel", max_accel)):
@@ -196,6 +207,8 @@ class DoubleIntegrator(Domain):
             "max_speed": self.max_speed,
             "max_accel": self.max_accel,
             "effort_weight": self.effort_weight,
+            # listed only when set, so datasets and checkpoints made before the option still match
+            **({"family": self.family} if self.family != "random" else {}),
         }
 
     def problem(self, occupancy: Any, start: Sequence[int], goal: Sequence[int]) -> Problem:
@@ -224,9 +237,11 @@ class DoubleIntegrator(Domain):
         The point mass can always creep cell to cell (speed 1, stopping in each cell), and no motion
         passes a blocked cell, so the goal is reachable exactly when it is 4-connected to the start.
         """
+        from learnheur.mapgen import generate
+
         h, w = self.size
         for _ in range(self.max_resample):
-            occ = rng.random(self.size) < self.density
+            occ = generate(self.family, rng, self.size, self.density)
             free = np.flatnonzero(~occ.ravel())
             if len(free) < 2:
                 continue
@@ -436,13 +451,67 @@ class DoubleIntegrator(Domain):
             b = tab[s[:, 3] + vm, o[1] - s[:, 1] + big, o[3] + vm]
         return np.maximum(a, b)
 
+    # ------------------------------------------------------------------ obstacle-aware bound
+    def stopping_table(self, reach: int) -> np.ndarray:
+        """:func:`~learnheur_kinodynamic.bounds.stopping_time_table` for this domain's limits, cached
+        and grown on demand."""
+        table = getattr(self, "_stop_table", None)
+        if table is None or len(table) <= reach:
+            from learnheur_kinodynamic.bounds import stopping_time_table
+
+            table = stopping_time_table(self.max_speed, self.max_accel, max(int(reach), 64))
+            self._stop_table = table
+        return table
+
+    def obstacle_bound_field(self, problem: Problem) -> np.ndarray:
+        """``T(d8, |v|_inf)`` to ``problem.goal`` for every (velocity slot, cell), ``(V, H, W)``.
+
+        The obstacle part of :class:`~learnheur_kinodynamic.bounds.ObstacleAwareBound` (admissible;
+        the proof is in :mod:`learnheur_kinodynamic.bounds`), ``inf`` where the goal cannot be
+        reached. One breadth-first search per goal, cached on the problem for the latest goals.
+        """
+        from learnheur._cache import per_goal
+
+        slot = per_goal(problem.cache, "double_integrator.obstacle-bound", self.key(problem.goal))
+        field = slot.get("field")
+        if field is None:
+            ctx = {"occupancy": np.asarray(problem.context["occupancy"])[None]}
+            field = self._obstacle_bound_images(ctx, self.states_to_array([problem.goal]))[0].astype(np.float64)
+            slot["field"] = field
+        return field
+
+    def _king_images(self, context, goal) -> np.ndarray:
+        """``d8`` from each row's goal cell, ``(n, H, W)`` int64, ``-1`` where unreachable."""
+        from learnheur_kinodynamic.bounds import king_distance
+
+        occ = np.asarray(context["occupancy"])
+        gl = np.asarray(goal, dtype=np.int64).reshape(len(occ), 4)
+        return np.stack([king_distance(occ[i], gl[i, :2]) for i in range(len(occ))])
+
+    def _obstacle_bound_images(self, context, goal, d8: np.ndarray | None = None) -> np.ndarray:
+        """``T(d8, |v|_inf)`` per velocity slot, ``(n, V, H, W)`` float32, ``inf`` where unreachable."""
+        d8 = self._king_images(context, goal) if d8 is None else d8
+        table = self.stopping_table(int(d8.max(initial=0)))
+        speed = np.abs(np.asarray(self._velocities, dtype=np.int64)).max(axis=1)  # (V,)
+        out = table[np.maximum(d8, 0)[:, None], speed[None, :, None, None]].astype(np.float32)
+        out[np.broadcast_to((d8 < 0)[:, None], out.shape)] = np.inf
+        return out
+
     # ------------------------------------------------------------------ map-shaped models
     def field_encoder_info(self) -> dict[str, Any]:
         return {
             "name": FIELD_ENCODER_NAME,
             "version": FIELD_ENCODER_VERSION,
-            "channels": ["obstacle", "goal", f"h_adm at rest / {FIELD_SCALE:g}"],
+            "channels": [
+                "obstacle",
+                "goal",
+                f"h_adm at rest / {FIELD_SCALE:g}",
+                f"d8 / {FIELD_SCALE:g} (0 where unreachable)",
+                "unreachable",
+                f"obstacle-aware bound at rest / {FIELD_SCALE:g}",
+            ],
             "values_per_cell": len(self._velocities),
+            "base": "obstacle-aware",
             "max_speed": self.max_speed,
             "max_accel": self.max_accel,
         }
@@ -450,6 +519,13 @@ class DoubleIntegrator(Domain):
     def lower_bound_fields(self, context, goal) -> np.ndarray:
         """``h_adm`` to each row's goal from every (cell, velocity), ``(n, V, H, W)``, V = velocities."""
         return self._bound_images(context, goal, np.asarray(self._velocities, dtype=np.int64))
+
+    def base_fields(self, context, goal) -> np.ndarray:
+        """The obstacle-aware bound ``max(h_adm, T(d8, |v|_inf))`` per slot, ``(n, V, H, W)``: the
+        admissible bound map-shaped models build on (finite: ``h_adm`` where unreachable)."""
+        lower = self.lower_bound_fields(context, goal)
+        obstacle = self._obstacle_bound_images(context, goal)
+        return np.where(np.isfinite(obstacle), np.maximum(lower, obstacle), lower)
 
     def _bound_images(self, context, goal, vel: np.ndarray) -> np.ndarray:
         """``h_adm`` to each row's goal from every cell at each velocity of ``vel`` ``(V, 2)``: ``(n, V, H, W)``."""
@@ -468,14 +544,23 @@ class DoubleIntegrator(Domain):
         return out
 
     def encode_fields(self, context, goal) -> np.ndarray:
-        """``(n, 3, H, W)``: obstacles, a one-hot of the goal cell, ``h_adm`` at rest / 32."""
+        """``(n, 6, H, W)``: obstacles, a one-hot of the goal cell, ``h_adm`` at rest / 32, the
+        king-move distance ``d8`` / 32, a mask of the free cells the goal cannot be reached from, and
+        the obstacle-aware bound at rest / 32 (see :mod:`learnheur_kinodynamic.bounds`)."""
         occ = np.asarray(context["occupancy"])
         n = occ.shape[0]
         gl = np.asarray(goal, dtype=np.int64).reshape(n, 4)
-        x = np.zeros((n, 3) + occ.shape[1:], dtype=np.float32)
+        d8 = self._king_images(context, goal)
+        x = np.zeros((n, 6) + occ.shape[1:], dtype=np.float32)
         x[:, 0] = occ
         x[np.arange(n), 1, gl[:, 0], gl[:, 1]] = 1.0
-        x[:, 2] = self._bound_images(context, goal, np.zeros((1, 2), np.int64))[:, 0] / FIELD_SCALE
+        rest = self._bound_images(context, goal, np.zeros((1, 2), np.int64))[:, 0]
+        x[:, 2] = rest / FIELD_SCALE
+        x[:, 3] = np.maximum(d8, 0) / FIELD_SCALE
+        x[:, 4] = (d8 < 0) & ~occ.astype(bool)
+        vm = self.max_speed
+        at_rest = self._obstacle_bound_images(context, goal, d8)[:, vm * self._nv + vm]
+        x[:, 5] = np.where(np.isfinite(at_rest), np.maximum(at_rest, rest), rest) / FIELD_SCALE
         return x
 
     def field_index(self, states: np.ndarray):

@@ -1,0 +1,167 @@
+"""DoubleIntegrator-v0: the learned field against every heuristic a practitioner would use instead.
+
+Per map family and size, on fresh test problems, A* at ``--eps`` with:
+
+* ``h_adm``: the domain's free-space minimum-time bound (optimal search, the reference);
+* ``weighted``: weighted A*, ``eps * h_adm`` (the same eps bound, no learning);
+* ``obstacle-aware``: ``max(h_adm, T(d8, |v|))`` (admissible, one BFS per goal) and its weighted form;
+* ``learned``: each ``--checkpoint``'s field clipped to ``[h_adm, eps * h_adm]``, raw (x1) and with
+  the inflation its run recorded on validation problems (``calibration.json``);
+* ``oracle``: the exact cost-to-go (an exhaustive backward Dijkstra per goal) clipped the same way.
+
+Every search runs in the compiled engine and every cost is checked against ``eps`` x the optimum.
+Wall-clock per query includes everything a planner pays for that goal: the learned field's forward
+pass, the obstacle-aware BFS, the oracle's exhaustive search, building and clipping tables. The
+lattice's transition arrays (the same for every heuristic) are built once per map before timing and
+reported apart. Run it alone on the machine (it times).
+
+Usage::
+
+    python benchmarks/di_benchmark.py --checkpoint runs/di30 --size 30 --density 0.2 \\
+        --problems 100 --seed 5000 --out benchmarks/results/di/random-30
+
+Writes ``results.json`` and ``results.md`` under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import learnheur
+from learnheur.data.generation import scenario_rng
+from learnheur.heuristics import (
+    AdmissibleHeuristic,
+    BoundedHeuristic,
+    LearnedHeuristic,
+    OracleHeuristic,
+    WeightedHeuristic,
+)
+from learnheur_kinodynamic.bounds import ObstacleAwareBound
+
+
+def _heuristics(args, eps: float):
+    rows = [
+        ("h_adm", lambda: AdmissibleHeuristic()),
+        (f"weighted A* (eps {eps:g})", lambda: WeightedHeuristic(eps)),
+        ("obstacle-aware", lambda: ObstacleAwareBound()),
+        (f"weighted obstacle-aware (eps {eps:g})", lambda: WeightedHeuristic(eps, ObstacleAwareBound())),
+    ]
+    for ck in args.checkpoint:
+        name = Path(ck).name
+        rows.append((f"learned {name} x1", lambda ck=ck: BoundedHeuristic(LearnedHeuristic(ck), eps)))
+        if (Path(ck) / "calibration.json").exists():
+            rows.append(
+                (
+                    f"learned {name} calibrated",
+                    lambda ck=ck: BoundedHeuristic(LearnedHeuristic(ck, inflation="calibrated"), eps),
+                )
+            )
+    if not args.no_oracle:
+        rows.append(("oracle (exhaustive backward search)", lambda: BoundedHeuristic(OracleHeuristic(), eps)))
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", action="append", default=[])
+    ap.add_argument("--size", type=int, default=30)
+    ap.add_argument("--density", type=float, default=0.2)
+    ap.add_argument("--family", default="random")
+    ap.add_argument("--max-speed", type=int, default=2)
+    ap.add_argument("--problems", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=5000, help="test seed: one no dataset or calibration used")
+    ap.add_argument("--eps", type=float, default=2.0)
+    ap.add_argument("--no-oracle", action="store_true")
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+
+    params = {"size": args.size, "density": args.density, "max_speed": args.max_speed}
+    if args.family != "random":
+        params["family"] = args.family
+    di = learnheur.make("DoubleIntegrator-v0", **params)
+    problems = [di.sample_problem(scenario_rng(args.seed, i)) for i in range(args.problems)]
+    t0 = time.perf_counter()
+    for p in problems:
+        di.array_graph(p)
+    graph_s = time.perf_counter() - t0
+    rows, per_problem = [], {}
+    optimum = None
+    for name, make in _heuristics(args, args.eps):
+        learnheur.astar(di, problems[0], make())  # compile and load outside the timing
+        h = make()
+        res = [learnheur.astar(di, p, h, engine="compiled") for p in problems]
+        if any(r.engine != "compiled" for r in res):
+            raise RuntimeError(f"{name}: a search fell back to the Python engine; install numba")
+        cost = np.array([r.cost for r in res])
+        if optimum is None:
+            optimum = cost
+        over = cost > args.eps * optimum * (1 + 1e-9) + 1e-9
+        if over.any():
+            raise AssertionError(f"{name} broke the eps bound on problem {int(np.flatnonzero(over)[0])}")
+        exp = np.array([r.expanded for r in res])
+        t = np.array([r.time_s for r in res])
+        per_problem[name] = {"expanded": exp.tolist(), "cost": cost.tolist(), "time_s": t.tolist()}
+        rows.append(
+            {
+                "heuristic": name,
+                "expanded_total": int(exp.sum()),
+                "expanded_median": float(np.median(exp)),
+                "cost_mean": float(np.mean(cost / optimum)),
+                "cost_max": float(np.max(cost / optimum)),
+                "optimal_pct": float(100 * np.mean(np.abs(cost - optimum) <= 1e-9 * (1 + optimum))),
+                "time_total_s": float(t.sum()),
+                "time_heuristic_s": float(sum(r.time_heuristic_s for r in res)),
+            }
+        )
+        print(f"{name:45s} {rows[-1]['expanded_total']:>10d} cost {rows[-1]['cost_mean']:.4f} "
+              f"time {rows[-1]['time_total_s']:.3f} s", flush=True)
+    base = rows[0]
+    for r in rows:
+        r["expanded_ratio"] = r["expanded_total"] / base["expanded_total"]
+        r["time_ratio"] = r["time_total_s"] / base["time_total_s"]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "domain": "DoubleIntegrator-v0",
+        "params": di.params(),
+        "problems": args.problems,
+        "seed": args.seed,
+        "eps": args.eps,
+        "checkpoints": args.checkpoint,
+        "graph_build_s": graph_s,
+        "states_per_problem": int(np.mean([len(di.array_graph(p).indptr) - 1 for p in problems])),
+    }
+    (out / "results.json").write_text(json.dumps({**meta, "rows": rows, "per_problem": per_problem}, indent=1))
+    lines = [
+        f"# DoubleIntegrator-v0 {args.family} {args.size}x{args.size}, density {args.density:g}, "
+        f"v_max {args.max_speed}: {args.problems} test problems (seed {args.seed}), eps {args.eps:g}",
+        "",
+        f"`python benchmarks/di_benchmark.py {' '.join(argv) if argv else ''}`".replace("  ", " "),
+        "",
+        f"{meta['states_per_problem']:,} lattice states per map; transition arrays built once per map "
+        f"before timing ({graph_s:.2f} s for all maps, not counted below). Times include every per-goal "
+        "precomputation (forward pass, BFS, exhaustive search, tables).",
+        "",
+        "| heuristic | expansions (total) | x h_adm | median | mean cost / optimal | max | optimal % "
+        "| time total s | x h_adm |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['heuristic']} | {r['expanded_total']:,} | {r['expanded_ratio']:.3f} | "
+            f"{r['expanded_median']:.0f} | {r['cost_mean']:.4f} | {r['cost_max']:.3f} | "
+            f"{r['optimal_pct']:.0f} | {r['time_total_s']:.3f} | {r['time_ratio']:.3f} |"
+        )
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

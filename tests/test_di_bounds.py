@@ -1,0 +1,162 @@
+"""The double integrator's obstacle-aware bound and weighted A*: admissible, consistent, exact where claimed."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import learnheur
+from learnheur.heuristics import AdmissibleHeuristic, WeightedHeuristic, ZeroHeuristic
+from learnheur.search.astar import best_first
+from learnheur_kinodynamic import DoubleIntegrator
+from learnheur_kinodynamic.bounds import (
+    ObstacleAwareBound,
+    _value_iteration,
+    king_distance,
+    stopping_time_table,
+)
+
+
+def _king_reference(occ: np.ndarray, goal: tuple[int, int]) -> dict:
+    """Plain BFS over the 8 neighbours (corner cutting allowed), independent of the module's code."""
+    h, w = occ.shape
+    dist = {goal: 0}
+    q = deque([goal])
+    while q:
+        r, c = q.popleft()
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                n = (r + dr, c + dc)
+                if 0 <= n[0] < h and 0 <= n[1] < w and not occ[n] and n not in dist:
+                    dist[n] = dist[(r, c)] + 1
+                    q.append(n)
+    return dist
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 12), st.integers(2, 12), st.floats(0.0, 0.5))
+def test_king_distance_matches_a_reference_bfs(seed, h, w, density):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((h, w)) < density
+    occ[0, 0] = False
+    ref = _king_reference(occ, (0, 0))
+    got = king_distance(occ, (0, 0))
+    want = np.full((h, w), -1)
+    for cell, d in ref.items():
+        want[cell] = d
+    assert np.array_equal(got, want)
+
+
+def test_king_distance_refuses_a_blocked_goal():
+    occ = np.zeros((3, 3), bool)
+    occ[1, 1] = True
+    with pytest.raises(ValueError, match="blocked"):
+        king_distance(occ, (1, 1))
+
+
+@pytest.mark.parametrize("max_speed,max_accel", [(1, 1), (2, 1), (3, 1), (4, 1), (4, 2), (5, 3)])
+def test_stopping_table_extension_equals_value_iteration(max_speed, max_accel):
+    assert np.array_equal(
+        stopping_time_table(max_speed, max_accel, 2000), _value_iteration(max_speed, max_accel, 2000)
+    )
+
+
+def test_stopping_table_is_the_exact_1d_minimum_time():
+    # Independent reference: BFS over the 1-D states (remaining distance, speed) with exact moves.
+    vm, am, reach = 3, 1, 40
+    t = stopping_time_table(vm, am, reach)
+    best = {(0, 0): 0}
+    q = deque([(0, 0)])
+    while q:  # backwards from (0, 0): predecessors (d, s) of (d2, s2) have d2 = max(0, d - s2)
+        d2, s2 = q.popleft()
+        for s in range(max(0, s2 - am), min(vm, s2 + am) + 1):
+            for d in ([d2 + s2] if d2 > 0 else range(0, s2 + 1)):
+                if d <= reach and (d, s) not in best:
+                    best[(d, s)] = best[(d2, s2)] + 1
+                    q.append((d, s))
+    for (d, s), v in best.items():
+        assert t[d, s] == v
+
+
+def _exact(di, p):
+    back = best_first(di, p, ZeroHeuristic(), direction="backward", prolong=math.inf)
+    return {k: back.g[k] for k in back.closed}, back
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(5, 10),
+    st.floats(0.0, 0.4),
+    st.sampled_from([(1, 1), (2, 1), (3, 1), (2, 2)]),
+)
+def test_obstacle_aware_bound_is_admissible_and_consistent(seed, size, density, limits):
+    di = DoubleIntegrator(size=size, density=density, max_speed=limits[0], max_accel=limits[1])
+    p = di.sample_problem(np.random.default_rng(seed))
+    bound = ObstacleAwareBound().bind(di, p)
+    exact, back = _exact(di, p)
+    states = [back.states[k] for k in exact]
+    values = bound(states)
+    adm = AdmissibleHeuristic().bind(di, p)(states)
+    for s, v, a in zip(states, values, adm):
+        assert a <= v <= exact[di.key(s)] + 1e-9, (s, v, exact[di.key(s)])
+        for t, c in di.successors(p, s):
+            assert v <= c + bound([t])[0] + 1e-9
+    # and the compiled table agrees with the Python values on every node
+    graph = di.array_graph(p)
+    table = ObstacleAwareBound().array_form(di, p, graph).table
+    nodes = [graph.node_of(s) for s in states]
+    assert np.allclose(table[nodes], values)
+
+
+def test_obstacle_aware_bound_is_strictly_stronger_behind_a_wall():
+    di = DoubleIntegrator(size=7, max_speed=2)
+    occ = np.zeros((7, 7), bool)
+    occ[:6, 3] = True
+    p = di.problem(occ, (0, 0), (0, 6))
+    exact, _ = _exact(di, p)
+    h_adm = di.lower_bound(p, p.start, p.goal)
+    h_obs = ObstacleAwareBound().bind(di, p)([p.start])[0]
+    assert h_adm < h_obs <= exact[di.key(p.start)]
+    # A* with it stays optimal and expands no more than with h_adm
+    a = learnheur.astar(di, p)
+    b = learnheur.astar(di, p, ObstacleAwareBound())
+    assert b.cost == a.cost and b.expanded <= a.expanded
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(1.0, 3.0))
+def test_weighted_heuristic_keeps_the_eps_bound_and_matches_the_weight(seed, eps):
+    di = DoubleIntegrator(size=9, density=0.25)
+    p = di.sample_problem(np.random.default_rng(seed))
+    opt = learnheur.astar(di, p).cost
+    for engine in ("python", "compiled"):
+        r = learnheur.astar(di, p, WeightedHeuristic(eps), engine=engine)
+        assert r.cost <= eps * opt + 1e-9
+    same = learnheur.astar(di, p, WeightedHeuristic(eps), engine="python")
+    other = learnheur.astar(di, p, None, weight=eps, engine="python")
+    assert (same.cost, same.expanded) == (other.cost, other.expanded)
+
+
+def test_weighted_heuristic_refuses_eps_below_one():
+    with pytest.raises(ValueError, match="eps"):
+        WeightedHeuristic(0.5)
+
+
+def test_base_fields_are_the_obstacle_aware_bound_and_check_domain_checks_them():
+    di = DoubleIntegrator(size=8, density=0.3)
+    p = di.sample_problem(np.random.default_rng(3))
+    ctx = {"occupancy": p.context["occupancy"][None]}
+    goal = di.states_to_array([p.goal])
+    base = di.base_fields(ctx, goal)[0]
+    exact, back = _exact(di, p)
+    states = [back.states[k] for k in exact]
+    slot, r, c = di.field_index(di.states_to_array(states))
+    want = ObstacleAwareBound().bind(di, p)(states)
+    assert np.allclose(base[slot, r, c], want)
+    assert np.all(np.isfinite(base))
