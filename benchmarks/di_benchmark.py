@@ -119,8 +119,11 @@ def main(argv=None):
                 "time_heuristic_s": float(sum(r.time_heuristic_s for r in res)),
             }
         )
-        print(f"{name:45s} {rows[-1]['expanded_total']:>10d} cost {rows[-1]['cost_mean']:.4f} "
-              f"time {rows[-1]['time_total_s']:.3f} s", flush=True)
+        print(
+            f"{name:45s} {rows[-1]['expanded_total']:>10d} cost {rows[-1]['cost_mean']:.4f} "
+            f"time {rows[-1]['time_total_s']:.3f} s",
+            flush=True,
+        )
     base = rows[0]
     for r in rows:
         r["expanded_ratio"] = r["expanded_total"] / base["expanded_total"]
@@ -137,7 +140,9 @@ def main(argv=None):
         "graph_build_s": graph_s,
         "states_per_problem": int(np.mean([len(di.array_graph(p).indptr) - 1 for p in problems])),
     }
-    (out / "results.json").write_text(json.dumps({**meta, "rows": rows, "per_problem": per_problem}, indent=1))
+    (out / "results.json").write_text(
+        json.dumps({**meta, "rows": rows, "per_problem": per_problem}, indent=1)
+    )
     lines = [
         f"# DoubleIntegrator-v0 {args.family} {args.size}x{args.size}, density {args.density:g}, "
         f"v_max {args.max_speed}: {args.problems} test problems (seed {args.seed}), eps {args.eps:g}",

@@ -12,6 +12,7 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
 from collections.abc import Sequence
 from typing import Any
 
@@ -47,7 +48,12 @@ def _param(text: str) -> tuple[str, Any]:
 
 def add_domain_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("domain")
-    g.add_argument("--domain", default="GridWorld-v0", help="registered domain id (default: GridWorld-v0)")
+    g.add_argument(
+        "--domain",
+        default=None,
+        help="registered domain id (default: GridWorld-v0; for a command given a checkpoint, the "
+        "checkpoint's domain with its parameters)",
+    )
     g.add_argument("--size", type=_size, help="map size, N or HxW")
     g.add_argument("--density", type=float, help="obstacle probability of sampled maps")
     g.add_argument("--connectivity", type=int, help="4 or 8")
@@ -76,10 +82,33 @@ def domain_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return over
 
 
-def make_domain(args: argparse.Namespace):
+def make_domain(args: argparse.Namespace, checkpoint: str | None = None):
+    """The domain the options name; without ``--domain``, ``checkpoint``'s domain (its parameters,
+    then the options' overrides), else GridWorld-v0."""
     import learnheur
 
-    return learnheur.make(args.domain, **domain_overrides(args))
+    if args.domain is None and checkpoint is not None:
+        meta = _checkpoint_domain(checkpoint)
+        if meta is not None:
+            return learnheur.make(meta["id"], **{**meta["params"], **domain_overrides(args)})
+    return learnheur.make(args.domain or "GridWorld-v0", **domain_overrides(args))
+
+
+def _checkpoint_domain(checkpoint: str) -> dict | None:
+    """The ``{"id", "params"}`` a checkpoint was trained on, or ``None`` when it cannot be read here
+    (the loader names the problem later)."""
+    try:
+        from learnheur.models.checkpoint import load_checkpoint
+    except ImportError:
+        return None
+    path = Path(checkpoint)
+    path = path / "model.pt" if path.is_dir() else path
+    if not path.is_file():
+        return None
+    try:
+        return load_checkpoint(path, map_location="cpu")["metadata"]["domain"]
+    except Exception:  # noqa: BLE001 - LearnedHeuristic reports a bad checkpoint with its own message
+        return None
 
 
 def _cmd_domains(args: argparse.Namespace) -> int:
@@ -161,16 +190,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--data-test", help="test dataset folder; default: hold out --test-fraction of the scenarios"
     )
     p.add_argument(
-        "--model",
-        default="paper-cnn",
-        help="paper-cnn (per state), or field-cnn / field-unet (map-shaped: one pass per map and goal)",
+        "--preset",
+        default="auto",
+        choices=["auto", "paper"],
+        help="defaults for every option left out: auto (what the measurements chose: a map-shaped "
+        "field-unet where the domain has a field encoder, calibrated at the end) or paper (the paper's CNN, "
+        "4096 steps of 1024)",
     )
-    p.add_argument("--steps", type=int, default=4096)
+    p.add_argument(
+        "--model",
+        default=None,
+        help="paper-cnn (per state), or field-cnn / field-unet (map-shaped: one pass per map and goal); "
+        "default: the preset's",
+    )
+    p.add_argument("--steps", type=int, default=None, help="default: 3600 map-shaped, 4096 per state")
     p.add_argument(
         "--batch-size",
         type=int,
         default=None,
-        help="samples per step (default 1024); field-cnn: problems (default 32)",
+        help="samples per step (default 1024); map-shaped models: problems (default 32)",
     )
     p.add_argument(
         "--param",
@@ -181,9 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument(
         "--lr-schedule",
-        default="constant",
+        default=None,
         choices=["constant", "cosine"],
-        help="constant (the paper's) or cosine to 0",
+        help="constant (the paper's) or cosine to 0; default: cosine map-shaped, constant per state",
     )
     p.add_argument(
         "--loss-a", type=float, default=-2.5, help="asymmetry of the loss (a < 0 punishes over-estimates)"
@@ -195,9 +233,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--exact-only", action="store_true", help="drop upper-bound (OPEN) labels")
     p.add_argument(
         "--augment",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="map-shaped models: turn each batch by one of the map's 8 rotations and reflections "
-        "(domains whose fields are symmetric, e.g. GridWorld-v0)",
+        "(default: on for domains whose fields are symmetric, e.g. GridWorld-v0)",
+    )
+    p.add_argument(
+        "--calibrate",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="after training, choose the inflation on validation scenarios and record it in the run "
+        "(default: on for map-shaped models)",
+    )
+    p.add_argument(
+        "--calibration-scenarios", type=int, default=100, help="validation problems for --calibrate"
+    )
+    p.add_argument(
+        "--calibration-seed", type=int, default=2000, help="their seed: one no dataset or test uses"
+    )
+    p.add_argument("--calibration-eps", type=float, default=2.0, help="the eps to calibrate at")
+    p.add_argument(
+        "--symmetrize",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="record that the run's field is averaged over the map's 8 symmetries at inference "
+        "(default: on for symmetric domains)",
     )
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
     p.add_argument(
@@ -233,8 +293,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--inflation",
-        default="1",
-        help="multiply every checkpoint's values by this factor >= 1 before the clip, or 'calibrated' "
+        default="auto",
+        help="auto (what each run recorded when training calibrated it, else 1), a factor >= 1 every "
+        "checkpoint's values are multiplied by before the clip (1: the raw model), or 'calibrated' "
         "(the factor 'learnheur calibrate' chose for each checkpoint)",
     )
     _add_symmetrize(p)
@@ -274,6 +335,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_calibrate)
 
+    p = sub.add_parser(
+        "plan",
+        help="plan queries on a map with a heuristic, side by side with h_adm; writes a PNG of both searches",
+    )
+    p.add_argument(
+        "map",
+        help="a MovingAI .map (queries from its .scen beside it), an MP-dataset .npz, an occupancy "
+        ".png (dark = blocked) or .npy (True = blocked), or generated:FAMILY:SIZE (e.g. generated:rooms:64)",
+    )
+    p.add_argument("--scen", help="a MovingAI .scen file of queries (default: MAP.scen when it exists)")
+    p.add_argument(
+        "--queries", type=int, default=None, help="use the first N queries (default: all, or 32 random)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of random queries and generated maps")
+    p.add_argument(
+        "--heuristic",
+        default="pretrained:gridworld-4",
+        help="h_adm, oracle, pretrained:NAME or a run folder (default: pretrained:gridworld-4)",
+    )
+    p.add_argument("--eps", type=float, default=2.0)
+    p.add_argument("--connectivity", type=int, default=4, help="4 or 8 (8: octile, no corner cutting)")
+    p.add_argument("--mpd-split", default="test", help="MP .npz: train, val or test (default test)")
+    p.add_argument("--png", help="where to draw both searches of the query with the most h_adm expansions")
+    p.add_argument("--json", dest="json_out", help="write every query's numbers to this file")
+    p.add_argument("--device", default="cpu")
+    p.set_defaults(func=_cmd_plan)
+
     p = sub.add_parser("reproduce", help="the paper's experiment end to end (needs torch and matplotlib)")
     add_domain_options(p)
     p.add_argument("--out", required=True)
@@ -301,9 +389,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_symmetrize(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--symmetrize",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="map-shaped models on symmetric domains: average the field over the map's 8 rotations and "
-        "reflections (about 8x the inference)",
+        "reflections (about 8x the inference); default: what the run recorded",
     )
 
 
@@ -320,13 +409,12 @@ def _ratio_list(text: str, option: str = "--eps") -> list[float]:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from learnheur.models.training import TrainConfig, train
-    from learnheur.models.zoo import MODEL_KINDS
 
-    batch = args.batch_size or (32 if MODEL_KINDS.get(args.model) == "field" else 1024)
     config = TrainConfig(
+        preset=args.preset,
         model=args.model,
         steps=args.steps,
-        batch_size=batch,
+        batch_size=args.batch_size,
         param=args.param,
         lr=args.lr,
         lr_schedule=args.lr_schedule,
@@ -336,8 +424,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
         eval_every=args.eval_every,
         checkpoint_every=args.checkpoint_every,
         exact_only=args.exact_only,
-        model_params=dict(args.model_param),
+        model_params=dict(args.model_param) if args.model_param else None,
         augment=args.augment,
+        calibrate=args.calibrate,
+        calibration_scenarios=args.calibration_scenarios,
+        calibration_seed=args.calibration_seed,
+        calibration_eps=args.calibration_eps,
+        symmetrize=args.symmetrize,
     )
     summary = train(
         args.data,
@@ -360,7 +453,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
                     "test_samples",
                     "final",
                     "constant_baseline",
+                    "calibration",
                 )
+                if k in summary
             },
             indent=2,
         )
@@ -376,7 +471,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from learnheur.heuristics.learned import LearnedHeuristic
     from learnheur.models.checkpoint import check_compatible
 
-    domain = make_domain(args)
+    domain = make_domain(args, args.checkpoint[0] if args.checkpoint else None)
     heuristics = {}
     inflation = _inflation(args.inflation)
     for ck in args.checkpoint:
@@ -419,12 +514,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _inflation(text: str) -> float | str:
-    if text == "calibrated":
+    if text in ("calibrated", "auto"):
         return text
     try:
         value = float(text)
     except ValueError:
-        raise CLIError(f"--inflation takes a number >= 1 or 'calibrated', got {text!r}") from None
+        raise CLIError(f"--inflation takes auto, a number >= 1 or 'calibrated', got {text!r}") from None
     if not (math.isfinite(value) and value >= 1):
         raise CLIError(f"--inflation must be a finite number >= 1, got {text!r}")
     return value
@@ -433,7 +528,7 @@ def _inflation(text: str) -> float | str:
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from learnheur.experiments.calibrate import DEFAULT_FACTORS, calibrate_inflation, save_calibration
 
-    domain = make_domain(args)  # calibrate_inflation checks the checkpoint against it before any search
+    domain = make_domain(args, args.checkpoint)  # calibrate_inflation checks the checkpoint against it
     factors = DEFAULT_FACTORS if args.factors is None else _ratio_list(args.factors, "--factors")
     res = calibrate_inflation(
         domain,
@@ -445,7 +540,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         seed=args.seed,
         confidence=args.confidence,
         min_optimal=args.min_optimal,
-        symmetrize=args.symmetrize,
+        symmetrize=bool(args.symmetrize),
         device=args.device,
         progress=not args.quiet,
     )
@@ -474,11 +569,129 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plan_problems(args: argparse.Namespace, grid) -> tuple[list, str]:
+    """The queries of ``learnheur plan``: ``(problems, map label)``."""
+    import numpy as np
+
+    from learnheur.data.generation import scenario_rng
+
+    spec = args.map
+    scen = args.scen
+    if spec.startswith("generated:"):
+        from learnheur import mapgen
+
+        try:
+            _, family, size = spec.split(":")
+            shape = (int(size), int(size))
+        except ValueError:
+            raise CLIError(f"a generated map is generated:FAMILY:SIZE, got {spec!r}") from None
+        occ = mapgen.generate(family, np.random.default_rng([args.seed, 0]), shape)
+    else:
+        path = Path(spec)
+        if not path.is_file():
+            raise CLIError(f"{spec}: no such map file")
+        suffix = path.suffix.lower()
+        if suffix == ".map":
+            from learnheur_gridworld import load_movingai_map
+
+            occ = load_movingai_map(path)
+            if scen is None and Path(f"{path}.scen").is_file():
+                scen = f"{path}.scen"
+        elif suffix == ".npz":
+            from learnheur_gridworld import load_mpd
+
+            maps, goals = load_mpd(path, args.mpd_split)
+            occ = maps[0]
+            del goals
+        elif suffix == ".npy":
+            occ = np.load(path, allow_pickle=False)
+        elif suffix == ".png":
+            import matplotlib.image as mpimg
+
+            img = np.asarray(mpimg.imread(path), dtype=np.float64)
+            occ = (img[..., :3].mean(axis=-1) if img.ndim == 3 else img) < 0.5
+        else:
+            raise CLIError(f"{spec}: unknown map format {suffix!r} (.map, .npz, .png, .npy or generated:...)")
+        occ = np.asarray(occ)
+        if occ.ndim != 2 or occ.dtype != bool and not np.all((occ == 0) | (occ == 1)):
+            raise CLIError(f"{spec}: not a 2-D occupancy map (got shape {occ.shape}, dtype {occ.dtype})")
+        occ = occ.astype(bool)
+    if scen is not None:
+        problems = grid.problems_from_scen(scen, None if spec.startswith("generated:") else spec)
+    else:
+        free = np.argwhere(~occ)
+        if len(free) < 2:
+            raise CLIError(f"{spec}: fewer than two free cells")
+        rng = scenario_rng(args.seed, 1)
+        problems, base = [], None
+        tries = 0
+        while len(problems) < (args.queries or 32) and tries < 100 * (args.queries or 32):
+            tries += 1
+            i, j = rng.choice(len(free), size=2, replace=False)
+            s, g = tuple(map(int, free[i])), tuple(map(int, free[j]))
+            p = grid.problem(occ, s, g) if base is None else base.with_endpoints(s, g)
+            base = base or p
+            if _reachable(occ, s, g):
+                problems.append(p)
+    if args.queries is not None:
+        problems = problems[: args.queries]
+    return problems, spec
+
+
+def _reachable(occ, s, g) -> bool:
+    from collections import deque
+
+    seen = {s}
+    q = deque([s])
+    h, w = occ.shape
+    while q:
+        r, c = q.popleft()
+        if (r, c) == g:
+            return True
+        for n in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= n[0] < h and 0 <= n[1] < w and not occ[n] and n not in seen:
+                seen.add(n)
+                q.append(n)
+    return False
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    import learnheur
+    from learnheur._io import write_json_atomic
+    from learnheur.experiments.plan import draw_searches, plan_queries, resolve_heuristic
+
+    if not (math.isfinite(args.eps) and args.eps >= 1):
+        raise CLIError(f"--eps must be a finite number >= 1, got {args.eps}")
+    if args.queries is not None and args.queries < 1:
+        raise CLIError(f"--queries must be >= 1, got {args.queries}")
+    grid = learnheur.make("GridWorld-v0", connectivity=args.connectivity)
+    heuristic = resolve_heuristic(args.heuristic, device=args.device)
+    problems, label = _plan_problems(args, grid)
+    if not problems:
+        raise CLIError(f"{args.map}: no queries")
+    report, base, chosen = plan_queries(
+        grid, problems, heuristic, eps=args.eps, name=args.heuristic, map_name=label
+    )
+    print(report.table())
+    if args.json_out:
+        write_json_atomic(args.json_out, report)
+    if args.png:
+        i = max(range(len(problems)), key=lambda k: base[k].expanded)
+        draw_searches(
+            problems[i],
+            [("h_adm", base[i]), (f"{args.heuristic}, eps {args.eps:g}", chosen[i])],
+            args.png,
+            title=f"{label}: query {i}",
+        )
+        print(f"figure: {args.png}")
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from learnheur.experiments.reproduce import QUICK, ReproduceConfig, reproduce
 
     over: dict[str, Any] = dict(QUICK) if args.quick else {}
-    over["domain"] = args.domain
+    over["domain"] = args.domain or "GridWorld-v0"
     over["domain_params"] = domain_overrides(args)
     make_domain(args)  # a bad domain option fails here, before any work
     for name in (

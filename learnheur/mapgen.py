@@ -152,7 +152,9 @@ FAMILIES: dict[str, Callable[..., np.ndarray]] = {
 }
 
 
-def generate(family: str, rng: np.random.Generator, shape: tuple[int, int], density: float = 0.2) -> np.ndarray:
+def generate(
+    family: str, rng: np.random.Generator, shape: tuple[int, int], density: float = 0.2
+) -> np.ndarray:
     """A map of ``family`` (a key of :data:`FAMILIES` or ``"mixed"``); ``density`` as each generator
     reads it. Raises :class:`ValueError` naming the families for an unknown one."""
     if family == "mixed":
@@ -160,5 +162,7 @@ def generate(family: str, rng: np.random.Generator, shape: tuple[int, int], dens
     try:
         gen = FAMILIES[family]
     except KeyError:
-        raise ValueError(f"unknown map family {family!r}; choose one of {', '.join([*FAMILIES, 'mixed'])}") from None
+        raise ValueError(
+            f"unknown map family {family!r}; choose one of {', '.join([*FAMILIES, 'mixed'])}"
+        ) from None
     return np.asarray(gen(rng, tuple(shape), density), dtype=bool)

@@ -308,7 +308,10 @@ def _check_base(domain: Domain, ctx, goal, lb: np.ndarray, n: int, tol: float, f
         fail("field base", f"problem {n}: base_fields failed: {type(exc).__name__}: {exc}")
         return
     if base.shape != lb.shape or np.isnan(base).any():
-        fail("field base", f"problem {n}: base_fields gives shape {base.shape} or NaN, lower_bound_fields {lb.shape}")
+        fail(
+            "field base",
+            f"problem {n}: base_fields gives shape {base.shape} or NaN, lower_bound_fields {lb.shape}",
+        )
         return
     if not exact:
         return

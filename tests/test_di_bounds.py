@@ -75,7 +75,7 @@ def test_stopping_table_is_the_exact_1d_minimum_time():
     while q:  # backwards from (0, 0): predecessors (d, s) of (d2, s2) have d2 = max(0, d - s2)
         d2, s2 = q.popleft()
         for s in range(max(0, s2 - am), min(vm, s2 + am) + 1):
-            for d in ([d2 + s2] if d2 > 0 else range(0, s2 + 1)):
+            for d in [d2 + s2] if d2 > 0 else range(0, s2 + 1):
                 if d <= reach and (d, s) not in best:
                     best[(d, s)] = best[(d2, s2)] + 1
                     q.append((d, s))

@@ -17,7 +17,11 @@ from learnheur.models import CheckpointError, TrainConfig, train  # noqa: E402
 from learnheur.models.field import FieldCNN, FieldUNet  # noqa: E402
 from learnheur.models.training import _FieldTask  # noqa: E402
 
-TINY = dict(model="field-cnn", steps=6, batch_size=4, eval_every=3, checkpoint_every=2)
+TINY = dict(
+    model="field-cnn", steps=6, batch_size=4, eval_every=3, checkpoint_every=2, lr_schedule="constant"
+)
+# the options the "auto" preset would otherwise choose (tested in test_training_defaults.py)
+TINY.update(augment=False, calibrate=False, symmetrize=False, model_params={})
 
 
 @pytest.fixture(scope="module")

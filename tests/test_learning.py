@@ -37,7 +37,7 @@ def dataset(tmp_path_factory):
     return out
 
 
-TINY = dict(steps=6, batch_size=32, eval_every=3, eval_samples=64, checkpoint_every=2)
+TINY = dict(model="paper-cnn", steps=6, batch_size=32, eval_every=3, eval_samples=64, checkpoint_every=2)
 
 
 @pytest.fixture(scope="module")
@@ -254,3 +254,22 @@ def test_oracle_is_exact(grid):
 def test_symmetrize_is_refused_for_a_per_state_model(run):
     with pytest.raises(ValueError, match="map-shaped"):
         LearnedHeuristic(run, symmetrize=True)
+
+
+def test_astar_refuses_an_unbounded_learned_heuristic_and_bounds_it_with_eps(run):
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(11))
+    h = LearnedHeuristic(run)
+    with pytest.raises(ValueError, match=r"carries no guarantee: pass eps"):
+        learnheur.astar(grid, p, h)
+    opt = learnheur.astar(grid, p)
+    via_eps = learnheur.astar(grid, p, h, eps=2.0)
+    via_method = learnheur.astar(grid, p, h.bounded(2.0))
+    via_class = learnheur.astar(grid, p, BoundedHeuristic(h, 2.0))
+    assert (via_eps.path, via_eps.expanded) == (via_method.path, via_method.expanded)
+    assert (via_eps.path, via_eps.expanded) == (via_class.path, via_class.expanded)
+    assert via_eps.cost <= 2.0 * opt.cost
+    raw = learnheur.astar(grid, p, h, eps=math.inf)  # on purpose: the raw values, no bound
+    assert raw.found
+    with pytest.raises(ValueError, match="eps must be"):
+        learnheur.astar(grid, p, h, eps=0.5)

@@ -125,6 +125,9 @@ def reproduce(
         sizes[name] = {"samples": m["samples"], "exact_samples": m["exact_samples"]}
 
     tcfg = TrainConfig(
+        preset="paper",  # the paper's training, for the map-shaped row too (constant rate, no extras)
+        lr_schedule="constant",
+        model_params={},
         model=cfg.model,
         steps=cfg.steps,
         batch_size=cfg.batch_size,

@@ -76,6 +76,12 @@ class Heuristic(ABC):
     admissible: bool = False
     consistent: bool = False
     name: str = "heuristic"
+    #: :func:`learnheur.astar` refuses this heuristic unless given ``eps`` (it guarantees nothing alone).
+    needs_bound: bool = False
+
+    def bounded(self, eps: float, lower: Heuristic | None = None) -> BoundedHeuristic:
+        """This heuristic clipped to ``[h_lower, eps * h_lower]``: eps-admissible whatever it says."""
+        return BoundedHeuristic(self, eps, lower)
 
     @abstractmethod
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:

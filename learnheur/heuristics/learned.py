@@ -21,7 +21,9 @@ __all__ = ["LearnedHeuristic", "OracleHeuristic"]
 
 
 class LearnedHeuristic(Heuristic):
-    """The cost-to-go a trained model predicts (no guarantee: wrap it in ``BoundedHeuristic``).
+    """The cost-to-go a trained model predicts: no guarantee alone, so :func:`learnheur.astar` takes it
+    only with ``eps`` (``astar(domain, problem, h, eps=2)``, or ``h.bounded(2)``), which clips it to
+    ``[h_adm, eps * h_adm]`` and keeps every path within ``eps`` times the optimum.
 
     A per-state model (``paper-cnn``) is evaluated on batches of states; a map-shaped model
     (``field-cnn``) once per context and goal, its field then read by lookup (``precompute`` does not
@@ -42,7 +44,9 @@ class LearnedHeuristic(Heuristic):
     device
         ``"cpu"``, ``"cuda"`` or ``"auto"``.
     inflation
-        A factor ``>= 1`` the model's values are multiplied by, or ``"calibrated"``: the factor
+        ``"auto"`` (the default): what the run recorded when training calibrated it (``heuristic.json``
+        in the run folder), else 1. A factor ``>= 1`` the model's values are multiplied by (``1``
+        opts out of a recorded calibration), or ``"calibrated"``: the factor
         ``learnheur calibrate`` chose for this checkpoint on held-out scenarios (read from
         :func:`~learnheur.experiments.calibrate.calibration_path`; refused if the checkpoint changed
         since). A model trained with the asymmetric loss errs low on purpose; inflating it trades path
@@ -53,7 +57,7 @@ class LearnedHeuristic(Heuristic):
         ``Problem.with_endpoints``, e.g. every query of a ``.scen`` file); older goals are dropped
         and recomputed if queried again. Each costs a few map-sized arrays (about 6 MB on 512x512).
     symmetrize
-        Map-shaped models on a domain with ``specs.field_symmetry == "d4"`` (a 4- or 8-connected
+        ``None`` (the default): what the run recorded. Map-shaped models on a domain with ``specs.field_symmetry == "d4"`` (a 4- or 8-connected
         grid): the field is the mean of the model's fields for the 8 rotations and reflections of the
         map, each turned back (test-time augmentation: 8 maps in one batch, so about 8x the compute of
         one forward pass, still once per goal). Refused for per-state models and other domains.
@@ -62,6 +66,8 @@ class LearnedHeuristic(Heuristic):
     raises :class:`~learnheur.models.CheckpointError` saying what differs. A NaN or infinite output
     raises :class:`NonFiniteHeuristicError` naming the state.
     """
+
+    needs_bound = True
 
     def __init__(
         self,
@@ -72,8 +78,8 @@ class LearnedHeuristic(Heuristic):
         batch_size: int = 2048,
         device: str = "cpu",
         name: str | None = None,
-        inflation: float | str = 1.0,
-        symmetrize: bool = False,
+        inflation: float | str = "auto",
+        symmetrize: bool | None = None,
         cached_goals: int = CACHED_GOALS,
     ):
         from learnheur.models.training import load_model
@@ -91,11 +97,18 @@ class LearnedHeuristic(Heuristic):
         self.field_limit = int(field_limit)
         self.batch_size = int(batch_size)
         self.name = name or os.path.basename(os.path.normpath(self.checkpoint))
+        recorded = _run_record(self.checkpoint)
+        if symmetrize is None:
+            symmetrize = bool(recorded.get("symmetrize", False))
+        #: Whether the inflation is the one training recorded (applied, with a warning, elsewhere too).
+        self.inflation_from_run = inflation == "auto" and "inflation" in recorded
+        if inflation == "auto":
+            inflation = recorded.get("inflation", 1.0)
         self._checked: set[Any] = set()
         self._token = object()  # this heuristic's key in a problem's cache
         self.forward_passes = 0  # batches run, for tests and reports
         if inflation == "calibrated":
-            from learnheur.experiments.calibrate import load_calibration
+            from learnheur.heuristics.calibration import load_calibration
 
             self.calibration: dict[str, Any] | None = load_calibration(self.checkpoint, symmetrize=symmetrize)
             inflation = self.calibration["factor"]
@@ -208,8 +221,17 @@ class LearnedHeuristic(Heuristic):
             check_compatible(self.metadata, domain, where=self.checkpoint)
             made_for = (self.calibration or {}).get("domain")
             here = {"id": domain.id, "params": json.loads(json.dumps(domain.params()))}
-            if made_for is not None and made_for != here:
-                from learnheur.experiments.calibrate import CalibrationError, calibration_path
+            if made_for is not None and made_for != here and self.inflation_from_run:
+                import warnings
+
+                warnings.warn(
+                    f"{self.name}: the run was calibrated on {made_for['id']} {made_for['params']}; its "
+                    f"factor {self.inflation:g} is applied to {here['id']} {here['params']} untested "
+                    "(pass inflation=1 for the raw model, or calibrate on this domain)",
+                    stacklevel=3,
+                )
+            elif made_for is not None and made_for != here:
+                from learnheur.heuristics.calibration import CalibrationError, calibration_path
 
                 raise CalibrationError(
                     f"{calibration_path(self.checkpoint, symmetrize=self.symmetrize)} was calibrated on {made_for['id']} "
@@ -299,3 +321,24 @@ class OracleHeuristic(Heuristic):
         if back.arrays is None:
             return None
         return ArrayHeuristic(TABLE, table=back.arrays["g"])
+
+
+def _run_record(checkpoint: str) -> dict[str, Any]:
+    """The run's ``heuristic.json`` (how training calibrated it), or ``{}`` for a bare checkpoint."""
+    from learnheur.models.training import HEURISTIC_FILE
+
+    path = os.path.join(checkpoint, HEURISTIC_FILE)
+    if not os.path.isfile(path):
+        return {}
+    try:
+        with open(path) as fh:
+            record = json.load(fh)
+        if not isinstance(record, dict) or not isinstance(record.get("symmetrize", False), bool):
+            raise ValueError("not a record")
+    except (OSError, ValueError) as exc:
+        from learnheur.models.checkpoint import CheckpointError
+
+        raise CheckpointError(
+            f"{path} is not a valid learnheur run record ({exc}): delete it or retrain"
+        ) from None
+    return record

@@ -81,11 +81,12 @@ class FieldCNN(nn.Module):
         param: str = "factor",
         scale: float = 1.0,
         norm: str = "none",
+        see_base: bool = False,
     ):
         super().__init__()
-        _setup(self, in_channels, values_per_cell, param, scale)
+        _setup(self, in_channels, values_per_cell, param, scale, see_base)
         self.norm = _check_norm(norm)
-        self.stem = nn.Conv2d(self.in_channels, width, 3, padding=1)
+        self.stem = nn.Conv2d(_stem_channels(self), width, 3, padding=1)
         self.blocks = nn.Sequential(*(_Block(width, d, norm) for d in dilations))
         self.head = nn.Conv2d(width, self.values_per_cell, 1)
         _init_head(self.head, param)
@@ -93,18 +94,35 @@ class FieldCNN(nn.Module):
     def forward(self, x: torch.Tensor, h_adm: torch.Tensor) -> torch.Tensor:
         if x.ndim != 4 or x.shape[1] != self.in_channels:
             raise ValueError(f"field-cnn takes (n, {self.in_channels}, H, W) inputs, got {tuple(x.shape)}")
-        z = self.head(self.blocks(nn.functional.silu(self.stem(x))))
+        z = self.head(self.blocks(nn.functional.silu(self.stem(_with_base(self, x, h_adm)))))
         return _output(self, z, h_adm)
 
 
-def _setup(model: nn.Module, in_channels: int, values_per_cell: int, param: str, scale: float) -> None:
+def _setup(
+    model: nn.Module, in_channels: int, values_per_cell: int, param: str, scale: float, see_base: bool = False
+) -> None:
     """The attributes every field model shares (checked parametrisation, the ``scale`` buffer)."""
     if param not in PARAMS:
         raise ValueError(f"param must be one of {', '.join(PARAMS)}, got {param!r}")
     model.in_channels = int(in_channels)
     model.values_per_cell = int(values_per_cell)
     model.param = param
+    model.see_base = bool(see_base)
     model.register_buffer("scale", torch.tensor(float(scale)))
+
+
+def _stem_channels(model: nn.Module) -> int:
+    """Input channels of the first convolution: the encoder's, plus one per field slot with ``see_base``."""
+    return model.in_channels + (model.values_per_cell if model.see_base else 0)
+
+
+def _with_base(model: nn.Module, x: torch.Tensor, base: torch.Tensor) -> torch.Tensor:
+    """``x``, and with ``see_base`` the bound the output builds on, ``log(1 + base)`` per slot (0 where
+    no state exists), so the network sees the value it corrects."""
+    if not model.see_base:
+        return x
+    finite = torch.where(torch.isfinite(base), base, torch.zeros_like(base))
+    return torch.cat([x, torch.log1p(finite.clamp_min(0)).to(x.dtype)], dim=1)
 
 
 def _output(model: nn.Module, z: torch.Tensor, h_adm: torch.Tensor) -> torch.Tensor:
@@ -141,6 +159,10 @@ class FieldUNet(nn.Module):
     after 3600 steps on D_PHS 40,000; see the README). In inference mode it is a fixed per-channel
     affine map, so the field of a map depends neither on its batch nor on the map's size.
     Checkpoints made before the option existed load with ``norm="none"``.
+
+    ``see_base=True`` adds ``log(1 + base)`` of every field slot to the input (the bound the output
+    multiplies, :meth:`~learnheur.domain.Domain.base_fields`): a kinodynamic lattice's slots differ
+    by velocity, and the encoder's image alone does not show the network how.
     """
 
     field_model = True
@@ -157,14 +179,15 @@ class FieldUNet(nn.Module):
         scale: float = 1.0,
         obstacle_channel: int = 0,
         norm: str = "batch",
+        see_base: bool = False,
     ):
         super().__init__()
-        _setup(self, in_channels, values_per_cell, param, scale)
+        _setup(self, in_channels, values_per_cell, param, scale, see_base)
         self.norm = _check_norm(norm)
         self.depth = int(depth)
         self.obstacle_channel = int(obstacle_channel)
         widths = [width * min(2**i, 4) for i in range(self.depth + 1)]
-        self.stem = nn.Conv2d(self.in_channels, widths[0], 3, padding=1)
+        self.stem = nn.Conv2d(_stem_channels(self), widths[0], 3, padding=1)
         self.enc = nn.ModuleList(
             nn.Sequential(*(_Block(widths[i], 1 if i < self.depth else 1 + j, norm) for j in range(blocks)))
             for i in range(self.depth + 1)
@@ -185,6 +208,7 @@ class FieldUNet(nn.Module):
         h, w = x.shape[-2:]
         m = 2**self.depth
         ph, pw = (-h) % m, (-w) % m
+        x = _with_base(self, x, h_adm)
         if ph or pw:
             pad = torch.zeros(x.shape[0], x.shape[1], h + ph, w + pw, dtype=x.dtype, device=x.device)
             pad[:, self.obstacle_channel] = 1.0

@@ -38,13 +38,34 @@ from learnheur.registry import make
 __all__ = ["TrainConfig", "best_constant", "load_model", "resolve_device", "train"]
 
 
+#: The configurations a :class:`TrainConfig` field left at ``None`` takes, by preset and model kind.
+#: ``"auto"`` is what the measurements chose (docs/studies/map-shaped-models.md,
+#: docs/studies/double-integrator.md): a map-shaped U-Net whenever the domain has a field encoder,
+#: augmented and symmetrised where the domain declares the map's symmetries, calibrated at the end.
+#: ``"paper"`` is Ajanovic et al.'s: the per-state CNN, 4096 steps of 1024 at a constant rate.
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "paper": {
+        "state": {"model": "paper-cnn", "steps": 4096, "batch_size": 1024, "lr_schedule": "constant"},
+    },
+    "auto": {
+        "state": {"model": "paper-cnn", "steps": 4096, "batch_size": 1024, "lr_schedule": "constant"},
+        "field": {"model": "field-unet", "steps": 3600, "batch_size": 32, "lr_schedule": "cosine"},
+    },
+}
+
+
 @dataclasses.dataclass
 class TrainConfig:
-    """Training configuration; the defaults are the paper's (Adam, 4096 steps of 1024, lr 1e-3, a = -2.5)."""
+    """Training configuration. Fields left at ``None`` take the ``preset``'s choice for the domain
+    (:meth:`resolved`, :data:`PRESETS`); ``preset="paper"`` gives the paper's (Adam, 4096 steps of
+    1024, lr 1e-3, a = -2.5, the per-state CNN)."""
 
-    model: str = "paper-cnn"
-    steps: int = 4096
-    batch_size: int = 1024
+    #: ``None``: ``field-unet`` for a domain with a field encoder (``"auto"``), else ``paper-cnn``.
+    model: str | None = None
+    #: ``None``: 3600 for map-shaped models, 4096 (the paper's) for per-state ones.
+    steps: int | None = None
+    #: Samples per step (per-state models) or problems per step (map-shaped); ``None``: 1024 or 32.
+    batch_size: int | None = None
     lr: float = 1e-3
     loss_a: float = -2.5
     seed: int = 0
@@ -60,23 +81,77 @@ class TrainConfig:
     #: (:mod:`learnheur.models.field`). For them ``batch_size`` counts problems (images), not samples.
     param: str = "factor"
     #: Learning-rate schedule: ``constant`` (the paper's) or ``cosine`` (from ``lr`` down to 0 at the
-    #: last step; a function of the step alone, so a resumed run follows it exactly).
-    lr_schedule: str = "constant"
+    #: last step; a function of the step alone, so a resumed run follows it exactly). ``None``:
+    #: cosine for map-shaped models, constant for per-state ones.
+    lr_schedule: str | None = None
     #: Keyword arguments of the model's constructor (``{"width": 32}`` for a wider ``field-unet``),
-    #: recorded in the checkpoint so that it loads with the same architecture.
-    model_params: dict = dataclasses.field(default_factory=dict)
+    #: recorded in the checkpoint so that it loads with the same architecture. ``None``: the
+    #: constructor's defaults.
+    model_params: dict | None = None
     #: Map-shaped models on a domain whose ``specs.field_symmetry`` is ``"d4"``: each batch is turned
     #: by one of the 8 rotations and reflections of the map (inputs, ``h_adm``, labels and their mask
-    #: alike), drawn from the step's generator. Off by default (the paper trains without it).
-    augment: bool = False
+    #: alike), drawn from the step's generator. ``None``: on wherever the domain declares it (``"auto"``).
+    augment: bool | None = None
+    #: ``"auto"`` (what the measurements chose) or ``"paper"`` (the paper's configuration).
+    preset: str = "auto"
+    #: After training, choose the inflation factor on validation scenarios
+    #: (``calibration_scenarios`` problems from ``calibration_seed``, a seed no dataset or test uses)
+    #: and record it in the run, so that ``LearnedHeuristic(run)`` applies it. ``None``: on for
+    #: map-shaped models under ``"auto"``.
+    calibrate: bool | None = None
+    calibration_scenarios: int = 100
+    calibration_seed: int = 2000
+    calibration_eps: float = 2.0
+    #: Average the field over the map's 8 symmetries at inference (recorded in the run); ``None``: on
+    #: where the domain declares ``field_symmetry == "d4"`` under ``"auto"``.
+    symmetrize: bool | None = None
+
+    def resolved(self, domain: Domain) -> TrainConfig:
+        """This configuration with every ``None`` replaced by the preset's choice for ``domain``."""
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
+        model = self.model
+        if model is None:
+            model = "paper-cnn"
+            if self.preset == "auto" and _has_field_encoder(domain):
+                model = "field-unet"
+        kind = MODEL_KINDS.get(model, "state")
+        table = PRESETS[self.preset].get(kind) or PRESETS["auto"][kind]
+        d4 = domain.specs.field_symmetry == "d4" and kind == "field"
+        auto = self.preset == "auto"
+        params = {} if self.model_params is None else self.model_params
+        pick = lambda value, default: default if value is None else value  # noqa: E731
+        return dataclasses.replace(
+            self,
+            model=model,
+            steps=pick(self.steps, table["steps"]),
+            batch_size=pick(self.batch_size, table["batch_size"]),
+            lr_schedule=pick(self.lr_schedule, table["lr_schedule"]),
+            model_params=dict(params),
+            augment=pick(self.augment, auto and d4),
+            calibrate=pick(self.calibrate, auto and kind == "field"),
+            symmetrize=pick(self.symmetrize, auto and d4),
+        )
 
     def validate(self) -> None:
-        for name in ("steps", "batch_size", "eval_every", "eval_samples", "checkpoint_every"):
-            if getattr(self, name) < 1:
+        """Check every option that is set (``None`` ones are the preset's, checked once resolved)."""
+        for name in (
+            "steps",
+            "batch_size",
+            "eval_every",
+            "eval_samples",
+            "checkpoint_every",
+            "calibration_scenarios",
+        ):
+            if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
-        if self.lr_schedule not in ("constant", "cosine"):
+        if not (math.isfinite(self.calibration_eps) and self.calibration_eps >= 1):
+            raise ValueError(f"calibration_eps must be a finite number >= 1, got {self.calibration_eps}")
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
+        if self.lr_schedule not in (None, "constant", "cosine"):
             raise ValueError(f"lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
         if not 0 <= self.test_fraction < 1:
             raise ValueError(f"test_fraction must be in [0, 1), got {self.test_fraction}")
@@ -84,16 +159,26 @@ class TrainConfig:
 
         if self.param not in PARAMS:
             raise ValueError(f"param must be one of {', '.join(PARAMS)}, got {self.param!r}")
-        if not isinstance(self.model_params, dict):
+        if self.model_params is not None and not isinstance(self.model_params, dict):
             raise ValueError(
                 f"model_params must be a dict of constructor arguments, got {self.model_params!r}"
             )
-        reserved = {"param", "scale", "in_channels", "values_per_cell"} & set(self.model_params)
+        reserved = {"param", "scale", "in_channels", "values_per_cell"} & set(self.model_params or {})
         if reserved:
             raise ValueError(
                 f"model_params may not set {', '.join(sorted(reserved))}: the training run sets them "
                 "(use TrainConfig.param for the parametrisation)"
             )
+        if self.symmetrize and self.model is not None and MODEL_KINDS.get(self.model) != "field":
+            raise ValueError(f"symmetrize applies to map-shaped models; {self.model} is a per-state model")
+
+
+def _has_field_encoder(domain: Domain) -> bool:
+    try:
+        domain.field_encoder_info()
+    except NotImplementedError:
+        return False
+    return True
 
 
 def resolve_device(device: str) -> torch.device:
@@ -185,9 +270,7 @@ class _FieldTask:
         ctx = {k: np.asarray(v) for k, v in data.context.items()}
         goal = np.asarray(data.goal)
         self.x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
-        self.base = torch.from_numpy(
-            np.ascontiguousarray(domain.base_fields(ctx, goal), dtype=np.float32)
-        )
+        self.base = torch.from_numpy(np.ascontiguousarray(domain.base_fields(ctx, goal), dtype=np.float32))
         y = np.zeros(self.base.shape, dtype=np.float32)
         mask = np.zeros(self.base.shape, dtype=bool)
         rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))
@@ -237,9 +320,7 @@ class _FieldTask:
         preds, ys = [], []
         for i in range(0, self.problems, 64):
             sl = slice(i, i + 64)
-            pred = (
-                model(self.x[sl].to(dev, memory_format=memory_format), self.base[sl].to(dev)).float().cpu()
-            )
+            pred = model(self.x[sl].to(dev, memory_format=memory_format), self.base[sl].to(dev)).float().cpu()
             m = self.mask[sl]
             preds.append(pred[m])
             ys.append(self.target[sl][m])
@@ -308,6 +389,8 @@ def train(
             raise ValueError(f"{data_test} holds data of another domain than {data}")
     else:
         train_data, test_data = _split(full, config.test_fraction, config.seed)
+    config = config.resolved(domain)
+    config.validate()
     if config.model not in MODEL_KINDS:
         raise ValueError(f"unknown model {config.model!r}; choose one of {', '.join(MODEL_KINDS)}")
     kind = MODEL_KINDS[config.model]
@@ -373,7 +456,7 @@ def train(
     if ckpt is not None:
         old = ckpt["metadata"]
         # Options added after a run began take their defaults: such a run resumes unchanged.
-        old_training = {**dataclasses.asdict(TrainConfig()), **old["training"]}
+        old_training = {**dataclasses.asdict(_OLD_DEFAULTS), **old["training"]}
         if (
             old_training != metadata["training"]
             or _where_free(old["dataset"]) != _where_free(metadata["dataset"])
@@ -495,8 +578,48 @@ def train(
         "config": dataclasses.asdict(config),
         "dataset": metadata["dataset"],
     }
+    if config.calibrate:
+        summary["calibration"] = _calibrate_run(domain, out, config, device=device, progress=progress)
     write_json_atomic(out / "summary.json", summary)
     return summary
+
+
+#: What a run recorded before an option existed reads as (so such a run resumes unchanged).
+_OLD_DEFAULTS = TrainConfig(
+    model="paper-cnn",
+    steps=4096,
+    batch_size=1024,
+    lr_schedule="constant",
+    model_params={},
+    augment=False,
+    calibrate=False,
+    symmetrize=False,
+)
+
+#: The run's record of how ``LearnedHeuristic(run)`` should use it (inflation and symmetrisation).
+HEURISTIC_FILE = "heuristic.json"
+
+
+def _calibrate_run(domain: Domain, out: Path, config: TrainConfig, *, device: str, progress: bool) -> dict:
+    """Choose the run's inflation on validation scenarios, save it, and record how to use the run."""
+    from learnheur.experiments.calibrate import calibrate_inflation, save_calibration
+
+    record = calibrate_inflation(
+        domain,
+        out,
+        eps=config.calibration_eps,
+        scenarios=config.calibration_scenarios,
+        seed=config.calibration_seed,
+        symmetrize=bool(config.symmetrize),
+        device=device,
+        progress=progress,
+    )
+    save_calibration(out, record)
+    write_json_atomic(
+        out / HEURISTIC_FILE,
+        {"inflation": "calibrated", "symmetrize": bool(config.symmetrize), "factor": record["factor"]},
+    )
+    return {k: record[k] for k in ("factor", "met", "eps", "target_cost", "scenarios", "seed")}
 
 
 def saved_model_params(metadata: dict[str, Any]) -> dict[str, Any]:

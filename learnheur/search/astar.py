@@ -373,6 +373,7 @@ def astar(
     max_expansions: int | None = None,
     reopen: bool = True,
     engine: str = "auto",
+    eps: float | None = None,
 ) -> SearchResult:
     """A* search from ``problem.start`` to ``problem.goal``.
 
@@ -394,6 +395,12 @@ def astar(
         Re-open closed nodes when a cheaper path to them appears (needed for inconsistent heuristics).
     engine
         ``"auto"``, ``"python"`` or ``"compiled"`` (see :func:`best_first`); results are identical.
+    eps
+        Clip ``heuristic`` to ``[h_adm, eps * h_adm]`` (:class:`~learnheur.heuristics.BoundedHeuristic`):
+        the path then costs at most ``eps`` times the optimum, whatever the heuristic says. A heuristic
+        that carries no guarantee of its own (a :class:`~learnheur.heuristics.LearnedHeuristic`) is
+        refused without it; wrap it in ``BoundedHeuristic`` yourself for another lower bound, or
+        pass ``eps=math.inf`` to search with its raw values on purpose (no bound).
 
     Guarantees
     ----------
@@ -418,6 +425,7 @@ def astar(
     >>> result.cost, result.path[:3]
     (6.0, [(0, 0), (0, 1), (0, 2)])
     """
+    heuristic = _bounded(heuristic, eps)
     return best_first(
         domain,
         problem,
@@ -429,3 +437,20 @@ def astar(
         reopen=reopen,
         engine=engine,
     )
+
+
+def _bounded(heuristic: Any, eps: float | None) -> Any:
+    """``heuristic`` clipped at ``eps``; a heuristic that needs a bound is refused without one."""
+    from learnheur.heuristics.base import BoundedHeuristic, as_heuristic
+
+    if eps is None:
+        if getattr(heuristic, "needs_bound", False):
+            raise ValueError(
+                f"heuristic {getattr(heuristic, 'name', heuristic)!r} carries no guarantee: pass eps "
+                "(astar(..., eps=2) keeps the path within 2x optimal), use heuristic.bounded(eps), or "
+                "pass eps=math.inf to search with its raw values and no bound"
+            )
+        return heuristic
+    if eps == math.inf:
+        return heuristic
+    return BoundedHeuristic(as_heuristic(heuristic), eps)

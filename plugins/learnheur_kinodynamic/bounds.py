@@ -189,7 +189,9 @@ class ObstacleAwareBound(Heuristic):
         coords = graph.coords.astype(np.int64)
         slot, r, c = domain.field_index(coords)
         lower = domain.bounds_array(coords, problem.goal, direction="forward")
-        return ArrayHeuristic(TABLE, table=np.maximum(lower, domain.obstacle_bound_field(problem)[slot, r, c]))
+        return ArrayHeuristic(
+            TABLE, table=np.maximum(lower, domain.obstacle_bound_field(problem)[slot, r, c])
+        )
 
     def __repr__(self) -> str:
         return "ObstacleAwareBound()"

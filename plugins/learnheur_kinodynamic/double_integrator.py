@@ -168,7 +168,9 @@ class DoubleIntegrator(Domain):
 
         self.size = _parse_size(size)
         if family not in (*FAMILIES, "mixed"):
-            raise ValueError(f"unknown map family {family!r}; choose one of {', '.join([*FAMILIES, 'mixed'])}")
+            raise ValueError(
+                f"unknown map family {family!r}; choose one of {', '.join([*FAMILIES, 'mixed'])}"
+            )
         self.family = str(family)
         if not (isinstance(density, (int, float)) and 0.0 <= density < 1.0):
             raise ValueError(f"density must be in [0, 1), got {density!r}")
@@ -270,16 +272,21 @@ class DoubleIntegrator(Domain):
     def _motion_ok_array(self, problem: Problem) -> np.ndarray:
         arr = problem.cache.get("double_integrator.ok_array")
         if arr is None:
-            occ = problem.context["occupancy"]
-            h, w = occ.shape
-            pad = self.max_speed
-            free = np.zeros((h + 2 * pad, w + 2 * pad), dtype=bool)
-            free[pad:-pad, pad:-pad] = ~occ
-            arr = np.ones((h, w, len(self._velocities)), dtype=bool)
-            for k, v in enumerate(self._velocities):
-                for dr, dc in self._offsets[v]:
-                    arr[:, :, k] &= free[pad + dr : pad + dr + h, pad + dc : pad + dc + w]
+            arr = self._motion_ok_map(problem.context["occupancy"])
             problem.cache["double_integrator.ok_array"] = arr
+        return arr
+
+    def _motion_ok_map(self, occ: np.ndarray) -> np.ndarray:
+        """``(H, W, V)``: the step at velocity ``velocities[k]`` from the cell sweeps free cells only."""
+        occ = np.asarray(occ, dtype=bool)
+        h, w = occ.shape
+        pad = self.max_speed
+        free = np.zeros((h + 2 * pad, w + 2 * pad), dtype=bool)
+        free[pad:-pad, pad:-pad] = ~occ
+        arr = np.ones((h, w, len(self._velocities)), dtype=bool)
+        for k, v in enumerate(self._velocities):
+            for dr, dc in self._offsets[v]:
+                arr[:, :, k] &= free[pad + dr : pad + dr + h, pad + dc : pad + dc + w]
         return arr
 
     def successors(self, problem: Problem, state: State) -> Iterable[Transition]:
@@ -476,7 +483,9 @@ class DoubleIntegrator(Domain):
         field = slot.get("field")
         if field is None:
             ctx = {"occupancy": np.asarray(problem.context["occupancy"])[None]}
-            field = self._obstacle_bound_images(ctx, self.states_to_array([problem.goal]))[0].astype(np.float64)
+            field = self._obstacle_bound_images(ctx, self.states_to_array([problem.goal]))[0].astype(
+                np.float64
+            )
             slot["field"] = field
         return field
 
@@ -546,7 +555,11 @@ class DoubleIntegrator(Domain):
     def encode_fields(self, context, goal) -> np.ndarray:
         """``(n, 6, H, W)``: obstacles, a one-hot of the goal cell, ``h_adm`` at rest / 32, the
         king-move distance ``d8`` / 32, a mask of the free cells the goal cannot be reached from, and
-        the obstacle-aware bound at rest / 32 (see :mod:`learnheur_kinodynamic.bounds`)."""
+        the obstacle-aware bound at rest / 32 (see :mod:`learnheur_kinodynamic.bounds`).
+
+        Measured (docs/studies/double-integrator.md): adding, per velocity, whether a step at that
+        velocity from the cell is free (25 more channels), together with ``see_base``, did not lower
+        the held-out loss (5.70 against 5.07), so the encoder stays at these six."""
         occ = np.asarray(context["occupancy"])
         n = occ.shape[0]
         gl = np.asarray(goal, dtype=np.int64).reshape(n, 4)

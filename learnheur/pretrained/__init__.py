@@ -1,0 +1,47 @@
+"""Models shipped with learnheur: trained, calibrated, loadable offline by name.
+
+Each model is a run folder inside this package (``model.pt``, its calibration and ``heuristic.json``,
+``MODEL_CARD.md``: data, training command, measured results, where it helps and where it does not,
+licence).
+
+>>> from learnheur import pretrained
+>>> "gridworld-4" in pretrained.names()
+True
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+__all__ = ["card", "load", "names", "path"]
+
+_HERE = Path(__file__).resolve().parent
+
+
+def names() -> list[str]:
+    """The shipped models' names."""
+    return sorted(p.name for p in _HERE.iterdir() if (p / "model.pt").is_file())
+
+
+def path(name: str) -> Path:
+    """The run folder of model ``name`` (a :class:`ValueError` naming the choices if there is none)."""
+    folder = _HERE / name
+    if not (folder / "model.pt").is_file():
+        raise ValueError(f"no pretrained model {name!r}; learnheur ships {', '.join(names()) or 'none'}")
+    return folder
+
+
+def card(name: str) -> str:
+    """The model card of ``name`` (markdown)."""
+    return (path(name) / "MODEL_CARD.md").read_text()
+
+
+def load(name: str, **kwargs: Any):
+    """``LearnedHeuristic`` of the shipped model ``name`` with the inflation and symmetrisation its
+    training recorded (keyword arguments as for :class:`~learnheur.heuristics.LearnedHeuristic`).
+    It carries no guarantee alone: plan with ``learnheur.astar(..., eps=2)``."""
+    from learnheur.heuristics.learned import LearnedHeuristic
+
+    kwargs.setdefault("name", f"pretrained:{name}")
+    return LearnedHeuristic(path(name), **kwargs)
