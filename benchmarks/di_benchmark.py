@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -53,7 +54,9 @@ def _heuristics(args, eps: float):
     ]
     for ck in args.checkpoint:
         name = Path(ck).name
-        rows.append((f"learned {name} x1", lambda ck=ck: BoundedHeuristic(LearnedHeuristic(ck), eps)))
+        rows.append(
+            (f"learned {name} x1", lambda ck=ck: BoundedHeuristic(LearnedHeuristic(ck, inflation=1.0), eps))
+        )
         if (Path(ck) / "calibration.json").exists():
             rows.append(
                 (
@@ -146,7 +149,7 @@ def main(argv=None):
         f"# DoubleIntegrator-v0 {args.family} {args.size}x{args.size}, density {args.density:g}, "
         f"v_max {args.max_speed}: {args.problems} test problems (seed {args.seed}), eps {args.eps:g}",
         "",
-        f"`python benchmarks/di_benchmark.py {' '.join(argv) if argv else ''}`".replace("  ", " "),
+        f"`python benchmarks/di_benchmark.py {' '.join(sys.argv[1:] if argv is None else argv)}`",
         "",
         f"{meta['states_per_problem']:,} lattice states per map; transition arrays built once per map "
         f"before timing ({graph_s:.2f} s for all maps, not counted below). Times include every per-goal "

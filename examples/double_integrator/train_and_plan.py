@@ -1,9 +1,10 @@
-"""The kinodynamic domain top to bottom: generate, train, plan, and draw the trajectory with its velocity.
+"""The kinodynamic domain top to bottom: generate, train, plan, and draw both searches and the speed profile.
 
 python examples/double_integrator/train_and_plan.py [--out runs/double_integrator] [--steps 300]
 
 Every stage resumes: run it again after an interruption and finished stages are kept. The defaults
-take a few minutes on 2 CPU cores; raise ``--scenarios`` and ``--steps`` for a better model.
+take a few minutes on 2 CPU cores; the library's measured model (docs/studies/double-integrator.md)
+uses 10,000 scenarios and 3600 steps.
 """
 
 import argparse
@@ -15,13 +16,13 @@ import learnheur
 from learnheur.data import generate
 from learnheur.data.generation import scenario_rng
 from learnheur.explore import BackwardPHS
-from learnheur.heuristics import BoundedHeuristic
-from learnheur.heuristics.learned import LearnedHeuristic
+from learnheur.heuristics import LearnedHeuristic, WeightedHeuristic
 from learnheur.models import TrainConfig, train
+from learnheur_kinodynamic.bounds import ObstacleAwareBound
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--out", default="runs/double_integrator")
-ap.add_argument("--scenarios", type=int, default=128)
+ap.add_argument("--scenarios", type=int, default=256)
 ap.add_argument("--steps", type=int, default=300)
 ap.add_argument("--eps", type=float, default=2.0)
 args = ap.parse_args()
@@ -31,44 +32,57 @@ out = Path(args.out)
 di = learnheur.make("DoubleIntegrator-v0")
 
 # 2. Backward PHS from each goal over the inverse dynamics: every explored state is a training sample.
-manifest = generate(di, BackwardPHS(k_expl=2.0), scenarios=args.scenarios, seed=1, out=out / "data")
+manifest = generate(di, BackwardPHS(k_expl=4.25), scenarios=args.scenarios, seed=1, out=out / "data")
 print(f"D_PHS: {manifest['samples']:,} samples from {args.scenarios} scenarios")
 
-# 3. The paper's CNN, unchanged: it reads the 5-channel encoding (map, position, goal, v_row, v_col).
-train(out / "data", out / "run", TrainConfig(steps=args.steps, batch_size=256, eval_every=50))
+# 3. The default model for a map-shaped domain: a U-Net that gives all 25 velocity slots of every cell
+#    in one pass, built on the obstacle-aware bound, calibrated on validation problems at the end.
+train(
+    out / "data",
+    out / "run",
+    TrainConfig(steps=args.steps, eval_every=50, calibration_scenarios=20),
+)
 
-# 4. Plan on a scenario no training set used, with h_adm and with the learned heuristic clipped
-#    to [h_adm, eps * h_adm] (so the trajectory takes at most eps times the least time).
+# 4. Plan on a scenario no training set used: h_adm (optimal), weighted A* and the obstacle-aware bound
+#    (the practitioner's alternatives) and the learned field clipped to [h_adm, eps * h_adm].
 problem = di.sample_problem(scenario_rng(999, 0))
 base = learnheur.astar(di, problem)
-learned = LearnedHeuristic(out / "run")
-fast = learnheur.astar(di, problem, heuristic=BoundedHeuristic(learned, eps=args.eps))
-assert fast.cost <= args.eps * base.cost
-print(f"h_adm:   {base.cost:g} steps, {base.expanded} expansions")
-print(f"learned: {fast.cost:g} steps, {fast.expanded} expansions (eps = {args.eps:g})")
+weighted = learnheur.astar(di, problem, WeightedHeuristic(args.eps))
+obstacle = learnheur.astar(di, problem, ObstacleAwareBound())
+fast = learnheur.astar(di, problem, LearnedHeuristic(out / "run"), eps=args.eps)
+assert fast.cost <= args.eps * base.cost  # the clip guarantees it
+for label, res in (("h_adm", base), ("weighted A*", weighted), ("obstacle-aware", obstacle), ("learned", fast)):
+    print(f"{label + ':':16s} {res.cost:g} steps, {res.expanded} expansions, {1000 * res.time_s:.1f} ms")
 
-# 5. Draw both trajectories on the map and the learned one's velocity profile.
+# 5. Draw both searches (every expanded state's cell) with their trajectories, and the learned
+#    trajectory's velocity profile.
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-fig, (ax_map, ax_v) = plt.subplots(1, 2, figsize=(11, 4.8))
-ax_map.imshow(problem.context["occupancy"], cmap="Greys", interpolation="nearest")
-for label, res, color in (("h_adm", base, "tab:blue"), (f"learned, eps={args.eps:g}", fast, "tab:orange")):
+fig, axes = plt.subplots(1, 3, figsize=(15, 4.8))
+occ = problem.context["occupancy"]
+for ax, (label, res, color) in zip(
+    axes[:2], (("h_adm", base, "tab:blue"), (f"learned, eps={args.eps:g}", fast, "tab:orange"))
+):
+    shown = np.ones(occ.shape + (3,))
+    shown[occ] = 0.15
+    counts = np.zeros(occ.shape)
+    for k in res.closed:
+        s = res.states[k]
+        counts[s[0], s[1]] += 1
+    seen = counts > 0
+    shown[seen] = np.array([0.55, 0.75, 0.95]) * (1 - 0.5 * counts[seen, None] / counts.max())
+    ax.imshow(shown, interpolation="nearest")
     path = np.asarray(res.path)
-    ax_map.plot(
-        path[:, 1],
-        path[:, 0],
-        "-o",
-        ms=3,
-        color=color,
-        label=f"{label}: {res.cost:g} steps, {res.expanded} exp.",
-    )
-ax_map.plot(problem.start[1], problem.start[0], "o", color="tab:green", ms=9)
-ax_map.plot(problem.goal[1], problem.goal[0], "*", color="tab:red", ms=13)
-ax_map.legend(fontsize=8, loc="lower left")
-ax_map.set_title("trajectories (start at rest, stop at the goal)")
+    ax.plot(path[:, 1], path[:, 0], "-o", ms=3, color=color)
+    ax.plot(problem.start[1], problem.start[0], "o", color="tab:green", ms=9)
+    ax.plot(problem.goal[1], problem.goal[0], "*", color="tab:red", ms=13)
+    ax.set_title(f"{label}: {res.cost:g} steps, {res.expanded} expanded states\n(darker: more velocities)")
+    ax.set_xticks([])
+    ax.set_yticks([])
+ax_v = axes[2]
 path = np.asarray(fast.path)
 t = np.arange(len(path))
 ax_v.step(t, path[:, 2], where="post", label="v_row")

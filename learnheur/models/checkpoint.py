@@ -6,6 +6,7 @@ with ``weights_only=True``: loading one never executes pickled code.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import os
 from pathlib import Path
@@ -17,7 +18,14 @@ import learnheur
 from learnheur._io import atomic_write
 from learnheur.domain import Domain
 
-__all__ = ["CHECKPOINT_FORMAT", "CheckpointError", "check_compatible", "load_checkpoint", "save_checkpoint"]
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "CheckpointError",
+    "check_compatible",
+    "checksum_path",
+    "load_checkpoint",
+    "save_checkpoint",
+]
 
 CHECKPOINT_FORMAT = "learnheur-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -27,15 +35,27 @@ class CheckpointError(ValueError):
     """A checkpoint that is unreadable, or made for another domain, map size or encoder."""
 
 
+#: Keys every checkpoint's metadata holds (a checkpoint lacking one is refused, naming it).
+METADATA_KEYS = ("domain", "encoder_kind", "encoder", "input_shape", "model", "target")
+
+
+def checksum_path(path: str | os.PathLike) -> Path:
+    """The SHA-256 file written beside a checkpoint (``model.pt.sha256``)."""
+    return Path(f"{path}.sha256")
+
+
 def save_checkpoint(path: str | os.PathLike, metadata: dict[str, Any], state: dict[str, Any]) -> None:
-    """Write ``{"format", "metadata", **state}`` atomically."""
+    """Write ``{"format", "metadata", **state}`` atomically, and its SHA-256 beside it."""
     buf = io.BytesIO()
     torch.save(
         {"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "metadata": metadata, **state},
         buf,
     )
+    data = buf.getvalue()
     with atomic_write(path, "wb") as fh:
-        fh.write(buf.getvalue())
+        fh.write(data)
+    with atomic_write(checksum_path(path), "w") as fh:
+        fh.write(hashlib.sha256(data).hexdigest() + "\n")
 
 
 def load_checkpoint(
@@ -47,20 +67,48 @@ def load_checkpoint(
         path = path / "model.pt"
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint (train one with 'learnheur train')")
+    _verify_checksum(path)
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the same to the user
-        raise CheckpointError(f"{path}: not a loadable learnheur checkpoint: {exc}") from exc
+    except Exception:  # noqa: BLE001 - any unpickling failure means the same to the user
+        # torch's own message advises weights_only=False: advice a loader that refuses pickles on
+        # purpose must never pass on.
+        raise CheckpointError(
+            f"{path} is not a learnheur checkpoint (it does not read as weights-only torch data)"
+        ) from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{path}: not a learnheur checkpoint")
+        raise CheckpointError(f"{path} is not a learnheur checkpoint (no learnheur format marker)")
     if ckpt.get("format_version") != CHECKPOINT_VERSION:
         raise CheckpointError(
-            f"{path}: checkpoint format {ckpt.get('format_version')}, this learnheur reads {CHECKPOINT_VERSION}"
+            f"{path}: checkpoint format version {ckpt.get('format_version')!r}, this learnheur reads "
+            f"{CHECKPOINT_VERSION}"
         )
+    meta = ckpt.get("metadata")
+    missing = [k for k in METADATA_KEYS if not isinstance(meta, dict) or k not in meta]
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint metadata lacks {', '.join(missing)}")
     ckpt["path"] = str(path)
     if domain is not None:
         check_compatible(ckpt["metadata"], domain, where=str(path))
     return ckpt
+
+
+def _verify_checksum(path: Path) -> None:
+    """Refuse a checkpoint whose bytes differ from the SHA-256 written beside it (checkpoints saved
+    before checksums existed have none and load as they are)."""
+    sidecar = checksum_path(path)
+    if not sidecar.is_file():
+        return
+    want = sidecar.read_text().strip()
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    if h.hexdigest() != want:
+        raise CheckpointError(
+            f"{path} does not match its checksum {sidecar.name} (changed or damaged since it was saved): "
+            "retrain, or restore the file"
+        )
 
 
 def check_compatible(metadata: dict[str, Any], domain: Domain, *, where: str = "checkpoint") -> None:

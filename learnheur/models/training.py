@@ -637,7 +637,18 @@ def load_model(path: str | os.PathLike, *, domain: Domain | None = None, device:
     """A trained model ready for inference, with its checkpoint metadata: ``(model, metadata)``."""
     ckpt = load_checkpoint(path, domain=domain, map_location="cpu")
     meta = ckpt["metadata"]
-    model = build_model(meta["model"]["name"], tuple(meta["input_shape"]), **saved_model_params(meta))
-    model.load_state_dict(ckpt["model"])
+    where = ckpt["path"]
+    try:
+        model = build_model(meta["model"]["name"], tuple(meta["input_shape"]), **saved_model_params(meta))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{where}: its model description does not build a model ({exc})") from None
+    if not isinstance(ckpt.get("model"), dict):
+        raise CheckpointError(f"{where}: the checkpoint holds no model weights")
+    try:
+        model.load_state_dict(ckpt["model"])
+    except RuntimeError as exc:
+        first = str(exc).strip().splitlines()
+        detail = "; ".join(line.strip() for line in first[1:4]) or first[0]
+        raise CheckpointError(f"{where}: its weights do not fit the model it describes ({detail})") from None
     model.eval()
     return model.to(resolve_device(device)), meta
