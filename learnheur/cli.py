@@ -665,8 +665,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.queries is not None and args.queries < 1:
         raise CLIError(f"--queries must be >= 1, got {args.queries}")
     grid = learnheur.make("GridWorld-v0", connectivity=args.connectivity)
-    heuristic = resolve_heuristic(args.heuristic, device=args.device)
     problems, label = _plan_problems(args, grid)
+    heuristic = resolve_heuristic(args.heuristic, device=args.device)
     if not problems:
         raise CLIError(f"{args.map}: no queries")
     report, base, chosen = plan_queries(
@@ -719,6 +719,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from learnheur.data import DatasetError
     from learnheur.registry import RegistryError
+    from learnheur.testing import DomainCheckError
 
     try:
         return int(args.func(args) or 0)
@@ -729,11 +730,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         CLIError,
         RegistryError,
         DatasetError,
+        DomainCheckError,
         ValueError,
         OSError,
         ImportError,
         FloatingPointError,
     ) as exc:
+        # User errors (bad options, files, checkpoints, data; a broken plugin): one line, status 2.
+        # Anything else (KeyError, AssertionError, BoundViolation, ...) is a bug in learnheur: its
+        # traceback shows and the status is 1.
         if os.environ.get("LEARNHEUR_DEBUG"):
             raise
         print(f"learnheur {args.command}: error: {exc}", file=sys.stderr)

@@ -23,8 +23,11 @@ from learnheur.search.astar import best_first
 __all__ = ["DomainCheckError", "check_domain"]
 
 
-class DomainCheckError(AssertionError):
-    """A domain broke one or more of the contracts of :class:`~learnheur.domain.Domain`."""
+class DomainCheckError(Exception):
+    """A domain broke one or more of the contracts of :class:`~learnheur.domain.Domain`.
+
+    Its own exception (not an ``AssertionError``), so ``python -O`` and broad ``except
+    AssertionError`` blocks leave it alone; ``failures`` maps each contract to what broke it."""
 
     def __init__(self, failures: dict[str, list[str]]):
         self.failures = failures

@@ -22,8 +22,11 @@ __all__ = ["BoundViolation", "evaluate", "neural_astar_metrics", "summarise"]
 _TOL = 1e-9
 
 
-class BoundViolation(AssertionError):
-    """A search returned a path costlier than eps x optimal: a bug, never an expected outcome."""
+class BoundViolation(RuntimeError):
+    """A search returned a path costlier than eps x optimal: a bug, never an expected outcome.
+
+    Not an ``AssertionError``: it is raised whatever ``python -O`` says, and a broad
+    ``except AssertionError`` never swallows it."""
 
 
 def neural_astar_metrics(expanded, cost, base_expanded, base_cost) -> dict[str, float]:
