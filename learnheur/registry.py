@@ -198,9 +198,13 @@ def make(id: str, **overrides: Any) -> Domain:
     Examples
     --------
     >>> import learnheur
-    >>> grid = learnheur.make("GridWorld-v0", size=10)
-    >>> grid.id
-    'GridWorld-v0'
+    >>> grid = learnheur.make("GridWorld-v0", size=10)  # the registered defaults, size overridden
+    >>> grid.params()["size"], grid.params()["density"], grid.params()["connectivity"]
+    ([10, 10], 0.33, 4)
+    >>> learnheur.make("GridWorld-v0", colour="red")
+    Traceback (most recent call last):
+    ...
+    learnheur.registry.RegistryError: domain 'GridWorld-v0' takes no parameter 'colour'; it takes: size, ...
     """
     s = spec(id)
     factory = s.load()

@@ -1,10 +1,19 @@
 """Conformance checks for domain plugins: run :func:`check_domain` on every domain you write.
 
 >>> import learnheur
->>> from learnheur.testing import check_domain
+>>> from learnheur.testing import DomainCheckError, check_domain
+>>> from learnheur_gridworld.domain import GridWorld
 >>> report = check_domain(learnheur.make("GridWorld-v0", size=8), problems=2)
->>> report["problems"]
-2
+>>> report["states"] > 0 and report["transitions"] > report["states"]
+True
+>>> class Overestimating(GridWorld):  # a bound above the true cost: caught against exact Dijkstra
+...     def lower_bound(self, problem, state, target):
+...         return 3 * super().lower_bound(problem, state, target) + 1
+>>> try:
+...     check_domain(Overestimating(size=8), problems=1)
+... except DomainCheckError as err:
+...     print(sorted(err.failures))
+['admissible lower_bound', 'consistent lower_bound', 'fast lower bounds', 'field encoder']
 """
 
 from __future__ import annotations

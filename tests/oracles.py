@@ -16,9 +16,14 @@ SHARED_DATA = Path(os.environ.get("LEARNHEUR_SHARED_DATA", REPO.parent / "shared
 
 
 def shared_file(rel: str) -> Path:
+    """A file of the shared benchmark data; a skip without it, but a failure under CI (which always
+    has it, so a silent skip there would hide a broken path)."""
     path = SHARED_DATA / rel
     if not path.exists():
-        pytest.skip(f"shared data {rel} not found under {SHARED_DATA}")
+        message = f"shared data {rel} not found under {SHARED_DATA}"
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"{message}; CI always has it")
+        pytest.skip(message)
     return path
 
 

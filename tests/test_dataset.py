@@ -95,11 +95,11 @@ def test_interrupted_generation_resumes_with_nothing_lost_or_duplicated(tmp_path
     real = gen._run_shard
     calls = []
 
-    def flaky(domain, explorer, seed, lo, hi, path=None):
+    def flaky(domain, explorer, seed, lo, hi, path=None, origin=""):
         if len(calls) == 3:
             raise KeyboardInterrupt
         calls.append(lo)
-        return real(domain, explorer, seed, lo, hi, path)
+        return real(domain, explorer, seed, lo, hi, path, origin)
 
     monkeypatch.setattr(gen, "_run_shard", flaky)
     with pytest.raises(KeyboardInterrupt):
@@ -280,3 +280,78 @@ def test_generation_over_a_dask_cluster_matches_one_process(tmp_path, small):
         progress=False,
     )
     assert_same(tmp_path / "dask", tmp_path / "one")
+
+
+def _dataset(tmp_path, small, **kw):
+    out = tmp_path / "d"
+    generate(
+        small, BackwardPHS(), scenarios=8, seed=1, out=out, workers=1, shard_size=4, progress=False, **kw
+    )
+    return out
+
+
+def _edit_manifest(out, change):
+    m = json.loads((out / "manifest.json").read_text())
+    change(m)
+    (out / "manifest.json").write_text(json.dumps(m))
+
+
+def test_a_missing_shard_is_named(tmp_path, small):
+    out = _dataset(tmp_path, small)
+    (out / "shard-00001.npz").unlink()
+    with pytest.raises(DatasetError, match=r"shard-00001\.npz: shard listed in the manifest is missing"):
+        load_dataset(out)
+
+
+def test_a_manifest_of_another_format_version_is_refused(tmp_path, small):
+    out = _dataset(tmp_path, small)
+    _edit_manifest(out, lambda m: m.update(format_version=7))
+    with pytest.raises(DatasetError, match="format version 7 .this learnheur reads 1"):
+        load_dataset(out)
+
+
+def test_a_manifest_with_no_shards_is_refused(tmp_path, small):
+    out = _dataset(tmp_path, small)
+    _edit_manifest(out, lambda m: m.update(shards=[]))
+    with pytest.raises(DatasetError, match="has no shards"):
+        load_dataset(out)
+
+
+def test_a_shard_lacking_an_array_is_named(tmp_path, small):
+    out = _dataset(tmp_path, small)
+    shard = out / "shard-00000.npz"
+    with np.load(shard) as z:
+        arrays = {k: z[k] for k in z.files if k != "cost_to_go"}
+    np.savez_compressed(shard, **arrays)
+    with pytest.raises(DatasetError, match=r"shard-00000\.npz: shard lacks the array\(s\) cost_to_go"):
+        load_dataset(out, verify=False)  # the checksum would catch it first; the array check too
+
+
+def test_verify_false_skips_checksums_and_verify_true_catches_them(tmp_path, small):
+    out = _dataset(tmp_path, small)
+    _edit_manifest(out, lambda m: m["shards"][0].update(sha256="0" * 64))
+    with pytest.raises(DatasetError, match="checksum differs"):
+        load_dataset(out)
+    assert load_dataset(out, verify=False).num_problems == 8
+
+
+def test_an_unfinished_dataset_loads_only_with_allow_incomplete(tmp_path, small):
+    out = _dataset(tmp_path, small)
+    _edit_manifest(out, lambda m: m.update(complete=False, shards=m["shards"][:1]))
+    with pytest.raises(DatasetError, match=r"generation is unfinished \(1/2 shards\)"):
+        load_dataset(out)
+    assert load_dataset(out, allow_incomplete=True).num_problems == 4
+
+
+def test_an_orphan_shard_of_another_seed_is_never_adopted(tmp_path, small):
+    other = tmp_path / "other"
+    generate(small, BackwardPHS(), scenarios=8, seed=2, out=other, workers=1, shard_size=4, progress=False)
+    out = _dataset(tmp_path, small)
+    ref = load_dataset(out)
+    # the manifest lost shard 1, and a shard of seed 2 (same scenario numbers) sits in its place
+    _edit_manifest(out, lambda m: m.update(complete=False, shards=m["shards"][:1]))
+    (out / "shard-00001.npz").write_bytes((other / "shard-00001.npz").read_bytes())
+    generate(small, BackwardPHS(), scenarios=8, seed=1, out=out, workers=1, shard_size=4, progress=False)
+    again = load_dataset(out)
+    np.testing.assert_array_equal(again.cost_to_go, ref.cost_to_go)  # recomputed for seed 1
+    np.testing.assert_array_equal(again.context["occupancy"], ref.context["occupancy"])

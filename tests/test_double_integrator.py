@@ -167,7 +167,7 @@ def test_bad_input_is_named():
         DoubleIntegrator(max_speed=0)
 
 
-def test_learning_pipeline_runs_unchanged(tmp_path):
+def test_learning_pipeline_runs_unchanged(tmp_path, capsys):
     """generate -> train -> evaluate on the 4-D domain through the same CLI the grid world uses."""
     pytest.importorskip("torch")
     import json
@@ -205,6 +205,8 @@ def test_learning_pipeline_runs_unchanged(tmp_path):
                 "32",
                 "--eval-every",
                 "2",
+                "--calibration-scenarios",
+                "5",
                 "--quiet",
                 "--out",
                 str(tmp_path / "r"),
@@ -234,7 +236,26 @@ def test_learning_pipeline_runs_unchanged(tmp_path):
     learned = [r for r in rows if r["heuristic"] == "r"]
     assert [r["eps"] for r in learned] == [1.0, 2.0]
     assert all(r["cost_ratio_max"] <= r["eps"] + 1e-9 for r in rows)
-    # a grid-world checkpoint is refused on this domain, naming what differs
+    # a DI checkpoint asked to serve the grid world is refused, naming what differs, in one line
+    capsys.readouterr()
+    code = main(
+        [
+            "evaluate",
+            "--domain",
+            "GridWorld-v0",
+            "--checkpoint",
+            str(tmp_path / "r"),
+            "--scenarios",
+            "1",
+            "--quiet",
+            "--out",
+            str(tmp_path / "x"),
+        ]
+    )
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0
+    assert "trained for another setting" in err and "domain 'DoubleIntegrator-v0' vs 'GridWorld-v0'" in err
+    # without --domain, evaluate serves the checkpoint's own domain (its density 0.3 included)
     assert (
         main(
             [
@@ -243,10 +264,14 @@ def test_learning_pipeline_runs_unchanged(tmp_path):
                 str(tmp_path / "r"),
                 "--scenarios",
                 "1",
+                "--eps",
+                "2",
                 "--quiet",
+                "--no-oracle",
                 "--out",
-                str(tmp_path / "x"),
+                str(tmp_path / "own"),
             ]
         )
-        == 2
+        == 0
     )
+    assert json.loads((tmp_path / "own" / "results.json").read_text())["domain"]["params"]["density"] == 0.3

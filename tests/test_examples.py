@@ -63,8 +63,9 @@ def field_run(tmp_path_factory):
 def test_plan_with_ompl(field_run, tmp_path):
     pytest.importorskip("ompl")
     pytest.importorskip("matplotlib")
-    if not ROOM.exists():
-        pytest.skip(f"{ROOM} not found (set LEARNHEUR_SHARED_DATA)")
+    from oracles import shared_file
+
+    shared_file("movingai/mapf/room-32-32-4.map")
     png = tmp_path / "ompl.png"
     out = run(
         "gridworld/plan_with_ompl.py",

@@ -272,8 +272,14 @@ def test_calibration_picks_the_cheapest_factor_within_the_target(run, tmp_path):
     assert [r["factor"] for r in res["table"]] == [1.0, 1.5, 2.0]
     ok = [r for r in res["table"] if r["cost_ratio_mean"] <= 1.05 + 1e-9]
     assert res["met"] == bool(ok)
-    if ok:
-        assert res["factor"] == min(ok, key=lambda r: (r["expanded_total"], r["factor"]))["factor"]
+    # a target that the table says some factors meet and some may not: the rule decides, always checked
+    target = sorted(r["cost_ratio_mean"] for r in res["table"])[1]
+    picked = calibrate_inflation(
+        grid, ck, eps=2.0, target_cost=target, factors=(1.5, 2.0), scenarios=8, progress=False
+    )
+    meets = [r for r in picked["table"] if r["cost_ratio_mean"] <= target + 1e-9]
+    assert picked["met"] and len(meets) >= 2
+    assert picked["factor"] == min(meets, key=lambda r: (r["expanded_total"], r["factor"]))["factor"]
     for r in res["table"]:
         assert 1.0 <= r["cost_ratio_mean"] <= r["cost_ratio_max"] <= 2.0 + 1e-9
     # A recomputation from scratch: the table is what A* gives at each factor.
@@ -305,8 +311,13 @@ def test_calibration_picks_the_cheapest_factor_within_the_target(run, tmp_path):
     for a, b in zip(res["table"], safe["table"]):
         assert a["expanded_total"] == b["expanded_total"] and a["cost_ratio_mean"] == b["cost_ratio_mean"]
         assert b["cost_ratio_bound"] >= b["cost_ratio_mean"] == a["cost_ratio_bound"]
+    loose = calibrate_inflation(
+        grid, ck, eps=2.0, target_cost=2.0, factors=(1.5, 2.0), scenarios=8, confidence=0.9, progress=False
+    )
+    assert loose["met"]  # every path is within 2x, and so is any confidence bound of the mean here
+    assert safe["met"] <= res["met"]  # the bound is never looser than the mean
     if safe["met"]:
-        assert res["met"] and safe["factor"] in [r["factor"] for r in ok]
+        assert safe["factor"] in [r["factor"] for r in ok]
 
 
 def test_calibration_can_hold_a_share_of_optimal_paths(run, tmp_path):
@@ -340,8 +351,15 @@ def test_calibration_can_hold_a_share_of_optimal_paths(run, tmp_path):
         assert row["optimal_fraction"] == hits / 8
     ok = [r for r in res["table"] if r["optimal_fraction"] >= 0.9]
     assert res["met"] == bool(ok) and res["min_optimal"] == 0.9 and res["target_cost"] is None
-    if ok:
-        assert res["factor"] == min(ok, key=lambda r: (r["expanded_total"], r["factor"]))["factor"]
+    # a share the table says some factor keeps: the choice is always checked
+    share = max(r["optimal_fraction"] for r in res["table"])
+    kept = calibrate_inflation(
+        grid, ck, eps=2.0, target_cost=math.inf, min_optimal=share, factors=(1.5, 2.0), scenarios=8,
+        progress=False,
+    )  # fmt: skip
+    ok = [r for r in kept["table"] if r["optimal_fraction"] >= share - 1e-12]
+    assert kept["met"] and ok
+    assert kept["factor"] == min(ok, key=lambda r: (r["expanded_total"], r["factor"]))["factor"]
     save_calibration(ck, res)  # JSON without Infinity
     assert json.loads((ck / "calibration.json").read_text())["target_cost"] is None
     # Both criteria together: a chosen factor meets both.

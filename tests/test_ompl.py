@@ -33,10 +33,21 @@ def calibrated(grid):
     return lo.GridCostToGo.calibrate(grid, OracleHeuristic(), held_out)
 
 
-def test_calibration_leaves_no_held_out_cell_over_estimated(calibrated):
+def test_calibration_holds_on_cells_it_never_saw(grid, calibrated):
+    """The margin comes from 4 calibration problems; fresh problems' cells stay below the reference
+    (the promise is a rate, at most 1 / (n + 1) per fresh cell; the exact grid cost meets it here)."""
     info = calibrated.calibration
-    assert info["overestimated_fraction"] == 0.0
+    assert info["overestimated_fraction"] == 0.0  # by construction on the calibration cells
     assert 0 < calibrated.scale < 1.5 and calibrated.offset >= 0
+    over = cells = 0
+    for i in range(4):
+        p = grid.sample_problem(scenario_rng(5100, i))  # never seen by the calibration
+        lower, _ = calibrated.fields(grid, p)
+        ref = lo.reference_field(p.context["occupancy"], (p.goal[0] + 0.5, p.goal[1] + 0.5)).at_cells(4)
+        ok = np.isfinite(ref) & np.isfinite(lower.values)
+        over += int(np.sum(lower.values[ok] > ref[ok] + 1e-9))
+        cells += int(ok.sum())
+    assert cells > 1000 and over <= cells / (info["cells"] + 1) * 10
 
 
 def test_a_heuristic_of_another_grid_domain_serves_the_world(grid, calibrated):
@@ -93,7 +104,8 @@ def test_planners_call_the_field_and_it_stays_below_the_reference(grid, calibrat
     for i in range(2):
         p = grid.sample_problem(scenario_rng(6200, i))
         res = lo.plan_with_ompl(grid, p, planner, calibrated, time=2.0, samples=500, record=True)
-        assert res.solved or planner != "BITstar"  # FMT*/BFMT may miss a narrow passage with 500 samples
+        # FMT*/BFMT may miss a narrow passage with 500 samples: then they say so, and give no path
+        assert res.solved if planner == "BITstar" else (res.solved == bool(res.path))
         assert res.heuristic_calls > 0  # the planner really asked for the learned cost-to-go
         ref = lo.reference_field(p.context["occupancy"], res.world.goal)
         returned = res.world.objective.returned

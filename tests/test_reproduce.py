@@ -112,17 +112,35 @@ def test_reproduce_quick_end_to_end(tmp_path):
     # h_FIELD: the map-shaped model; h_FIELD_CAL: the same, inflated by the factor chosen on held-out data
     assert names == {"h_adm", "oracle", "h_VAN", "h_PHS", "h_FIELD", "h_FIELD_CAL"}
     cal = results["calibration"]
-    assert cal["seed"] == 2000 and cal["eps"] == 2.0 and cal["factor"] >= 1 and cal["confidence"] == 0.9
+    # the chosen factor follows the rule: fewest expansions among the factors within the cost target
+    # (measured on the held-out seed, never the test seed), else the cheapest
+    assert cal["seed"] == 2000 != results["config"]["test_seed"]
+    table = {r["factor"]: r for r in cal["table"]}
+    ok = [r for r in cal["table"] if r["cost_ratio_bound"] <= cal["target_cost"] + 1e-9]
+    want = min(ok, key=lambda r: (r["expanded_total"], r["factor"])) if ok else None
+    assert cal["met"] == bool(ok)
+    if want is not None:
+        assert cal["factor"] == want["factor"]
+    assert set(table) == {1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.75, 2.0}
     assert json.loads((out / "runs" / "field" / "calibration.json").read_text())["factor"] == cal["factor"]
     assert all(r["cost_ratio_max"] <= r["eps"] + 1e-9 for r in results["rows"])
-    assert results["datasets"]["phs"]["samples"] > 5 * results["datasets"]["van"]["samples"]
+    ratio = results["datasets"]["phs"]["samples"] / results["datasets"]["van"]["samples"]
+    assert ratio > 5
     report = (out / "report.md").read_text()
-    assert report.count("**supported**") + report.count("**not supported**") == 5
+    # each verdict is the one the numbers call for
+    claim1 = next(line for line in report.splitlines() if line.startswith("1. "))
+    assert ("**supported**" in claim1) == (ratio >= 8)
+    phs = next(r for r in results["rows"] if r["heuristic"] == "h_PHS" and r["eps"] == 2.0)
+    claim3 = next(line for line in report.splitlines() if line.startswith("3. "))
+    assert ("**supported**" in claim3) == (phs["expanded_ratio_total"] < 1)
     assert "h_FIELD, trained on D_PHS" in report and "h_FIELD_CAL, the same model inflated by" in report
     for png in ("loss.png", "path_length.png", "explored_nodes.png", "example_search.png", "exploration.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # Running it again resumes every stage instead of redoing it, and a changed configuration is refused.
+    # Running it again resumes every stage instead of redoing it (no dataset shard, checkpoint or result
+    # is written again), and a changed configuration is refused.
+    kept = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.suffix in (".npz", ".pt")}
     again = cli("reproduce", "--quick", "--out", str(out), "--quiet")
     assert again.returncode == 0
+    assert kept and all(p.stat().st_mtime_ns == t for p, t in kept.items())
     other = cli("reproduce", "--quick", "--steps", "3", "--out", str(out), "--quiet")
     assert other.returncode == 2 and "another configuration" in other.stderr

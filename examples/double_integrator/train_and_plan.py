@@ -51,7 +51,12 @@ weighted = learnheur.astar(di, problem, WeightedHeuristic(args.eps))
 obstacle = learnheur.astar(di, problem, ObstacleAwareBound())
 fast = learnheur.astar(di, problem, LearnedHeuristic(out / "run"), eps=args.eps)
 assert fast.cost <= args.eps * base.cost  # the clip guarantees it
-for label, res in (("h_adm", base), ("weighted A*", weighted), ("obstacle-aware", obstacle), ("learned", fast)):
+for label, res in (
+    ("h_adm", base),
+    ("weighted A*", weighted),
+    ("obstacle-aware", obstacle),
+    ("learned", fast),
+):
     print(f"{label + ':':16s} {res.cost:g} steps, {res.expanded} expansions, {1000 * res.time_s:.1f} ms")
 
 # 5. Draw both searches (every expanded state's cell) with their trajectories, and the learned

@@ -56,6 +56,11 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "Dataset", "DatasetError", "load_dataset"
 
 FORMAT = "learnheur-dataset"
 FORMAT_VERSION = 1
+#: A shard's 0-d string array naming the configuration that made it (a digest of the manifest's
+#: domain, explorer, scenarios, seed and shard size); read only when adopting a shard on resume.
+ORIGIN = "origin"
+#: Arrays every shard holds (besides ``context:*``); a shard lacking one is refused, naming it.
+REQUIRED = ("problem_index", "start", "goal", "sample_problem", "state", "cost_to_go", "exact")
 _CTX = "context."
 
 
@@ -207,8 +212,14 @@ def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, ver
             raise DatasetError(f"{fpath}: shard listed in the manifest is missing")
         if verify and file_sha256(fpath) != entry["sha256"]:
             raise DatasetError(f"{fpath}: checksum differs from the manifest (file corrupted or replaced)")
-        with np.load(fpath) as z:
-            arrays = {k: z[k] for k in z.files}
+        try:
+            with np.load(fpath) as z:
+                arrays = {k: z[k] for k in z.files if k != ORIGIN}
+        except (OSError, ValueError) as exc:
+            raise DatasetError(f"{fpath}: unreadable shard ({exc})") from None
+        missing = [k for k in REQUIRED if k not in arrays]
+        if missing:
+            raise DatasetError(f"{fpath}: shard lacks the array(s) {', '.join(missing)}")
         arrays["sample_problem"] = arrays["sample_problem"].astype(np.int64) + offset
         offset += len(arrays["problem_index"])
         for k, v in arrays.items():

@@ -27,6 +27,7 @@ from learnheur._progress import Progress
 from learnheur.data.dataset import (
     FORMAT,
     FORMAT_VERSION,
+    ORIGIN,
     DatasetError,
     load_manifest,
     pack_shard,
@@ -49,7 +50,13 @@ def _shard_name(i: int) -> str:
 
 
 def _run_shard(
-    domain: Domain, explorer: Explorer, seed: int, lo: int, hi: int, path: str | None = None
+    domain: Domain,
+    explorer: Explorer,
+    seed: int,
+    lo: int,
+    hi: int,
+    path: str | None = None,
+    origin: str = "",
 ) -> tuple[dict[str, np.ndarray] | None, float, str | None, dict[str, Any] | None]:
     """Worker task: draw and explore scenarios ``[lo, hi)``.
 
@@ -62,6 +69,7 @@ def _run_shard(
         explorer.explore(domain, domain.sample_problem(scenario_rng(seed, i))) for i in range(lo, hi)
     ]
     arrays = pack_shard(domain, list(range(lo, hi)), explorations)
+    arrays[ORIGIN] = np.array(origin)  # which configuration made the shard (checked before adopting it)
     seconds = time.perf_counter() - t0
     if path is None:
         return arrays, seconds, None, None
@@ -77,6 +85,11 @@ def _config(domain: Domain, explorer: Explorer, scenarios: int, seed: int, shard
         "seed": int(seed),
         "shard_size": int(shard_size),
     }
+
+
+def _origin(config: dict[str, Any]) -> str:
+    """The digest of a dataset configuration that every shard carries."""
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
 
 
 def _totals(manifest: dict[str, Any]) -> None:
@@ -171,7 +184,7 @@ def generate(
     for i in range(num_shards):
         f = out / _shard_name(i)
         if i not in done and f.exists():
-            entry = _adopt(f, i, shard_size, scenarios)
+            entry = _adopt(f, i, shard_size, scenarios, _origin(config))
             if entry is not None:
                 manifest["shards"].append(entry)
                 done.add(i)
@@ -191,12 +204,13 @@ def generate(
     _totals(manifest)
     write_json_atomic(manifest_path, manifest)
     bounds = {i: (i * shard_size, min((i + 1) * shard_size, scenarios)) for i in pending}
+    origin = _origin(config)
     desc = f"{explorer.name} {domain.id}"
     with Progress(num_shards, desc, enabled=progress, unit=" shards") as bar:
         bar.update(len(done), postfix=f"{manifest['samples']} samples")
         if workers == 1 and executor is None:
             for i in pending:
-                record(i, _run_shard(domain, explorer, seed, *bounds[i], str(out / _shard_name(i))))
+                record(i, _run_shard(domain, explorer, seed, *bounds[i], str(out / _shard_name(i)), origin))
                 bar.update(1, postfix=f"{manifest['samples']} samples")
         else:
             own = executor is None
@@ -212,6 +226,7 @@ def generate(
                         seed,
                         *bounds[i],
                         str(out / _shard_name(i)) if own else None,
+                        origin,
                     ): i
                     for i in pending
                 }
@@ -254,16 +269,18 @@ def _entry(i: int, name: str, summary: dict[str, Any], sha: str, seconds: float 
     }
 
 
-def _adopt(f: Path, i: int, shard_size: int, scenarios: int) -> dict[str, Any] | None:
+def _adopt(f: Path, i: int, shard_size: int, scenarios: int, origin: str) -> dict[str, Any] | None:
+    """A shard file found where no manifest entry lists it: adopted only if this configuration made it
+    (same domain, explorer, seed and sizes) and it holds the expected scenarios, else deleted."""
     lo, hi = i * shard_size, min((i + 1) * shard_size, scenarios)
     try:
         with np.load(f) as z:
-            arrays = {k: z[k] for k in ("problem_index", "cost_to_go", "exact")}
-    except Exception:  # noqa: BLE001 - an unreadable leftover is recomputed
+            arrays = {k: z[k] for k in ("problem_index", "cost_to_go", "exact", ORIGIN)}
+    except Exception:  # noqa: BLE001 - an unreadable leftover, or one of unknown origin, is recomputed
         with contextlib.suppress(OSError):
             f.unlink()
         return None
-    if arrays["problem_index"].tolist() != list(range(lo, hi)):
+    if str(arrays[ORIGIN]) != origin or arrays["problem_index"].tolist() != list(range(lo, hi)):
         f.unlink()
         return None
     return _entry(i, f.name, _summary(arrays), file_sha256(f), None)

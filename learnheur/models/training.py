@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import json
 import math
 import os
 import time
@@ -562,9 +563,12 @@ def train(
             raise
 
     seconds = elapsed_before + time.perf_counter() - t0
-    save(step, seconds)
-    final_meta = {**metadata, "steps_done": step, "train_seconds": round(seconds, 2)}
-    save_checkpoint(out / "model.pt", final_meta, {"model": model.state_dict()})
+    if step > start_step or not (out / "model.pt").is_file():
+        # a finished run asked again writes nothing: its files (and the calibration bound to
+        # model.pt's bytes) stay as they are
+        save(step, seconds)
+        final_meta = {**metadata, "steps_done": step, "train_seconds": round(seconds, 2)}
+        save_checkpoint(out / "model.pt", final_meta, {"model": model.state_dict()})
     summary = {
         "model": config.model,
         "steps": step,
@@ -579,7 +583,8 @@ def train(
         "dataset": metadata["dataset"],
     }
     if config.calibrate:
-        summary["calibration"] = _calibrate_run(domain, out, config, device=device, progress=progress)
+        done = _recorded_calibration(out) if step == start_step else None
+        summary["calibration"] = done or _calibrate_run(domain, out, config, device=device, progress=progress)
     write_json_atomic(out / "summary.json", summary)
     return summary
 
@@ -598,6 +603,21 @@ _OLD_DEFAULTS = TrainConfig(
 
 #: The run's record of how ``LearnedHeuristic(run)`` should use it (inflation and symmetrisation).
 HEURISTIC_FILE = "heuristic.json"
+
+
+def _recorded_calibration(out: Path) -> dict | None:
+    """The calibration a finished run already recorded (still valid for its model.pt), else None."""
+    from learnheur.heuristics.calibration import CalibrationError, load_calibration
+
+    record = out / HEURISTIC_FILE
+    if not record.is_file():
+        return None
+    try:
+        sym = bool(json.loads(record.read_text()).get("symmetrize", False))
+        cal = load_calibration(out, symmetrize=sym)
+    except (CalibrationError, ValueError, OSError):
+        return None
+    return {k: cal.get(k) for k in ("factor", "met", "eps", "target_cost", "scenarios", "seed")}
 
 
 def _calibrate_run(domain: Domain, out: Path, config: TrainConfig, *, device: str, progress: bool) -> dict:

@@ -327,7 +327,7 @@ def _compiled(
     def closed_nodes() -> np.ndarray:
         return compiled.final_close_order(events, last_close, closed)
 
-    if status == 0:
+    if status == compiled.FOUND:
         chain = []
         v = target
         while v >= 0:
@@ -337,7 +337,7 @@ def _compiled(
         cost = float(g[target])
         label = "found"
     else:
-        path, cost, label = None, math.inf, ("node_limit" if status == 2 else "unreachable")
+        path, cost, label = None, math.inf, ("node_limit" if status == compiled.NODE_LIMIT else "unreachable")
     return SearchResult(
         path=path,
         cost=cost,

@@ -32,6 +32,11 @@ except ImportError:  # pragma: no cover
 #: Heuristic kinds understood by the compiled loop.
 ZERO, OCTILE, TABLE = 0, 1, 2
 
+#: Status codes the compiled loops return: the target was closed; the reachable space was exhausted;
+#: the node limit was reached; an array ran out of room (the caller retries with more); the bucket
+#: loop met a case it leaves to the heap loop (a closed node got cheaper: re-opening).
+FOUND, UNREACHABLE, NODE_LIMIT, OUT_OF_ROOM, HAND_OVER = 0, 1, 2, 3, 4
+
 
 def available() -> bool:
     """Whether the compiled path can run (numba is importable)."""
@@ -85,9 +90,9 @@ if _NUMBA:
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def _h(hkind, hk, tx, ty, table, coords, v):
-        if hkind == 0:
+        if hkind == ZERO:
             return 0.0
-        if hkind == 2:
+        if hkind == TABLE:
             return table[v]
         dx = abs(coords[v, 0] - tx)
         dy = abs(coords[v, 1] - ty)
@@ -152,7 +157,7 @@ if _NUMBA:
         n_events = 0
         closed_at_target = -1
         stop_at = np.inf
-        status = 1  # 0 found, 1 unreachable, 2 node limit, 3 out of room
+        status = UNREACHABLE
         while size > 0:
             k = np.int64(hp[0, 3])
             gtop = hp[0, 1]
@@ -183,12 +188,12 @@ if _NUMBA:
             if gtop > gk:
                 continue
             if expanded >= limit:
-                status = 2
+                status = NODE_LIMIT
                 break
             closed[k] = True
             n_closed += 1
             if n_events == cap:
-                status = 3
+                status = OUT_OF_ROOM
                 break
             close_list[n_events] = k
             last_close[k] = n_events
@@ -218,7 +223,7 @@ if _NUMBA:
                 g[v] = g2
                 parent[v] = k
                 if n_pushed == cap:
-                    status = 3
+                    status = OUT_OF_ROOM
                     break
                 f = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
                 new = n_pushed
@@ -233,10 +238,10 @@ if _NUMBA:
                     else:
                         break
                 _put(hp, i, f, g2, new, v)
-            if status == 3:
+            if status == OUT_OF_ROOM:
                 break
         if closed_at_target >= 0 and status != 3:
-            status = 0
+            status = FOUND
         return (
             status,
             g,
@@ -300,7 +305,7 @@ if _NUMBA:
         head = np.full(fcap, -1, np.int32)
         closed_at_target = -1
         # f0 < fcap: the caller's _bucket_form bounds every heuristic value by 2 * span.
-        f0 = 0 if hkind == 0 else abs(icoords[root, 0] - tx) + abs(icoords[root, 1] - ty)
+        f0 = 0 if hkind == ZERO else abs(icoords[root, 0] - tx) + abs(icoords[root, 1] - ty)
         eg[0] = 0
         en[0] = root
         nxt[0] = -1
@@ -314,7 +319,7 @@ if _NUMBA:
         expanded = 0
         n_events = 0
         stop_at = np.inf
-        status = 1
+        status = UNREACHABLE
         sorted_cur = -1
         while remaining > 0:
             while head[cur] < 0:
@@ -332,10 +337,10 @@ if _NUMBA:
             if eg[top] > gk:
                 continue
             if expanded >= limit:
-                status = 2
+                status = NODE_LIMIT
                 break
             if n_events == cap:
-                status = 3
+                status = OUT_OF_ROOM
                 break
             close_list[n_events] = k
             last_close[k] = n_events
@@ -354,7 +359,7 @@ if _NUMBA:
                     if g2 >= old:
                         continue
                     if last_close[v] >= 0:
-                        status = 4  # a closed node got cheaper: leave it to _loop, which re-opens
+                        status = HAND_OVER  # a closed node got cheaper: leave it to _loop, which re-opens
                         break
                 else:
                     reach_list[n_reached] = v
@@ -362,14 +367,14 @@ if _NUMBA:
                 gi[v] = g2
                 parent[v] = k
                 if n_entries == cap:
-                    status = 3
+                    status = OUT_OF_ROOM
                     break
-                if hkind == 0:
+                if hkind == ZERO:
                     f = g2
                 else:
                     f = g2 + abs(icoords[v, 0] - tx) + abs(icoords[v, 1] - ty)
                 if f < cur or f >= fcap:  # f < cur: inconsistent; f >= fcap cannot happen, guards the write
-                    status = 4
+                    status = HAND_OVER
                     break
                 new = n_entries
                 n_entries += 1
@@ -396,7 +401,7 @@ if _NUMBA:
             if status >= 3:
                 break
         if closed_at_target >= 0 and status < 3:
-            status = 0
+            status = FOUND
         g = np.full(n, np.inf)
         for i in range(n_reached):
             v = reach_list[i]
@@ -519,7 +524,7 @@ def run(
             cap,
             fcap,
         )
-        if out[0] < 3:
+        if out[0] < OUT_OF_ROOM:  # found, unreachable or node limit; otherwise the heap loop runs
             return out
     while True:
         out = _loop(
@@ -541,7 +546,7 @@ def run(
             float(rel_tol),
             cap,
         )
-        if out[0] != 3:
+        if out[0] != OUT_OF_ROOM:
             return out
         cap *= 4
 
