@@ -141,6 +141,14 @@ def main(argv=None):
         "checkpoints": args.checkpoint,
         "graph_build_s": graph_s,
         "states_per_problem": int(np.mean([len(di.array_graph(p).indptr) - 1 for p in problems])),
+        "graph_mb_per_problem": float(
+            np.mean(
+                [
+                    sum(a.nbytes for a in (g.indptr, g.indices, g.costs, g.coords)) / 2**20
+                    for g in (di.array_graph(p) for p in problems)
+                ]
+            )
+        ),
     }
     (out / "results.json").write_text(
         json.dumps({**meta, "rows": rows, "per_problem": per_problem}, indent=1)
@@ -151,8 +159,9 @@ def main(argv=None):
         "",
         f"`python benchmarks/di_benchmark.py {' '.join(sys.argv[1:] if argv is None else argv)}`",
         "",
-        f"{meta['states_per_problem']:,} lattice states per map; transition arrays built once per map "
-        f"before timing ({graph_s:.2f} s for all maps, not counted below). Times include every per-goal "
+        f"{meta['states_per_problem']:,} lattice states per map; transition arrays "
+        f"({meta['graph_mb_per_problem']:.1f} MB per map) built once per map before timing "
+        f"({graph_s:.2f} s for all maps, not counted below). Times include every per-goal "
         "precomputation (forward pass, BFS, exhaustive search, tables).",
         "",
         "| heuristic | expansions (total) | x h_adm | median | mean cost / optimal | max | optimal % "

@@ -6,11 +6,13 @@ The layers, in the order data flows through them:
 * :mod:`learnheur.search`: the one best-first engine (:func:`astar`);
 * :mod:`learnheur.explore`: backward PHS and its baselines turn problems into labelled samples;
 * :mod:`learnheur.data`: datasets on disk, generated over any ``concurrent.futures.Executor``;
-* :mod:`learnheur.heuristics`: admissible, bounded and learned heuristics.
+* :mod:`learnheur.heuristics`: admissible, bounded and learned heuristics;
+* :mod:`learnheur.pretrained`: models shipped with the package, loadable offline by name.
 
 ``import learnheur`` needs only numpy and networkx; torch and ompl are imported by the layers that use them.
 """
 
+from learnheur import pretrained
 from learnheur.domain import Domain, DomainSpecs, Problem
 from learnheur.registry import list_domains, make, register
 from learnheur.search import SearchResult, astar
@@ -26,5 +28,6 @@ __all__ = [
     "astar",
     "list_domains",
     "make",
+    "pretrained",
     "register",
 ]

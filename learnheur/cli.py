@@ -585,7 +585,9 @@ def _plan_problems(args: argparse.Namespace, grid) -> tuple[list, str]:
             shape = (int(size), int(size))
         except ValueError:
             raise CLIError(f"a generated map is generated:FAMILY:SIZE, got {spec!r}") from None
-        occ = mapgen.generate(family, np.random.default_rng([args.seed, 0]), shape)
+        # "random" at the grid world's 33 % (the paper's maps); the other families at their defaults
+        density = 0.33 if family == "random" else 0.2
+        occ = mapgen.generate(family, np.random.default_rng([args.seed, 0]), shape, density)
     else:
         path = Path(spec)
         if not path.is_file():

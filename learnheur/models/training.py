@@ -196,6 +196,8 @@ def best_constant(y: np.ndarray, a: float) -> float:
     y = np.asarray(y, dtype=np.float64)
     if len(y) == 0:
         return 0.0
+    if len(y) > 1_000_000:  # a fixed, evenly strided subset: the optimum moves by far less than a label
+        y = y[:: -(-len(y) // 1_000_000)]
 
     def loss(c: float) -> float:
         e = y - c

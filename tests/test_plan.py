@@ -1,0 +1,94 @@
+"""``learnheur plan`` with the shipped model on every shared map: a table, a PNG, every path checked
+against an independent BFS optimum and the eps bound."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from learnheur import pretrained  # noqa: E402
+from learnheur.cli import main  # noqa: E402
+from learnheur_gridworld import load_movingai_map, load_mpd  # noqa: E402
+from oracles import SHARED_DATA, bfs_distances, shared_file  # noqa: E402
+
+MAPS = [
+    "movingai/cities/Berlin_0_256.map",
+    "movingai/da2/ht_chantry.map",
+    "movingai/dao/arena2.map",
+    "movingai/dao/den312d.map",
+    "movingai/mapf/empty-32-32.map",
+    "movingai/mapf/maze-32-32-2.map",
+    "movingai/mapf/random-32-32-20.map",
+    "movingai/mapf/room-32-32-4.map",
+    "movingai/mazes/maze512-8-0.map",
+    "movingai/random/random512-25-0.map",
+    "movingai/rooms/32room_000.map",
+    "mpd/forest_032_moore_c8.npz",
+    "mpd/gaps_and_forest_032_moore_c8.npz",
+    "mpd/mazes_032_moore_c8.npz",
+    "mpd/single_bugtrap_032_moore_c8.npz",
+]
+
+
+def test_every_shared_map_is_listed():
+    found = sorted(
+        str(p.relative_to(SHARED_DATA)) for p in SHARED_DATA.rglob("*") if p.suffix in (".map", ".npz")
+    )
+    if found:  # without the shared folder shared_file() below skips (fails under CI)
+        assert found == sorted(MAPS)
+
+
+def test_the_shipped_model_loads_with_its_recorded_calibration():
+    assert "gridworld-4" in pretrained.names()
+    h = pretrained.load("gridworld-4")
+    assert h.symmetrize and h.inflation >= 1 and h.inflation_from_run
+    assert "Licence" in pretrained.card("gridworld-4")
+    with pytest.raises(ValueError, match="no pretrained model 'nope'; learnheur ships gridworld-4"):
+        pretrained.load("nope")
+
+
+@pytest.mark.parametrize("rel", MAPS)
+def test_plan_with_the_shipped_model(rel, tmp_path, capsys):
+    path = shared_file(rel)
+    out = tmp_path / "plan.json"
+    png = tmp_path / "plan.png"
+    code = main(["plan", str(path), "--queries", "6", "--eps", "2", "--json", str(out), "--png", str(png)])
+    assert code == 0
+    assert "pretrained:gridworld-4" in capsys.readouterr().out
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    report = json.loads(out.read_text())
+    occ = load_movingai_map(path) if path.suffix == ".map" else load_mpd(path, "test")[0][0]
+    for row in report["rows"]:
+        start, goal = tuple(row["start"]), tuple(row["goal"])
+        optimum = bfs_distances(occ, start)[goal]
+        assert row["cost_h_adm"] == optimum
+        assert optimum <= row["cost_pretrained:gridworld-4"] <= 2 * optimum + 1e-9
+    assert np.isfinite(report["totals"]["heuristics"]["pretrained:gridworld-4"]["expanded_ratio"])
+
+
+def test_the_readme_main_job_shows_the_learned_heuristic_winning(tmp_path, capsys):
+    """README quick start, command 1 (at the same scale): fewer expansions than Manhattan and weighted A*."""
+    out = tmp_path / "plan.json"
+    assert (
+        main(
+            [
+                "plan",
+                "generated:random:30",
+                "--queries",
+                "100",
+                "--json",
+                str(out),
+                "--png",
+                str(tmp_path / "plan.png"),
+            ]
+        )
+        == 0
+    )
+    t = json.loads(out.read_text())["totals"]["heuristics"]
+    learned, weighted = t["pretrained:gridworld-4"], t["weighted A* (w=2)"]
+    assert learned["expanded_ratio"] < min(0.7, weighted["expanded_ratio"])
+    assert learned["cost_mean"] <= 1.01 and learned["cost_max"] <= 2.0
