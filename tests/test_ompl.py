@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import textwrap
@@ -342,3 +343,39 @@ def test_reference_dijkstra_matches_networkx():
         d = _dijkstra8(occ, free[0])
         for cell in free:
             assert d[cell] == pytest.approx(exact.get(cell, math.inf))
+
+
+def test_ompl_argument_errors_name_the_problem(grid):
+    p = grid.sample_problem(scenario_rng(7100, 0))
+    for kwargs, message in (
+        ({"clearance": 0.7}, "clearance must be in"),
+        ({"resolution": 0.0}, "resolution must be in"),
+        ({"goal_tolerance": -1.0}, "goal_tolerance must be a positive"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            lo.OMPLWorld(p, **kwargs)
+    occ = np.zeros((5, 5), bool)
+    occ[4, 4] = True
+    with pytest.raises(ValueError, match="lies in a blocked cell"):
+        lo.reference_field(occ, (4.5, 4.5))
+    with pytest.raises(ValueError, match="prune=True needs an admissible"):
+        lo.plan_with_ompl(grid, p, "BITstar", "oracle", time=0.1, prune=True, inadmissible=True)
+
+
+def test_calibration_with_no_usable_cell_is_refused(grid):
+    occ = np.ones((6, 6), bool)
+    occ[2, 2] = occ[2, 3] = False  # two free cells, one step apart: nothing 3 or more from the goal
+    p = grid.problem(occ, (2, 2), (2, 3))
+    with pytest.raises(ValueError, match="no calibration cell is 3.0 or more from its goal"):
+        lo.GridCostToGo.calibrate(grid, OracleHeuristic(), [p])
+
+
+def test_an_unsolved_solve_is_reported_as_such_not_as_a_path(grid):
+    occ = np.zeros((8, 8), bool)
+    occ[:, 4] = True  # a wall: the goal cannot be reached
+    p = grid.problem(occ, (1, 1), (1, 6))
+    res = lo.plan_with_ompl(grid, p, "BITstar", None, time=0.3)
+    assert not res.solved and not res.exact and res.path == [] and res.cost == math.inf
+    assert res.status in ("Approximate solution", "Timeout")
+    if res.status == "Approximate solution":
+        assert res.approximate_path  # what the planner got nearest to, kept apart from `path`

@@ -507,6 +507,12 @@ class OMPLWorld:
     ):
         if not (0.0 < clearance < 0.5):
             raise ValueError(f"clearance must be in (0, 0.5) cells, got {clearance!r}")
+        if not (isinstance(resolution, (int, float)) and math.isfinite(resolution) and 0 < resolution <= 1):
+            raise ValueError(f"resolution must be in (0, 1] cells, got {resolution!r}")
+        if not (
+            isinstance(goal_tolerance, (int, float)) and math.isfinite(goal_tolerance) and goal_tolerance > 0
+        ):
+            raise ValueError(f"goal_tolerance must be a positive number of cells, got {goal_tolerance!r}")
         occ = np.asarray(problem.context["occupancy"], dtype=bool)
         if occ.ndim != 2:
             raise ValueError("OMPLWorld needs a problem with a 2-D occupancy context")
@@ -604,9 +610,13 @@ class OMPLResult:
 
     planner: str
     heuristic: str
+    #: An exact solution (a path into the goal region) was found.
     solved: bool
+    #: The same as ``solved`` (kept for the benchmarks' wording).
     exact: bool
+    #: The cost of ``path``; ``inf`` without an exact solution.
     cost: float
+    #: The exact solution's states; empty when there is none (an approximate one is not a path).
     path: list[tuple[float, float]]
     time_s: float
     field_time_s: float
@@ -614,6 +624,10 @@ class OMPLResult:
     state_checks: int
     heuristic_calls: int
     world: OMPLWorld = dataclasses.field(repr=False)
+    #: OMPL's planner status, e.g. ``"Exact solution"``, ``"Approximate solution"``, ``"Timeout"``.
+    status: str = ""
+    #: With an approximate solution only: the states of the path that gets nearest the goal.
+    approximate_path: list[tuple[float, float]] = dataclasses.field(default_factory=list)
 
 
 def plan_with_ompl(
@@ -690,9 +704,12 @@ def plan_with_ompl(
     field_time = _now() - t0
     if prune is None:
         prune = not inadmissible
-    p = make_planner(
-        planner, world.si, samples=samples, prune=prune and not inadmissible, first_solution=first_solution
-    )
+    elif prune and inadmissible:
+        raise ValueError(
+            "prune=True needs an admissible motionCostHeuristic, and inadmissible gives it eps-bounded "
+            "values (BIT* may prune the optimum or crash): leave prune=None or pass prune=False"
+        )
+    p = make_planner(planner, world.si, samples=samples, prune=prune, first_solution=first_solution)
     world.set_planner(p)
     obj = world.objective
     if inadmissible == "until-solution" and isinstance(obj, CostToGoObjective):
@@ -711,19 +728,23 @@ def plan_with_ompl(
     error = world.error or (obj.error if isinstance(obj, CostToGoObjective) else None)
     if error is not None:
         raise error
-    solved = bool(status)
-    exact = bool(world.setup.haveExactSolutionPath()) if solved else False
+    found = bool(status)
+    exact = bool(world.setup.haveExactSolutionPath()) if found else False
     path: list[tuple[float, float]] = []
+    approximate: list[tuple[float, float]] = []
     cost = math.inf
-    if solved:
+    if found:
         sol = world.setup.getSolutionPath()
-        path = [(float(s[0]), float(s[1])) for s in sol.getStates()]
-        cost = float(sol.length())
+        states = [(float(s[0]), float(s[1])) for s in sol.getStates()]
+        if exact:
+            path, cost = states, float(sol.length())
+        else:  # reported as what it is: the nearest the planner got, not a path to the goal
+            approximate = states
     iterations = int(p.numIterations()) if hasattr(p, "numIterations") else None
     return OMPLResult(
         planner=planner,
         heuristic=name,
-        solved=solved,
+        solved=exact,
         exact=exact,
         cost=cost,
         path=path,
@@ -733,6 +754,8 @@ def plan_with_ompl(
         state_checks=world.state_checks,
         heuristic_calls=obj.calls if isinstance(obj, CostToGoObjective) else 0,
         world=world,
+        status=str(status.asString()) if hasattr(status, "asString") else str(status),
+        approximate_path=approximate,
     )
 
 
