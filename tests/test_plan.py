@@ -10,10 +10,11 @@ import pytest
 
 pytest.importorskip("torch")
 
+from oracles import SHARED_DATA, bfs_distances, shared_file  # noqa: E402
+
 from learnheur import pretrained  # noqa: E402
 from learnheur.cli import main  # noqa: E402
 from learnheur_gridworld import load_movingai_map, load_mpd  # noqa: E402
-from oracles import SHARED_DATA, bfs_distances, shared_file  # noqa: E402
 
 MAPS = [
     "movingai/cities/Berlin_0_256.map",
