@@ -57,11 +57,17 @@ def _heuristics(args, eps: float):
         rows.append(
             (f"learned {name} x1", lambda ck=ck: BoundedHeuristic(LearnedHeuristic(ck, inflation=1.0), eps))
         )
-        if (Path(ck) / "calibration.json").exists():
+        cal_file = Path(ck) / "calibration.json"
+        if cal_file.exists():
+            # the factor chosen on the run's validation problems (possibly another size or family:
+            # the row says which), applied as a number
+            cal = json.loads(cal_file.read_text())
+            p = cal["domain"]["params"]
+            where = f"{p['size'][0]}x{p['size'][1]} {p.get('family', 'random')} {p['density']:g}"
             rows.append(
                 (
-                    f"learned {name} calibrated",
-                    lambda ck=ck: BoundedHeuristic(LearnedHeuristic(ck, inflation="calibrated"), eps),
+                    f"learned {name} x{cal['factor']:g} (chosen on {where})",
+                    lambda ck=ck, f=cal["factor"]: BoundedHeuristic(LearnedHeuristic(ck, inflation=f), eps),
                 )
             )
     if not args.no_oracle:
