@@ -129,7 +129,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     domain = make_domain(args)
     params: dict[str, Any] = {}
     if args.explorer == "phs":
-        params = {"k_expl": 4.25 if args.k_expl is None else args.k_expl, "include_open": not args.no_open}
+        from learnheur.explore.explorers import DEFAULT_K_EXPL
+
+        k = DEFAULT_K_EXPL if args.k_expl is None else args.k_expl
+        params = {"k_expl": k, "include_open": not args.no_open}
     elif args.k_expl is not None or args.no_open:
         raise CLIError(f"--k-expl and --no-open apply to --explorer phs only, not {args.explorer!r}")
     explorer = make_explorer(args.explorer, **params)

@@ -148,3 +148,35 @@ def test_a_di_run_is_evaluated_on_its_own_domain_without_domain_flags(tmp_path):
     )
     cal = json.loads((tmp_path / "run" / "calibration.json").read_text())
     assert cal["domain"]["id"] == "DoubleIntegrator-v0" and cal["domain"]["params"]["size"] == [12, 12]
+
+
+def test_each_default_has_one_source_of_truth(tmp_path, capsys):
+    import inspect
+
+    from learnheur.experiments.calibrate import DEFAULT_CONFIDENCE, calibrate_inflation
+    from learnheur.experiments.reproduce import ReproduceConfig
+    from learnheur.explore import BackwardPHS
+    from learnheur.explore.explorers import DEFAULT_K_EXPL
+
+    assert BackwardPHS().k_expl == DEFAULT_K_EXPL == ReproduceConfig().k_expl == 4.25
+    assert (
+        main(
+            [
+                "generate",
+                "--scenarios",
+                "1",
+                "--size",
+                "6",
+                "--out",
+                str(tmp_path / "d"),
+                "--workers",
+                "1",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    manifest = json.loads((tmp_path / "d" / "manifest.json").read_text())
+    assert manifest["explorer"]["params"]["k_expl"] == DEFAULT_K_EXPL
+    default = inspect.signature(calibrate_inflation).parameters["confidence"].default
+    assert default == DEFAULT_CONFIDENCE == ReproduceConfig().calibration_confidence

@@ -43,6 +43,10 @@ __all__ = [
     "save_calibration",
 ]
 
+#: The default of ``confidence`` everywhere (``calibrate_inflation``, ``learnheur calibrate``,
+#: training's calibration, ``reproduce``): ``None``, the mean cost itself is held to the target.
+DEFAULT_CONFIDENCE: float | None = None
+
 #: Candidate factors tried by default.
 DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.75, 2.0)
 _TOL = 1e-9
@@ -58,7 +62,7 @@ def calibrate_inflation(
     scenarios: int = 100,
     seed: int = 2000,
     problems: Sequence[Problem] | None = None,
-    confidence: float | None = None,
+    confidence: float | None = DEFAULT_CONFIDENCE,
     min_optimal: float | None = None,
     symmetrize: bool = False,
     device: str = "cpu",

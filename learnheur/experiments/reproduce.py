@@ -23,9 +23,10 @@ from typing import Any
 from learnheur._io import read_json, write_json_atomic
 from learnheur.data import generate
 from learnheur.data.generation import scenario_rng
-from learnheur.experiments.calibrate import calibrate_inflation, save_calibration
+from learnheur.experiments.calibrate import DEFAULT_CONFIDENCE, calibrate_inflation, save_calibration
 from learnheur.experiments.evaluate import evaluate
 from learnheur.explore import BackwardPHS, OptimalPath
+from learnheur.explore.explorers import DEFAULT_K_EXPL
 from learnheur.heuristics.base import AdmissibleHeuristic, BoundedHeuristic
 from learnheur.heuristics.learned import LearnedHeuristic
 from learnheur.models.training import TrainConfig, train
@@ -43,7 +44,7 @@ class ReproduceConfig:
     domain_params: dict = dataclasses.field(default_factory=dict)
     scenarios: int = 531
     seed: int = 1
-    k_expl: float = 4.25
+    k_expl: float = DEFAULT_K_EXPL
     model: str = "paper-cnn"
     steps: int = 4096
     batch_size: int = 1024
@@ -63,8 +64,8 @@ class ReproduceConfig:
     calibration_scenarios: int = 100
     calibration_seed: int = 2000
     #: The factor must keep this one-sided upper confidence bound of the mean cost within 1.01 x
-    #: optimal (``None``: the mean itself); a small held-out set then picks a safer factor.
-    calibration_confidence: float | None = 0.9
+    #: optimal (``None``: the mean itself), as ``learnheur calibrate`` and training do by default.
+    calibration_confidence: float | None = DEFAULT_CONFIDENCE
 
 
 #: ``--quick``: the same pipeline at a small scale (a few minutes on 2 CPU cores).

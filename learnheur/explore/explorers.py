@@ -142,6 +142,11 @@ def _from_search(
     return Exploration(problem, states, cost, exact, search)
 
 
+#: The prolongation factor that gives the paper's 10.2x D_VAN on its grid world (docs/studies/dataset-sizes.md);
+#: the one default of ``BackwardPHS``, ``learnheur generate`` and ``reproduce``.
+DEFAULT_K_EXPL = 4.25
+
+
 class BackwardPHS(Explorer):
     """Backward Prolonged Heuristic Search (the paper's Algorithm 1).
 
@@ -157,14 +162,14 @@ class BackwardPHS(Explorer):
     Parameters
     ----------
     k_expl
-        Prolongation factor, ``>= 1``; ``1`` is plain backward A*.
+        Prolongation factor, ``>= 1``; ``1`` is plain backward A*. Default :data:`DEFAULT_K_EXPL` (4.25).
     include_open
         Keep the OPEN nodes (upper-bound labels), as the paper does.
     """
 
     name = "phs"
 
-    def __init__(self, k_expl: float = 4.0, include_open: bool = True):
+    def __init__(self, k_expl: float = DEFAULT_K_EXPL, include_open: bool = True):
         if not (isinstance(k_expl, (int, float)) and k_expl >= 1.0):
             raise ValueError(f"k_expl must be a number >= 1, got {k_expl!r}")
         self.k_expl = float(k_expl)
