@@ -83,6 +83,9 @@ def main(argv=None):
                 lr_schedule=args.lr_schedule,
                 eval_every=max(1, args.steps // 4),
                 model_params={"norm": args.norm} if args.norm else {},
+                augment=False,  # the settings its tracked results were measured with
+                calibrate=False,
+                symmetrize=False,
             )
             t0 = time.perf_counter()
             summary = train(work / "data" / slug, work / "runs" / f"{slug}-{prm}", cfg, progress=False)

@@ -157,7 +157,14 @@ def main(argv=None):
             progress=False,
         )
         config = TrainConfig(
-            model="field-unet", steps=args.steps, batch_size=args.batch, lr_schedule="cosine", eval_every=250
+            model="field-unet",
+            steps=args.steps,
+            batch_size=args.batch,
+            lr_schedule="cosine",
+            eval_every=250,
+            augment=False,  # the settings its tracked results were measured with
+            calibrate=False,
+            symmetrize=False,
         )
         run = train(work / "data", work / "model", config, progress=False)
 

@@ -118,6 +118,8 @@ def main(argv=None):
             batch_size=32,
             lr_schedule="cosine",
             augment=not args.no_augment,
+            calibrate=False,  # calibrated below, on the val split
+            symmetrize=False,
         )
         train(work / cls / "data", work / cls / "run", cfg, progress=False)
         t2 = time.perf_counter()

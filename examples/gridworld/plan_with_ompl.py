@@ -16,18 +16,15 @@ import numpy as np
 from ompl import base as ob
 
 import learnheur
-from learnheur.data import generate
 from learnheur.data.generation import scenario_rng
-from learnheur.explore import BackwardPHS
 from learnheur.heuristics import ZeroHeuristic
 from learnheur.heuristics.learned import LearnedHeuristic
 from learnheur.integrations import ompl as lo
-from learnheur.models import TrainConfig, train
 from learnheur.search.astar import best_first
 from learnheur_gridworld import load_movingai_map
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-ap.add_argument("--checkpoint", help="a GridWorld-v0 training run (default: train a small one)")
+ap.add_argument("--checkpoint", help="a GridWorld-v0 training run (default: the shipped gridworld-4 model)")
 ap.add_argument(
     "--map",
     default=str(Path(__file__).resolve().parents[2].parent / "shared/data/movingai/mapf/room-32-32-4.map"),
@@ -38,12 +35,7 @@ args = ap.parse_args()
 lo.seed(3)
 grid = learnheur.make("GridWorld-v0")
 
-checkpoint = args.checkpoint
-if checkpoint is None:
-    work = Path("runs/ompl_example")
-    generate(grid, BackwardPHS(4.25), scenarios=64, seed=1, out=work / "data")
-    train(work / "data", work / "run", TrainConfig(steps=150, batch_size=256, eval_every=50))
-    checkpoint = work / "run"
+checkpoint = args.checkpoint or learnheur.pretrained.path("gridworld-4")
 
 # The learned cost-to-go, deflated by a margin calibrated on held-out scenarios so that it stays
 # below the true cost (what motionCostHeuristic must guarantee).
