@@ -2,8 +2,8 @@
 
 python examples/gridworld/plan_with_ompl.py [--checkpoint RUN] [--out runs/ompl_example.png]
 
-Without ``--checkpoint`` it trains a small model first (about a minute on 2 CPU cores; the
-README's ``learnheur reproduce`` gives a better one). Needs ``pip install "learnheur[ompl,learn]"``.
+Without ``--checkpoint`` it uses the model shipped with learnheur (``pretrained:gridworld-4``).
+Needs ``pip install "learnheur[ompl,learn]"``.
 """
 
 import argparse
