@@ -70,14 +70,14 @@ def bfs(occ, start):
 
 
 def _phs_python(grid, problem, k_expl):
-    from learnheur.explore.explorers import _from_search
+    from learnheur.explore import from_search
     from learnheur.heuristics import AdmissibleHeuristic
     from learnheur.search import best_first
 
     search = best_first(
         grid, problem, AdmissibleHeuristic(), direction="backward", prolong=k_expl, engine="python"
     )
-    return _from_search(problem, search, exact_closed=True, include_open=True)
+    return from_search(problem, search, exact_closed=True, include_open=True)
 
 
 def manhattan(a, b):

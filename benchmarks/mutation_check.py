@@ -7,7 +7,7 @@ not catch is a guarantee without a test: the script exits 1 naming it.
 Mutations:
 
 a. the eps clip's upper bound removed (``BoundedHeuristic._clip`` keeps only the floor);
-b. the label of every CLOSED PHS sample off by one (``explore._from_search``);
+b. the label of every CLOSED PHS sample off by one (``explore.from_search``);
 c. the compiled engine's tie-break flipped (smaller ``g`` first instead of larger);
 d. a checkpoint loaded without its domain check (``LearnedHeuristic._check``).
 

@@ -121,7 +121,7 @@ def calibrate_inflation(
             raise ValueError(f"scenarios must be >= 1, got {scenarios}")
         problems = [domain.sample_problem(scenario_rng(seed, i)) for i in range(scenarios)]
     learned = LearnedHeuristic(checkpoint, device=device, symmetrize=symmetrize, inflation=1.0)
-    learned._check(domain)
+    learned.check(domain)
     # A ``factor`` model is never below h_adm, so at a factor >= eps every value clips to eps * h_adm:
     # that row is weighted A* on h_adm, the model plays no part in it.
     never_below = learned.kind == "field" and learned.metadata["model"]["params"].get("param") == "factor"

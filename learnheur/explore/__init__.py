@@ -8,6 +8,7 @@ from learnheur.explore.explorers import (
     Explorer,
     OptimalPath,
     Sample,
+    from_search,
     make_explorer,
 )
 
@@ -19,5 +20,6 @@ __all__ = [
     "Explorer",
     "OptimalPath",
     "Sample",
+    "from_search",
     "make_explorer",
 ]

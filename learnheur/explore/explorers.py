@@ -34,7 +34,9 @@ __all__ = [
     "Exploration",
     "Explorer",
     "OptimalPath",
+    "DEFAULT_K_EXPL",
     "Sample",
+    "from_search",
     "make_explorer",
 ]
 
@@ -118,9 +120,12 @@ class Explorer:
         return hash((type(self).__name__, tuple(sorted(self.params().items()))))
 
 
-def _from_search(
+def from_search(
     problem: Problem, search: SearchResult, *, exact_closed: bool, include_open: bool
 ) -> Exploration:
+    """The samples of a finished backward search: every CLOSED node (in closing order) with its ``g``,
+    marked exact when ``exact_closed``, then with ``include_open`` every OPEN node (an upper bound).
+    The explorers are this applied to one search each; a custom search loop can use it the same way."""
     if search.arrays is not None:  # compiled engine: read the per-node arrays directly
         a = search.arrays
         nodes = a["closed_order"]()
@@ -180,7 +185,7 @@ class BackwardPHS(Explorer):
 
     def explore(self, domain: Domain, problem: Problem) -> Exploration:
         search = best_first(domain, problem, AdmissibleHeuristic(), direction="backward", prolong=self.k_expl)
-        return _from_search(
+        return from_search(
             problem, search, exact_closed=domain.specs.consistent_lower_bound, include_open=self.include_open
         )
 
@@ -213,7 +218,7 @@ class BackwardDijkstra(Explorer):
 
     def explore(self, domain: Domain, problem: Problem) -> Exploration:
         search = best_first(domain, problem, ZeroHeuristic(), direction="backward", prolong=math.inf)
-        return _from_search(problem, search, exact_closed=True, include_open=False)
+        return from_search(problem, search, exact_closed=True, include_open=False)
 
 
 EXPLORERS: dict[str, type[Explorer]] = {

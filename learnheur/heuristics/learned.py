@@ -212,8 +212,9 @@ class LearnedHeuristic(Heuristic):
             )
         return values
 
-    def _check(self, domain: Domain) -> None:
-        """Refuse a domain the checkpoint was not made for (once per domain configuration)."""
+    def check(self, domain: Domain) -> None:
+        """Refuse a domain the checkpoint was not made for (once per domain configuration), with a
+        :class:`~learnheur.models.CheckpointError` naming what differs; binding calls it."""
         ident = (domain.id, repr(domain.params()))
         if ident not in self._checked:
             from learnheur.models.checkpoint import check_compatible
@@ -243,7 +244,7 @@ class LearnedHeuristic(Heuristic):
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
         if direction != "forward":
             raise ValueError("a learned cost-to-go estimates the cost to the goal: use it in forward search")
-        self._check(domain)
+        self.check(domain)
         key = domain.key
         # Values live in the problem's cache: searches of one problem at several eps share them. The
         # cache is shared by every problem made with ``with_endpoints``, so it is kept per goal.
@@ -271,7 +272,7 @@ class LearnedHeuristic(Heuristic):
             return None  # per-expansion batches in the Python engine
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
-        self._check(domain)
+        self.check(domain)
         slot = self._slot(domain, problem)
         key = ("table", id(graph), self.inflation)
         field = slot.get(key)
