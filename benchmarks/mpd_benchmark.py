@@ -43,12 +43,14 @@ from pathlib import Path
 import numpy as np
 
 import learnheur
+from learnheur._io import write_json_atomic
 from learnheur.data import generate
-from learnheur.experiments.calibrate import calibrate_inflation
+from learnheur.experiments.calibrate import calibrate_inflation, save_calibration
 from learnheur.experiments.evaluate import evaluate, neural_astar_metrics
 from learnheur.explore import make_explorer
 from learnheur.heuristics.learned import LearnedHeuristic
 from learnheur.models import TrainConfig, train
+from learnheur.models.training import HEURISTIC_FILE
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LEARNHEUR_SHARED_DATA", REPO.parent / "shared" / "data"))
@@ -141,7 +143,7 @@ def main(argv=None):
                     symmetrize=symmetrize,
                     progress=False,
                 )
-        raw = LearnedHeuristic(work / cls / "run", name=name, symmetrize=symmetrize)
+        raw = LearnedHeuristic(work / cls / "run", name=name, symmetrize=symmetrize, inflation=1.0)
         res = evaluate(grid, {name: raw}, problems=test, eps=eps, progress=False)
         rows, scen = list(res["rows"]), dict(res["per_scenario"])
         scen["calibrated"] = {}
@@ -151,6 +153,12 @@ def main(argv=None):
             row = next(x for x in r["rows"] if x["heuristic"] == "calibrated")
             rows.append({**row, "factor": c["factor"], "val_met": c["met"]})
             scen["calibrated"].update(r["per_scenario"]["calibrated"])
+        if 2.0 in calib:  # the run records its eps-2 choice, so LearnedHeuristic(run) applies it
+            save_calibration(work / cls / "run", calib[2.0])
+            write_json_atomic(
+                work / cls / "run" / HEURISTIC_FILE,
+                {"inflation": "calibrated", "symmetrize": symmetrize, "factor": calib[2.0]["factor"]},
+            )
         report[cls] = {
             "problems": len(test),
             "val_problems": len(val),
