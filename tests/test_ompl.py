@@ -273,7 +273,7 @@ def test_300_solves_with_learned_heuristics_no_crash_hang_or_growing_memory(tmp_
 
             grid = learnheur.make("GridWorld-v0")
             generate(grid, BackwardPHS(2.0), scenarios=8, seed=3, out=r"{tmp_path}/d", workers=1, progress=False)
-            train(r"{tmp_path}/d", r"{tmp_path}/r", TrainConfig(steps=4, batch_size=32, eval_every=2), progress=False)
+            train(r"{tmp_path}/d", r"{tmp_path}/r", TrainConfig(model="paper-cnn", steps=4, batch_size=32, eval_every=2), progress=False)
             learned = LearnedHeuristic(r"{tmp_path}/r")
             ctg = lo.GridCostToGo.calibrate(grid, learned, [grid.sample_problem(scenario_rng(5000, i)) for i in range(3)])
             problems = [grid.sample_problem(scenario_rng(7000, i)) for i in range(10)]

@@ -1,0 +1,66 @@
+"""The models shipped in learnheur/pretrained: each loads offline by name with its recorded calibration,
+refuses a domain it was not made for, and reproduces its recorded expansions on a small fixed set."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("torch")
+
+import learnheur  # noqa: E402
+from learnheur import pretrained  # noqa: E402
+from learnheur.data.generation import scenario_rng  # noqa: E402
+from learnheur.models import CheckpointError  # noqa: E402
+from oracles import shared_file  # noqa: E402
+
+MP = dict(size=32, connectivity=8, diagonal_cost=1.0, corner_cutting=True)
+
+
+def fixed_set(name: str):
+    """The domain and problems ``check.json`` of model ``name`` was measured on."""
+    check = json.loads((pretrained.path(name) / "check.json").read_text())
+    if check["kind"] == "random":
+        domain = learnheur.make("GridWorld-v0")
+        problems = [domain.sample_problem(scenario_rng(check["seed"], i)) for i in range(check["problems"])]
+    else:
+        domain = learnheur.make("GridWorld-v0", **MP)
+        path = shared_file(f"mpd/{check['file']}")
+        problems = domain.problems_from_mpd(path, "test", seed=check["seed"], starts=check["starts"])
+        problems = problems[: check["problems"]]
+    return domain, problems, check
+
+
+@pytest.mark.parametrize("name", pretrained.names())
+def test_a_shipped_model_reproduces_its_recorded_expansions(name):
+    domain, problems, check = fixed_set(name)
+    h = pretrained.load(name)
+    assert h.inflation == check["factor"] and h.symmetrize == check["symmetrize"]
+    base = [learnheur.astar(domain, p) for p in problems]
+    mine = [learnheur.astar(domain, p, h, eps=check["eps"]) for p in problems]
+    assert sum(b.expanded for b in base) == check["expanded_h_adm"]
+    got = sum(r.expanded for r in mine)
+    assert abs(got - check["expanded"]) <= 0.02 * check["expanded"], (got, check["expanded"])
+    assert got < check["expanded_h_adm"]  # it helps on the maps it was made for
+    assert all(r.cost <= check["eps"] * b.cost + 1e-9 for r, b in zip(mine, base))
+
+
+def test_every_shipped_model_has_a_card_and_the_expected_names():
+    assert pretrained.names() == [
+        "gridworld-4",
+        "mp-forest",
+        "mp-gaps-and-forest",
+        "mp-mazes",
+        "mp-single-bugtrap",
+    ]
+    for name in pretrained.names():
+        card = pretrained.card(name)
+        assert "Guarantee" in card and "Licence" in card and "Measured" in card
+
+
+def test_an_mp_model_refuses_the_4_connected_grid():
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(scenario_rng(1, 0))
+    with pytest.raises(CheckpointError, match="connectivity"):
+        learnheur.astar(grid, p, pretrained.load("mp-mazes"), eps=2)
