@@ -298,6 +298,7 @@ def test_calibration_picks_the_cheapest_factor_within_the_target(run, tmp_path):
     assert LearnedHeuristic(ck, inflation="calibrated").inflation == res["factor"]
     with open(ck / "model.pt", "ab") as fh:  # the checkpoint changes: its calibration no longer applies
         fh.write(b"\0")
+    (ck / "model.pt.sha256").unlink()  # (a replaced checkpoint brings no checksum of the old one)
     with pytest.raises(CalibrationError, match="checkpoint changed"):
         load_calibration(ck)
     with pytest.raises(ValueError, match="target_cost"):

@@ -169,7 +169,7 @@ class Evil:
 def test_checkpoints_load_without_executing_pickled_code(tmp_path):
     bad = tmp_path / "model.pt"
     torch.save({"format": "learnheur-checkpoint", "format_version": 1, "evil": Evil()}, bad)
-    with pytest.raises(CheckpointError, match="not a loadable"):
+    with pytest.raises(CheckpointError, match="is not a learnheur checkpoint"):
         LearnedHeuristic(bad)
     (tmp_path / "junk.pt").write_bytes(pickle.dumps([1, 2], protocol=2))
     with pytest.raises(CheckpointError):
