@@ -274,4 +274,7 @@ def test_learning_pipeline_runs_unchanged(tmp_path, capsys):
         )
         == 0
     )
-    assert json.loads((tmp_path / "own" / "results.json").read_text())["meta"]["domain"]["params"]["density"] == 0.3
+    assert (
+        json.loads((tmp_path / "own" / "results.json").read_text())["meta"]["domain"]["params"]["density"]
+        == 0.3
+    )

@@ -9,11 +9,12 @@ import pytest
 
 pytest.importorskip("torch")
 
+from oracles import shared_file  # noqa: E402
+
 import learnheur  # noqa: E402
 from learnheur import pretrained  # noqa: E402
 from learnheur.data.generation import scenario_rng  # noqa: E402
 from learnheur.models import CheckpointError  # noqa: E402
-from oracles import shared_file  # noqa: E402
 
 MP = dict(size=32, connectivity=8, diagonal_cost=1.0, corner_cutting=True)
 
