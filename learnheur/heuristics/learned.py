@@ -20,6 +20,10 @@ from learnheur.heuristics.base import BatchFn, Heuristic, NonFiniteHeuristicErro
 __all__ = ["LearnedHeuristic", "OracleHeuristic"]
 
 
+#: Maps larger than this (cells) are symmetrised one turn at a time rather than in one batch of 8.
+_SYMMETRIZE_BATCH_CELLS = 128 * 128
+
+
 class LearnedHeuristic(Heuristic):
     """The cost-to-go a trained model predicts: no guarantee alone, so :func:`learnheur.astar` takes it
     only with ``eps`` (``astar(domain, problem, h, eps=2)``, or ``h.bounded(2)``), which clips it to
@@ -162,10 +166,14 @@ class LearnedHeuristic(Heuristic):
 
         require_d4(domain, "symmetrize")
         square = x.shape[-1] == x.shape[-2]
-        # A square map's 8 turns are one batch; otherwise quarter turns change the shape: two batches.
-        groups = (
-            [range(len(D4))] if square else [[e for e in range(len(D4)) if D4[e][0] % 2 == q] for q in (0, 1)]
-        )
+        if x.shape[-1] * x.shape[-2] > _SYMMETRIZE_BATCH_CELLS:
+            # A large map's turns one at a time: a batch of eight 512x512 maps runs 2x slower than eight
+            # passes (3.2 s against 1.5 s measured on a CPU), its activations leaving the caches.
+            groups = [[e] for e in range(len(D4))]
+        elif square:  # a square map's 8 turns are one batch
+            groups = [list(range(len(D4)))]
+        else:  # quarter turns change the shape: two batches
+            groups = [[e for e in range(len(D4)) if D4[e][0] % 2 == q] for q in (0, 1)]
         total = None
         for group in groups:
             xs = torch.cat([d4_transform(x, e) for e in group]).to(self.device)
