@@ -22,8 +22,8 @@ MP = dict(size=32, connectivity=8, diagonal_cost=1.0, corner_cutting=True)
 def fixed_set(name: str):
     """The domain and problems ``check.json`` of model ``name`` was measured on."""
     check = json.loads((pretrained.path(name) / "check.json").read_text())
-    if check["kind"] == "random":
-        domain = learnheur.make("GridWorld-v0")
+    if check["kind"] in ("random", "double-integrator"):
+        domain = learnheur.make("GridWorld-v0" if check["kind"] == "random" else "DoubleIntegrator-v0")
         problems = [domain.sample_problem(scenario_rng(check["seed"], i)) for i in range(check["problems"])]
     else:
         domain = learnheur.make("GridWorld-v0", **MP)
@@ -49,6 +49,7 @@ def test_a_shipped_model_reproduces_its_recorded_expansions(name):
 
 def test_every_shipped_model_has_a_card_and_the_expected_names():
     assert pretrained.names() == [
+        "double-integrator-30",
         "gridworld-4",
         "mp-forest",
         "mp-gaps-and-forest",

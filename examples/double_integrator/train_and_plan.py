@@ -3,8 +3,9 @@
 python examples/double_integrator/train_and_plan.py [--out runs/double_integrator] [--steps 300]
 
 Every stage resumes: run it again after an interruption and finished stages are kept. The defaults
-take a few minutes on 2 CPU cores; the library's measured model (docs/studies/double-integrator.md)
-uses 10,000 scenarios and 3600 steps.
+take a few minutes on 2 CPU cores; the model shipped as ``pretrained:double-integrator-30`` (planned
+with too, for comparison) used 8,000 maps of exhaustive labels and 7200 steps
+(docs/studies/double-integrator.md).
 """
 
 import argparse
@@ -50,12 +51,14 @@ base = learnheur.astar(di, problem)
 weighted = learnheur.astar(di, problem, WeightedHeuristic(args.eps))
 obstacle = learnheur.astar(di, problem, ObstacleAwareBound())
 fast = learnheur.astar(di, problem, LearnedHeuristic(out / "run"), eps=args.eps)
-assert fast.cost <= args.eps * base.cost  # the clip guarantees it
+shipped = learnheur.astar(di, problem, learnheur.pretrained.load("double-integrator-30"), eps=args.eps)
+assert max(fast.cost, shipped.cost) <= args.eps * base.cost  # the clip guarantees it
 for label, res in (
     ("h_adm", base),
     ("weighted A*", weighted),
     ("obstacle-aware", obstacle),
     ("learned", fast),
+    ("shipped model", shipped),
 ):
     print(f"{label + ':':16s} {res.cost:g} steps, {res.expanded} expansions, {1000 * res.time_s:.1f} ms")
 

@@ -4,17 +4,19 @@ Each model is a run folder inside this package (``model.pt``, its calibration an
 ``MODEL_CARD.md``: data, training command, measured results, where it helps and where it does not,
 licence).
 
-======================  =====================================================================
-name                    what it serves
-======================  =====================================================================
-``gridworld-4``         ``GridWorld-v0`` (4-connected, unit costs), trained on random 30x30 maps
-``mp-<class>``          the MP dataset's classes (``mazes``, ``forest``, ``single-bugtrap``,
-                        ``gaps-and-forest``): 8-connected, every move 1, corner cutting
-======================  =====================================================================
+========================  ===================================================================
+name                      what it serves
+========================  ===================================================================
+``gridworld-4``           ``GridWorld-v0`` (4-connected, unit costs), trained on random 30x30 maps
+``double-integrator-30``  ``DoubleIntegrator-v0`` (``|v| <= 2``, ``|a| <= 1``), random 30x30 maps
+``mp-<class>``            the MP dataset's classes (``mazes``, ``forest``, ``single-bugtrap``,
+                          ``gaps-and-forest``): 8-connected, every move 1, corner cutting
+========================  ===================================================================
 
 >>> from learnheur import pretrained
->>> pretrained.names()
-['gridworld-4', 'mp-forest', 'mp-gaps-and-forest', 'mp-mazes', 'mp-single-bugtrap']
+>>> pretrained.names()  # doctest: +NORMALIZE_WHITESPACE
+['double-integrator-30', 'gridworld-4', 'mp-forest', 'mp-gaps-and-forest', 'mp-mazes',
+ 'mp-single-bugtrap']
 """
 
 from __future__ import annotations
