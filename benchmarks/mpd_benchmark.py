@@ -48,9 +48,9 @@ from learnheur.data import generate
 from learnheur.experiments.calibrate import calibrate_inflation, save_calibration
 from learnheur.experiments.evaluate import evaluate, neural_astar_metrics
 from learnheur.explore import make_explorer
+from learnheur.heuristics.calibration import HEURISTIC_FILE
 from learnheur.heuristics.learned import LearnedHeuristic
 from learnheur.models import TrainConfig, train
-from learnheur.models.training import HEURISTIC_FILE
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LEARNHEUR_SHARED_DATA", REPO.parent / "shared" / "data"))

@@ -605,9 +605,7 @@ def _plan_problems(args: argparse.Namespace, grid) -> tuple[list, str]:
         elif suffix == ".npz":
             from learnheur_gridworld import load_mpd
 
-            maps, goals = load_mpd(path, args.mpd_split)
-            occ = maps[0]
-            del goals
+            occ = load_mpd(path, args.mpd_split)[0][0]  # the split's first map
         elif suffix == ".npy":
             occ = np.load(path, allow_pickle=False)
         elif suffix == ".png":
@@ -636,28 +634,11 @@ def _plan_problems(args: argparse.Namespace, grid) -> tuple[list, str]:
             s, g = tuple(map(int, free[i])), tuple(map(int, free[j]))
             p = grid.problem(occ, s, g) if base is None else base.with_endpoints(s, g)
             base = base or p
-            if _reachable(occ, s, g):
+            if grid.connected(p, s, g):
                 problems.append(p)
     if args.queries is not None:
         problems = problems[: args.queries]
     return problems, spec
-
-
-def _reachable(occ, s, g) -> bool:
-    from collections import deque
-
-    seen = {s}
-    q = deque([s])
-    h, w = occ.shape
-    while q:
-        r, c = q.popleft()
-        if (r, c) == g:
-            return True
-        for n in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= n[0] < h and 0 <= n[1] < w and not occ[n] and n not in seen:
-                seen.add(n)
-                q.append(n)
-    return False
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:

@@ -15,7 +15,11 @@ from typing import Any
 
 from learnheur._io import file_sha256, read_json, write_json_atomic
 
-__all__ = ["CalibrationError", "calibration_path", "load_calibration", "save_calibration"]
+__all__ = ["HEURISTIC_FILE", "CalibrationError", "calibration_path", "load_calibration", "save_calibration"]
+
+#: A run's record of how ``LearnedHeuristic(run)`` uses it: ``{"inflation", "symmetrize", "factor"}``,
+#: written by training when it calibrates the run.
+HEURISTIC_FILE = "heuristic.json"
 
 
 class CalibrationError(ValueError):

@@ -334,14 +334,14 @@ class OracleHeuristic(Heuristic):
 
 def _run_record(checkpoint: str) -> dict[str, Any]:
     """The run's ``heuristic.json`` (how training calibrated it), or ``{}`` for a bare checkpoint."""
-    from learnheur.models.training import HEURISTIC_FILE
+    from learnheur._io import read_json
+    from learnheur.heuristics.calibration import HEURISTIC_FILE
 
     path = os.path.join(checkpoint, HEURISTIC_FILE)
     if not os.path.isfile(path):
         return {}
     try:
-        with open(path) as fh:
-            record = json.load(fh)
+        record = read_json(path)
         if not isinstance(record, dict) or not isinstance(record.get("symmetrize", False), bool):
             raise ValueError("not a record")
     except (OSError, ValueError) as exc:

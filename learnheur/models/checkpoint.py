@@ -15,7 +15,7 @@ from typing import Any
 import torch
 
 import learnheur
-from learnheur._io import atomic_write
+from learnheur._io import atomic_write, file_sha256
 from learnheur.domain import Domain
 
 __all__ = [
@@ -99,12 +99,7 @@ def _verify_checksum(path: Path) -> None:
     sidecar = checksum_path(path)
     if not sidecar.is_file():
         return
-    want = sidecar.read_text().strip()
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    if h.hexdigest() != want:
+    if file_sha256(path) != sidecar.read_text().strip():
         raise CheckpointError(
             f"{path} does not match its checksum {sidecar.name} (changed or damaged since it was saved): "
             "retrain, or restore the file"

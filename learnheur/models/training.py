@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
-import json
 import math
 import os
 import time
@@ -27,10 +26,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from learnheur._io import atomic_write, write_json_atomic
+from learnheur._io import atomic_write, read_json, write_json_atomic
 from learnheur._progress import Progress
 from learnheur.data.dataset import Dataset, load_dataset
 from learnheur.domain import D4, Domain, d4_transform, require_d4
+from learnheur.heuristics.calibration import HEURISTIC_FILE
 from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
 from learnheur.models.losses import asymmetric_loss
 from learnheur.models.zoo import MODEL_KINDS, build_model
@@ -39,19 +39,17 @@ from learnheur.registry import make
 __all__ = ["TrainConfig", "best_constant", "load_model", "resolve_device", "train"]
 
 
-#: The configurations a :class:`TrainConfig` field left at ``None`` takes, by preset and model kind.
-#: ``"auto"`` is what the measurements chose (docs/studies/map-shaped-models.md,
-#: docs/studies/double-integrator.md): a map-shaped U-Net whenever the domain has a field encoder,
-#: augmented and symmetrised where the domain declares the map's symmetries, calibrated at the end.
-#: ``"paper"`` is Ajanovic et al.'s: the per-state CNN, 4096 steps of 1024 at a constant rate.
-PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    "paper": {
-        "state": {"model": "paper-cnn", "steps": 4096, "batch_size": 1024, "lr_schedule": "constant"},
-    },
-    "auto": {
-        "state": {"model": "paper-cnn", "steps": 4096, "batch_size": 1024, "lr_schedule": "constant"},
-        "field": {"model": "field-unet", "steps": 3600, "batch_size": 32, "lr_schedule": "cosine"},
-    },
+#: The presets a :class:`TrainConfig` resolves its ``None`` fields with. ``"auto"`` is what the
+#: measurements chose (docs/studies/map-shaped-models.md, docs/studies/double-integrator.md): a
+#: map-shaped U-Net whenever the domain has a field encoder, augmented and symmetrised where the
+#: domain declares the map's symmetries, calibrated at the end. ``"paper"`` is Ajanovic et al.'s:
+#: the per-state CNN, 4096 steps of 1024 at a constant rate, nothing added.
+PRESETS = ("auto", "paper")
+
+#: Steps, batch size and schedule by model kind, whatever the preset (the paper's for per-state models).
+_KIND_DEFAULTS: dict[str, dict[str, Any]] = {
+    "state": {"steps": 4096, "batch_size": 1024, "lr_schedule": "constant"},
+    "field": {"steps": 3600, "batch_size": 32, "lr_schedule": "cosine"},
 }
 
 
@@ -109,15 +107,14 @@ class TrainConfig:
 
     def resolved(self, domain: Domain) -> TrainConfig:
         """This configuration with every ``None`` replaced by the preset's choice for ``domain``."""
-        if self.preset not in PRESETS:
-            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
+        self.validate()
         model = self.model
         if model is None:
             model = "paper-cnn"
             if self.preset == "auto" and _has_field_encoder(domain):
                 model = "field-unet"
         kind = MODEL_KINDS.get(model, "state")
-        table = PRESETS[self.preset].get(kind) or PRESETS["auto"][kind]
+        table = _KIND_DEFAULTS[kind]
         d4 = domain.specs.field_symmetry == "d4" and kind == "field"
         auto = self.preset == "auto"
         params = {} if self.model_params is None else self.model_params
@@ -309,10 +306,10 @@ class _FieldTask:
     def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
         idx, element = batch
         t = torch.from_numpy(idx)
-        x, h_adm, target, mask = (v[t] for v in (self.x, self.base, self.target, self.mask))
+        x, base, target, mask = (v[t] for v in (self.x, self.base, self.target, self.mask))
         if element:
-            x, h_adm, target, mask = (d4_transform(v, element) for v in (x, h_adm, target, mask))
-        pred = model(x.to(dev, memory_format=memory_format), h_adm.to(dev))
+            x, base, target, mask = (d4_transform(v, element) for v in (x, base, target, mask))
+        pred = model(x.to(dev, memory_format=memory_format), base.to(dev))
         m = mask.to(dev)
         return asymmetric_loss(pred[m] / scale, target.to(dev)[m] / scale, a)
 
@@ -603,9 +600,6 @@ _OLD_DEFAULTS = TrainConfig(
     symmetrize=False,
 )
 
-#: The run's record of how ``LearnedHeuristic(run)`` should use it (inflation and symmetrisation).
-HEURISTIC_FILE = "heuristic.json"
-
 
 def _recorded_calibration(out: Path) -> dict | None:
     """The calibration a finished run already recorded (still valid for its model.pt), else None."""
@@ -615,7 +609,7 @@ def _recorded_calibration(out: Path) -> dict | None:
     if not record.is_file():
         return None
     try:
-        sym = bool(json.loads(record.read_text()).get("symmetrize", False))
+        sym = bool(read_json(record).get("symmetrize", False))
         cal = load_calibration(out, symmetrize=sym)
     except (CalibrationError, ValueError, OSError):
         return None

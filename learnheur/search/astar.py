@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from learnheur.domain import Domain, Problem, State
-from learnheur.heuristics.base import as_heuristic
+from learnheur.heuristics.base import BoundedHeuristic, as_heuristic
 
 __all__ = ["SearchResult", "astar", "best_first"]
 
@@ -441,8 +441,6 @@ def astar(
 
 def _bounded(heuristic: Any, eps: float | None) -> Any:
     """``heuristic`` clipped at ``eps``; a heuristic that needs a bound is refused without one."""
-    from learnheur.heuristics.base import BoundedHeuristic, as_heuristic
-
     if eps is None:
         if getattr(heuristic, "needs_bound", False):
             raise ValueError(

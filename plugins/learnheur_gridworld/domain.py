@@ -293,7 +293,7 @@ class GridWorld(Domain):
             start = (int(free[i] // w), int(free[i] % w))
             goal = (int(free[j] // w), int(free[j] % w))
             p = Problem(start, goal, {"occupancy": occ})
-            if self._connected(p, start, goal):
+            if self.connected(p, start, goal):
                 return p
         raise ValueError(
             f"could not sample a problem with a reachable goal in {self.max_resample} tries "
@@ -375,8 +375,8 @@ class GridWorld(Domain):
         if occ[r, c]:
             raise ValueError(f"{role} {state} is a blocked cell")
 
-    def _connected(self, problem: Problem, a: Cell, b: Cell) -> bool:
-        """Reachability: component labels of the map's graph with numba (computed once per map and
+    def connected(self, problem: Problem, a: Cell, b: Cell) -> bool:
+        """Whether cell ``b`` is reachable from ``a`` on ``problem``'s map: component labels of the map's graph with numba (computed once per map and
         cached), else a breadth-first search (moves are symmetric, so one direction suffices)."""
         if a == b:
             return True
