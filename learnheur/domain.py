@@ -295,6 +295,17 @@ class Domain(ABC):
         """
         return self.lower_bound_fields(context, goal)
 
+    def field_inputs(
+        self, context: Mapping[str, np.ndarray], goal: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(encode_fields(...), base_fields(...))`` in one call: what a map-shaped model is fed.
+
+        Training and learned heuristics call this, so a domain whose encoder and base share work (a
+        search over the map per goal) can do it once by overriding it; the result must equal the two
+        hooks' (:func:`~learnheur.testing.check_domain` checks it).
+        """
+        return self.encode_fields(context, goal), self.base_fields(context, goal)
+
     def field_index(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(slot, row, col)`` of each row of a state array in a ``(V, H, W)`` field."""
         raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")

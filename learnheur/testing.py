@@ -325,6 +325,14 @@ def _check_base(domain: Domain, ctx, goal, lb: np.ndarray, n: int, tol: float, f
             f"problem {n}: base_fields gives shape {base.shape} or NaN, lower_bound_fields {lb.shape}",
         )
         return
+    try:
+        both = domain.field_inputs(ctx, goal)
+        same = np.allclose(both[0], domain.encode_fields(ctx, goal)) and np.allclose(both[1], base)
+    except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
+        fail("field base", f"problem {n}: field_inputs failed: {type(exc).__name__}: {exc}")
+        return
+    if not same:
+        fail("field base", f"problem {n}: field_inputs differs from (encode_fields, base_fields)")
     if not exact:
         return
     states = [s for s, _ in exact]

@@ -77,10 +77,17 @@ class BaseBelowBound(GridWorld):
         return 0.5 * super().base_fields(context, goal)
 
 
+class FieldInputsDisagree(GridWorld):
+    def field_inputs(self, context, goal):
+        x, base = super().field_inputs(context, goal)
+        return 2 * x + 1, base
+
+
 @pytest.mark.parametrize(
     "cls, message",
     [
         (FieldBoundDisagrees, "lower_bound_fields gives"),
+        (FieldInputsDisagree, "field_inputs differs from"),
         (BaseOverestimates, "base_fields exceeds the exact cost-to-go"),
         (BaseBelowBound, "base_fields is below lower_bound_fields"),
         (Inadmissible, "exceeds the exact cost-to-go"),

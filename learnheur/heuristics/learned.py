@@ -145,8 +145,10 @@ class LearnedHeuristic(Heuristic):
         if values is None:
             ctx = {k: np.asarray(v)[None] for k, v in problem.context.items()}
             goal = domain.states_to_array([problem.goal])
-            x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
-            h = torch.from_numpy(np.ascontiguousarray(domain.base_fields(ctx, goal), dtype=np.float32))
+            x, h = (
+                torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
+                for a in domain.field_inputs(ctx, goal)
+            )
             with torch.no_grad():
                 if self.symmetrize:
                     values = self._symmetrized(domain, x, h)

@@ -269,8 +269,9 @@ class _FieldTask:
         self.augment = bool(augment)
         ctx = {k: np.asarray(v) for k, v in data.context.items()}
         goal = np.asarray(data.goal)
-        self.x = torch.from_numpy(np.ascontiguousarray(domain.encode_fields(ctx, goal), dtype=np.float32))
-        self.base = torch.from_numpy(np.ascontiguousarray(domain.base_fields(ctx, goal), dtype=np.float32))
+        x, base = domain.field_inputs(ctx, goal)
+        self.x = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
+        self.base = torch.from_numpy(np.ascontiguousarray(base, dtype=np.float32))
         y = np.zeros(self.base.shape, dtype=np.float32)
         mask = np.zeros(self.base.shape, dtype=bool)
         rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))

@@ -532,9 +532,16 @@ class DoubleIntegrator(Domain):
     def base_fields(self, context, goal) -> np.ndarray:
         """The obstacle-aware bound ``max(h_adm, T(d8, |v|_inf))`` per slot, ``(n, V, H, W)``: the
         admissible bound map-shaped models build on (finite: ``h_adm`` where unreachable)."""
+        return self.field_inputs(context, goal)[1]
+
+    def field_inputs(self, context, goal) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`encode_fields` and :meth:`base_fields` from one king-move search per map."""
+        d8 = self._king_images(context, goal)
         lower = self.lower_bound_fields(context, goal)
-        obstacle = self._obstacle_bound_images(context, goal)
-        return np.where(np.isfinite(obstacle), np.maximum(lower, obstacle), lower)
+        obstacle = self._obstacle_bound_images(context, goal, d8)
+        base = np.where(np.isfinite(obstacle), np.maximum(lower, obstacle), lower)
+        rest = self._nv * self.max_speed + self.max_speed  # the slot of velocity (0, 0)
+        return self._encode(context, goal, d8, lower[:, rest], base[:, rest]), base
 
     def _bound_images(self, context, goal, vel: np.ndarray) -> np.ndarray:
         """``h_adm`` to each row's goal from every cell at each velocity of ``vel`` ``(V, 2)``: ``(n, V, H, W)``."""
@@ -560,20 +567,26 @@ class DoubleIntegrator(Domain):
         Measured (docs/studies/double-integrator.md): adding, per velocity, whether a step at that
         velocity from the cell is free (25 more channels), together with ``see_base``, did not lower
         the held-out loss (5.70 against 5.07), so the encoder stays at these six."""
+        d8 = self._king_images(context, goal)
+        rest = self._bound_images(context, goal, np.zeros((1, 2), np.int64))[:, 0]
+        vm = self.max_speed
+        at_rest = self._obstacle_bound_images(context, goal, d8)[:, vm * self._nv + vm]
+        return self._encode(
+            context, goal, d8, rest, np.where(np.isfinite(at_rest), np.maximum(at_rest, rest), rest)
+        )
+
+    def _encode(self, context, goal, d8, rest, bound_rest) -> np.ndarray:
+        """The six channels from the king-move distance and the two bounds at rest (``(n, H, W)``)."""
         occ = np.asarray(context["occupancy"])
         n = occ.shape[0]
         gl = np.asarray(goal, dtype=np.int64).reshape(n, 4)
-        d8 = self._king_images(context, goal)
         x = np.zeros((n, 6) + occ.shape[1:], dtype=np.float32)
         x[:, 0] = occ
         x[np.arange(n), 1, gl[:, 0], gl[:, 1]] = 1.0
-        rest = self._bound_images(context, goal, np.zeros((1, 2), np.int64))[:, 0]
         x[:, 2] = rest / FIELD_SCALE
         x[:, 3] = np.maximum(d8, 0) / FIELD_SCALE
         x[:, 4] = (d8 < 0) & ~occ.astype(bool)
-        vm = self.max_speed
-        at_rest = self._obstacle_bound_images(context, goal, d8)[:, vm * self._nv + vm]
-        x[:, 5] = np.where(np.isfinite(at_rest), np.maximum(at_rest, rest), rest) / FIELD_SCALE
+        x[:, 5] = bound_rest / FIELD_SCALE
         return x
 
     def field_index(self, states: np.ndarray):
