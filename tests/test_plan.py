@@ -36,11 +36,11 @@ MAPS = [
 
 
 def test_every_shared_map_is_listed():
+    shared_file(MAPS[0])  # skips without the shared folder (fails under CI, which always has it)
     found = sorted(
         str(p.relative_to(SHARED_DATA)) for p in SHARED_DATA.rglob("*") if p.suffix in (".map", ".npz")
     )
-    if found:  # without the shared folder shared_file() below skips (fails under CI)
-        assert found == sorted(MAPS)
+    assert found == sorted(MAPS)
 
 
 def test_the_shipped_model_loads_with_its_recorded_calibration():
