@@ -272,21 +272,16 @@ class DoubleIntegrator(Domain):
     def _motion_ok_array(self, problem: Problem) -> np.ndarray:
         arr = problem.cache.get("double_integrator.ok_array")
         if arr is None:
-            arr = self._motion_ok_map(problem.context["occupancy"])
+            occ = problem.context["occupancy"]
+            h, w = occ.shape
+            pad = self.max_speed
+            free = np.zeros((h + 2 * pad, w + 2 * pad), dtype=bool)
+            free[pad:-pad, pad:-pad] = ~occ
+            arr = np.ones((h, w, len(self._velocities)), dtype=bool)
+            for k, v in enumerate(self._velocities):
+                for dr, dc in self._offsets[v]:
+                    arr[:, :, k] &= free[pad + dr : pad + dr + h, pad + dc : pad + dc + w]
             problem.cache["double_integrator.ok_array"] = arr
-        return arr
-
-    def _motion_ok_map(self, occ: np.ndarray) -> np.ndarray:
-        """``(H, W, V)``: the step at velocity ``velocities[k]`` from the cell sweeps free cells only."""
-        occ = np.asarray(occ, dtype=bool)
-        h, w = occ.shape
-        pad = self.max_speed
-        free = np.zeros((h + 2 * pad, w + 2 * pad), dtype=bool)
-        free[pad:-pad, pad:-pad] = ~occ
-        arr = np.ones((h, w, len(self._velocities)), dtype=bool)
-        for k, v in enumerate(self._velocities):
-            for dr, dc in self._offsets[v]:
-                arr[:, :, k] &= free[pad + dr : pad + dr + h, pad + dc : pad + dc + w]
         return arr
 
     def successors(self, problem: Problem, state: State) -> Iterable[Transition]:
