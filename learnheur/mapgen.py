@@ -12,8 +12,17 @@ family                  what it draws
 ``"rooms"``             a grid of rooms, 6-16 cells a side, walls with 1-3 cell doors, light clutter
 ``"corridors"``         a maze of corridors 1-3 cells wide with turns (a perfect maze, widened)
 ``"bugtraps"``          U-shaped traps of random size and orientation over sparse clutter
+``"caves"``             cellular-automaton caves: smooth walls, chambers joined by narrow passages
+``"city"``              city blocks (6-24 cells) between streets 1-6 cells wide, some blocks open
+``"open"``              open terrain: a few scattered rectangles and blobs, 3-12 % blocked
 ``"mixed"``             one of the above, chosen uniformly per map
+``"multiscale"``        ``"mixed"`` drawn at 1/s of the size and scaled up by s, s in {1, 2, 4}
+                        (s halved while the drawn map would be under 16 cells a side): the same
+                        shapes with corridors, doors and blocks 2x and 4x as wide
 ======================  ==========================================================================
+
+``generate(..., scale=s)`` scales any family that way: features grow with the map instead of staying
+a few cells wide, which is what large game and city maps look like to a 64x64 training window.
 
 >>> import numpy as np
 >>> from learnheur import mapgen
@@ -28,7 +37,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["FAMILIES", "bugtraps", "corridors", "generate", "random_clutter", "rooms"]
+__all__ = ["FAMILIES", "NAMES", "SCALES", "bugtraps", "caves", "check_family", "city", "corridors", "generate", "open_terrain", "random_clutter", "rooms"]
 
 
 def random_clutter(rng: np.random.Generator, shape: tuple[int, int], density: float = 0.2) -> np.ndarray:
@@ -143,26 +152,111 @@ def bugtraps(rng: np.random.Generator, shape: tuple[int, int], density: float = 
     return occ
 
 
-#: name -> generator(rng, shape, density). ``"mixed"`` is handled by :func:`generate`.
+def caves(rng: np.random.Generator, shape: tuple[int, int], density: float = 0.0) -> np.ndarray:
+    """Caves by cellular automaton: 45 % random fill, five rounds of "blocked iff at least 5 of the 9
+    cells around are", a solid border of width 1; ``density`` adds clutter at a quarter of it."""
+    h, w = shape
+    occ = rng.random(shape) < 0.45
+    for _ in range(5):
+        p = np.pad(occ, 1, constant_values=True).astype(np.int8)
+        count = sum(p[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w] for dr in (-1, 0, 1) for dc in (-1, 0, 1))
+        occ = count >= 5
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    if density > 0:
+        occ |= random_clutter(rng, shape, density / 4)
+    return occ
+
+
+def city(rng: np.random.Generator, shape: tuple[int, int], density: float = 0.0) -> np.ndarray:
+    """City blocks: rows and columns of blocks 6-24 cells long (at most a third of the map) between
+    streets 1-6 cells wide (one street width drawn per street); 15 % of the blocks are left open
+    (squares, parks)."""
+    h, w = shape
+
+    def spans(n: int) -> list[tuple[int, int]]:
+        out, x = [], int(rng.integers(0, 4))
+        hi = max(3, min(25, n // 3 + 1))
+        while x < n:
+            size = int(rng.integers(min(6, hi - 1), hi))
+            out.append((x, min(n, x + size)))
+            x += size + int(rng.integers(1, 7))
+        return out
+
+    occ = np.zeros(shape, dtype=bool)
+    for r0, r1 in spans(h):
+        for c0, c1 in spans(w):
+            if rng.random() >= 0.15:
+                occ[r0:r1, c0:c1] = True
+    if density > 0:
+        occ |= random_clutter(rng, shape, density / 4) & ~occ
+    return occ
+
+
+def open_terrain(rng: np.random.Generator, shape: tuple[int, int], density: float = 0.0) -> np.ndarray:
+    """Mostly open ground: scattered rectangles (2-10 cells a side) and single cells until 3-12 % of
+    the map is blocked (``density`` is not read: the family is defined by being sparse)."""
+    h, w = shape
+    occ = rng.random(shape) < 0.01
+    target = float(rng.uniform(0.03, 0.12))
+    while occ.mean() < target:
+        a, b = int(rng.integers(2, 11)), int(rng.integers(2, 11))
+        r, c = int(rng.integers(0, max(1, h - a + 1))), int(rng.integers(0, max(1, w - b + 1)))
+        occ[r : r + a, c : c + b] = True
+    return occ
+
+
+#: name -> generator(rng, shape, density). ``"mixed"`` and ``"multiscale"`` are handled by
+#: :func:`generate`.
 FAMILIES: dict[str, Callable[..., np.ndarray]] = {
     "random": random_clutter,
     "rooms": rooms,
     "corridors": corridors,
     "bugtraps": bugtraps,
+    "caves": caves,
+    "city": city,
+    "open": open_terrain,
 }
+
+#: The scale factors ``"multiscale"`` draws from.
+SCALES = (1, 2, 4)
+
+#: Every name :func:`generate` accepts.
+NAMES = (*FAMILIES, "mixed", "multiscale")
+
+
+def check_family(family: str) -> str:
+    """``family`` if :func:`generate` knows it; else :class:`ValueError` naming the choices."""
+    if family not in NAMES:
+        raise ValueError(f"unknown map family {family!r}; choose one of {', '.join(NAMES)}")
+    return str(family)
 
 
 def generate(
-    family: str, rng: np.random.Generator, shape: tuple[int, int], density: float = 0.2
+    family: str,
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    density: float = 0.2,
+    *,
+    scale: int = 1,
 ) -> np.ndarray:
-    """A map of ``family`` (a key of :data:`FAMILIES` or ``"mixed"``); ``density`` as each generator
-    reads it. Raises :class:`ValueError` naming the families for an unknown one."""
+    """A map of ``family`` (a name of :data:`NAMES`); ``density`` as each generator reads it.
+
+    ``scale = s`` draws the map at ``ceil(shape / s)`` and repeats every cell ``s x s`` times (then
+    crops to ``shape``). Raises :class:`ValueError` naming the families for an unknown one.
+    """
+    check_family(family)
+    if not (isinstance(scale, (int, np.integer)) and scale >= 1):
+        raise ValueError(f"scale must be a whole number >= 1, got {scale!r}")
+    h, w = (int(x) for x in shape)
+    if family == "multiscale":  # never below 16 cells a side at the drawn resolution
+        s = SCALES[int(rng.integers(len(SCALES)))]
+        while s > 1 and min(h, w) // (scale * s) < 16:
+            s //= 2
+        family, scale = "mixed", int(scale) * s
     if family == "mixed":
         family = sorted(FAMILIES)[int(rng.integers(len(FAMILIES)))]
-    try:
-        gen = FAMILIES[family]
-    except KeyError:
-        raise ValueError(
-            f"unknown map family {family!r}; choose one of {', '.join([*FAMILIES, 'mixed'])}"
-        ) from None
-    return np.asarray(gen(rng, tuple(shape), density), dtype=bool)
+    if scale > 1:
+        small = FAMILIES[family](rng, (-(-h // scale), -(-w // scale)), density)
+        big = np.repeat(np.repeat(np.asarray(small, dtype=bool), scale, axis=0), scale, axis=1)
+        return np.ascontiguousarray(big[:h, :w])
+    return np.asarray(FAMILIES[family](rng, (h, w), density), dtype=bool)

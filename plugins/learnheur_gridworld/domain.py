@@ -41,7 +41,13 @@ class GridWorld(Domain):
     size
         ``n`` for an ``n x n`` map, or ``(height, width)``. Ignored when ``map_file`` is given.
     density
-        Probability that a cell of a sampled map is blocked, in ``[0, 1)``.
+        Probability that a cell of a sampled map is blocked, in ``[0, 1)`` (for ``family="random"``;
+        the other families read it as their clutter level, see :mod:`learnheur.mapgen`).
+    family
+        The procedural map family random maps are drawn from: ``"random"`` (uniform clutter, the
+        paper's maps and the default) or any other name of :data:`learnheur.mapgen.NAMES` (rooms,
+        corridors, bug traps, caves, city blocks, open terrain, ``"mixed"``, and ``"multiscale"``:
+        all of them with features 1, 2 or 4 times as wide). Not with ``map_file``.
     connectivity
         ``4`` (unit moves) or ``8`` (adds diagonals, which never cut a blocked corner).
     diagonal_cost
@@ -99,7 +105,13 @@ class GridWorld(Domain):
         max_resample: int = 10_000,
         crop: int | Sequence[int] | None = None,
         crop_region: Sequence[int] | None = None,
+        family: str = "random",
     ):
+        from learnheur.mapgen import check_family
+
+        self.family = check_family(family)
+        if family != "random" and map_file is not None:
+            raise ValueError("family draws procedural maps; it does not apply with map_file")
         if connectivity not in (4, 8):
             raise ValueError(f"connectivity must be 4 or 8, got {connectivity!r}")
         if diagonal_cost is not None and connectivity == 4:
@@ -152,6 +164,7 @@ class GridWorld(Domain):
             "map_file": self.map_file,
             "map_split": self.map_split,
             "corner_cutting": self.corner_cutting,
+            **({"family": self.family} if self.family != "random" else {}),
             # only when set, so that datasets, checkpoints and calibrations made before the option
             # existed still match a domain made without it
             **(
@@ -277,8 +290,12 @@ class GridWorld(Domain):
     def sample_problem(self, rng: np.random.Generator) -> Problem:
         """A random scenario with free, connected start and goal (resampled until they are)."""
         for _ in range(self.max_resample):
-            if self._maps is None:
-                occ = rng.random(self.size) < self.density
+            if self._maps is None and self.family == "random":
+                occ = rng.random(self.size) < self.density  # the paper's sampler, bit for bit
+            elif self._maps is None:
+                from learnheur.mapgen import generate
+
+                occ = generate(self.family, rng, self.size, self.density)
             else:
                 occ = self._maps[int(rng.integers(len(self._maps)))] if len(self._maps) > 1 else self._maps[0]
                 if self.crop is not None:

@@ -117,8 +117,8 @@ class DoubleIntegrator(Domain):
         the other families read it as their clutter level, see :mod:`learnheur.mapgen`).
     family
         The procedural map family :meth:`sample_problem` draws from: ``"random"`` (uniform clutter,
-        the default), ``"rooms"``, ``"corridors"``, ``"bugtraps"`` or ``"mixed"``
-        (:mod:`learnheur.mapgen`).
+        the default), or any other name of :data:`learnheur.mapgen.NAMES` (rooms, corridors, bug
+        traps, caves, city blocks, open terrain, ``"mixed"``, ``"multiscale"``).
     max_speed
         Speed limit per axis (cells per step), ``>= 1``.
     max_accel
@@ -164,14 +164,10 @@ class DoubleIntegrator(Domain):
         max_resample: int = 10_000,
         family: str = "random",
     ):
-        from learnheur.mapgen import FAMILIES
+        from learnheur.mapgen import check_family
 
         self.size = _parse_size(size)
-        if family not in (*FAMILIES, "mixed"):
-            raise ValueError(
-                f"unknown map family {family!r}; choose one of {', '.join([*FAMILIES, 'mixed'])}"
-            )
-        self.family = str(family)
+        self.family = check_family(family)
         if not (isinstance(density, (int, float)) and 0.0 <= density < 1.0):
             raise ValueError(f"density must be in [0, 1), got {density!r}")
         for name, v in (("max_speed", max_speed), ("max_accel", max_accel)):
