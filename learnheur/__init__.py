@@ -3,7 +3,7 @@
 The layers, in the order data flows through them:
 
 * :mod:`learnheur.domain` and :mod:`learnheur.registry`: the model of a system and its plugins;
-* :mod:`learnheur.search`: the one best-first engine (:func:`astar`);
+* :mod:`learnheur.search`: the one best-first engine (:func:`astar`, :func:`astar_many` for many queries);
 * :mod:`learnheur.explore`: backward PHS and its baselines turn problems into labelled samples;
 * :mod:`learnheur.data`: datasets on disk, generated over any ``concurrent.futures.Executor``;
 * :mod:`learnheur.heuristics`: admissible, bounded and learned heuristics;
@@ -15,17 +15,19 @@ The layers, in the order data flows through them:
 from learnheur import pretrained
 from learnheur.domain import Domain, DomainSpecs, Problem
 from learnheur.registry import list_domains, make, register
-from learnheur.search import SearchResult, astar
+from learnheur.search import BatchResult, SearchResult, astar, astar_many
 
 __version__ = "0.1.0.dev0"
 
 __all__ = [
+    "BatchResult",
     "Domain",
     "DomainSpecs",
     "Problem",
     "SearchResult",
     "__version__",
     "astar",
+    "astar_many",
     "list_domains",
     "make",
     "pretrained",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -34,6 +36,14 @@ def same(a, b):
 VARIANTS = [dict(), dict(connectivity=8), dict(connectivity=8, diagonal_cost=1.0, corner_cutting=True)]
 
 
+@pytest.fixture
+def csr_only(monkeypatch):
+    """GridWorld graphs without their lattice form: the engine runs the general CSR loops."""
+    from learnheur_gridworld import GridWorld
+
+    monkeypatch.setattr(GridWorld, "_lattice", lambda self, padded, ids: None)
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 2**31),
@@ -42,13 +52,18 @@ VARIANTS = [dict(), dict(connectivity=8), dict(connectivity=8, diagonal_cost=1.0
     weight=st.sampled_from([1.0, 1.7]),
     size=st.integers(3, 25),
     density=st.floats(0.0, 0.5),
+    lattice=st.booleans(),
+    limit=st.sampled_from([None, None, 0, 5, 40]),
 )
-def test_compiled_equals_python_on_random_maps(seed, variant, direction, weight, size, density):
+def test_compiled_equals_python_on_random_maps(seed, variant, direction, weight, size, density, lattice, limit):
     grid = learnheur.make("GridWorld-v0", size=size, density=density, **variant)
     p = grid.sample_problem(np.random.default_rng(seed))
-    a = learnheur.astar(grid, p, direction=direction, weight=weight, engine="python")
-    b = learnheur.astar(grid, p, direction=direction, weight=weight, engine="compiled")
-    assert b.engine == "compiled"
+    if not lattice:
+        p.cache["gridworld.graph"] = dataclasses.replace(grid.array_graph(p), lattice=None)
+    kw = dict(direction=direction, weight=weight, max_expansions=limit)
+    a = learnheur.astar(grid, p, engine="python", **kw)
+    b = learnheur.astar(grid, p, engine="compiled", **kw)
+    assert b.engine == "compiled" and (grid.array_graph(p).lattice is not None) == lattice
     same(a, b)
 
 
@@ -179,7 +194,7 @@ def test_clipped_tables_are_kept_for_the_latest_goals_only(grid):
     assert len(kept) == CACHED_GOALS and list(kept) == [("forward", g) for g in goals[-CACHED_GOALS:]]
 
 
-def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch):
+def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch, csr_only):
     # Force a tiny first capacity: the loop must report it and be run again, with the same result.
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
     real = compiled._loop
@@ -227,8 +242,8 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
         if manhattan
         else compiled.ArrayHeuristic(compiled.ZERO)
     )
-    kw = dict(weight=1.0, prolong=prolong, max_expansions=None, reopen=True, rel_tol=0.0)
-    fast = compiled.run(graph, h, root, target, **kw)
+    kw = dict(weight=1.0, prolong=prolong, limit=np.inf, reopen=True, rel_tol=0.0)
+    fast = compiled.run_csr(graph, h, root, target, **kw)
     ref = compiled._loop(
         graph.indptr,
         graph.indices,
@@ -252,10 +267,52 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_bucket_queue_serves_integer_manhattan_searches(grid, monkeypatch):
+def test_lattice_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch):
+    from learnheur.search import lattice
+
+    q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
+    ws, _ = lattice.workspace(grid.array_graph(q))
+    ws.lock.release()
+    ws._entries(8)  # far too small: the heap loop must report it, the workspace grow, the loop rerun
+    same(best_first(grid, q, weight=1.5, engine="compiled"), best_first(grid, q, weight=1.5, engine="python"))
+    assert ws.cap > 8
+
+
+def test_lattice_workspace_is_reset_between_searches_and_busy_ones_are_not_shared(grid):
+    from learnheur.search import lattice
+
+    occ = np.zeros((12, 12), bool)
+    occ[3:9, 6] = True
+    p = grid.problem(occ, (0, 0), (11, 11))
+    first = learnheur.astar(grid, p, engine="compiled")
+    for goal in [(5, 5), (11, 0), (0, 11)]:
+        learnheur.astar(grid, p.with_endpoints((0, 0), goal), engine="compiled", weight=1.3)
+    same(first, learnheur.astar(grid, p, engine="compiled"))
+    ws, shared = lattice.workspace(grid.array_graph(p))
+    assert shared
+    other, shared2 = lattice.workspace(grid.array_graph(p))  # held: a second caller gets its own
+    assert not shared2 and other is not ws
+    same(first, learnheur.astar(grid, p, engine="compiled"))  # runs on a fresh workspace meanwhile
+    ws.lock.release()
+    assert np.all(ws.gi == 2**31 - 1) and np.all(ws.parent == -1) and np.all(ws.last_close == -1)
+    assert np.all(np.isinf(ws.g)) and np.all(ws.head == -1)
+
+
+def test_bucket_queue_serves_integer_manhattan_searches(grid, monkeypatch, csr_only):
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
     calls = []
     real = compiled._bucket_loop
     monkeypatch.setattr(compiled, "_bucket_loop", lambda *a: calls.append(1) or real(*a))
     same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
     assert calls, "a 4-connected Manhattan search should take the bucket queue"
+
+
+def test_lattice_bucket_queue_serves_integer_manhattan_searches(grid, monkeypatch):
+    from learnheur.search import lattice
+
+    q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
+    calls = []
+    real = lattice._bucket
+    monkeypatch.setattr(lattice, "_bucket", lambda *a: calls.append(1) or real(*a))
+    same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
+    assert calls, "a 4-connected Manhattan search on a grid should take the lattice bucket queue"

@@ -170,17 +170,17 @@ class BoundedHeuristic(Heuristic):
     Parameters
     ----------
     inner
-        Any heuristic, typically a learned one.
+        Any heuristic, typically a learned one, or a function ``state -> float``.
     eps
         Suboptimality bound, ``eps >= 1``.
     lower
         The admissible heuristic; defaults to the domain's ``h_adm``.
     """
 
-    def __init__(self, inner: Heuristic, eps: float, lower: Heuristic | None = None):
+    def __init__(self, inner: Heuristic | Callable[[State], float], eps: float, lower: Heuristic | None = None):
         if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1.0):
             raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
-        self.inner = inner
+        self.inner = as_heuristic(inner)
         self.eps = float(eps)
         self.lower = lower if lower is not None else AdmissibleHeuristic()
         self.name = f"{getattr(inner, 'name', 'h')}@eps={self.eps:g}"

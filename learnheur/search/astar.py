@@ -292,11 +292,22 @@ def best_first(
     )
 
 
+_ENGINE: Any = None  # learnheur.search.compiled, imported on first use (it imports numba)
+
+
+def _engine():
+    global _ENGINE
+    if _ENGINE is None:
+        from learnheur.search import compiled
+
+        _ENGINE = compiled
+    return _ENGINE
+
+
 def _compiled(
     domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0
 ) -> SearchResult | None:
-    from learnheur.search import compiled
-
+    compiled = _engine()
     if not compiled.available():
         return None
     graph = domain.array_graph(problem, direction=direction)
@@ -310,57 +321,67 @@ def _compiled(
         root, target = graph.node_of(problem.start), graph.node_of(problem.goal)
     else:
         root, target = graph.node_of(problem.goal), graph.node_of(problem.start)
-    status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
-        compiled.run(
-            graph,
-            ah,
-            root,
-            target,
-            weight=weight,
-            prolong=prolong,
-            max_expansions=max_expansions,
-            reopen=reopen,
-            rel_tol=_REL_TOL,
-        )
+    out = compiled.run(
+        graph,
+        ah,
+        root,
+        target,
+        weight=weight,
+        prolong=prolong,
+        max_expansions=max_expansions,
+        reopen=reopen,
+        rel_tol=_REL_TOL,
     )
+    return _result(out, graph, direction, t0, t_h)
 
-    def closed_nodes() -> np.ndarray:
-        return compiled.final_close_order(events, last_close, closed)
 
-    if status == compiled.FOUND:
-        chain = []
-        v = target
-        while v >= 0:
-            chain.append(graph.state_of(int(v)))
-            v = parent[v]
-        path = chain[::-1] if direction == "forward" else chain
-        cost = float(g[target])
+def _result(out, graph, direction: str, t0: float, t_h: float) -> SearchResult:
+    """A :class:`SearchResult` over a compiled :class:`~learnheur.search.compiled.Outcome`: per-node
+    views and node-indexed arrays are built only when read."""
+    compiled = _engine()
+    if out.status == compiled.FOUND:
+        path = graph.states(out.path if direction == "forward" else out.path[::-1])
+        cost = out.cost
         label = "found"
     else:
-        path, cost, label = None, math.inf, ("node_limit" if status == compiled.NODE_LIMIT else "unreachable")
+        path, cost = None, math.inf
+        label = "node_limit" if out.status == compiled.NODE_LIMIT else "unreachable"
     return SearchResult(
         path=path,
         cost=cost,
         status=label,
         direction=direction,
-        expanded=int(expanded),
-        generated=int(generated),
-        reopened=int(reopened),
-        closed_at_target=int(at_target) if at_target >= 0 else None,
+        expanded=out.expanded,
+        generated=out.generated,
+        reopened=out.reopened,
+        closed_at_target=out.closed_at_target if out.closed_at_target >= 0 else None,
         time_s=time.perf_counter() - t0,
         time_heuristic_s=t_h,
-        g=compiled.NodeMap(graph, reached, g),
-        closed=compiled.NodeMap(graph, closed_nodes, "none"),
-        states=compiled.NodeMap(graph, reached, "state"),
+        g=compiled.NodeMap(graph, out.reached, out.full_g),
+        closed=compiled.NodeMap(graph, out.close_order, "none"),
+        states=compiled.NodeMap(graph, out.reached, "state"),
         engine="compiled",
-        arrays={
-            "graph": graph,
-            "g": g,
-            "closed": closed,
-            "closed_order": closed_nodes,
-            "reached_nodes": reached,
-        },
+        arrays=_Arrays(graph, out),
     )
+
+
+class _Arrays(dict):
+    """``SearchResult.arrays`` of a compiled search: ``graph``, ``reached_nodes``, ``closed_order``
+    (a function, as before) eagerly; the node-indexed ``g`` and ``closed`` arrays on first read."""
+
+    def __init__(self, graph, out):
+        super().__init__(graph=graph, reached_nodes=out.reached, closed_order=lambda: out.close_order)
+        self._out = out
+
+    def __missing__(self, key):
+        if key == "g":
+            value = self._out.full_g()
+        elif key == "closed":
+            value = self._out.full_closed()
+        else:
+            raise KeyError(key)
+        self[key] = value
+        return value
 
 
 def astar(

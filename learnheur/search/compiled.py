@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ArrayGraph", "ArrayHeuristic", "available", "components", "run"]
+__all__ = ["ArrayGraph", "ArrayHeuristic", "Outcome", "available", "components", "run"]
 
 try:  # pragma: no cover - exercised when numba is installed
     import numba
@@ -59,6 +59,18 @@ class ArrayGraph:
     coords: np.ndarray
     node_of: Any  # callable: state -> node id (or -1)
     state_of: Any  # callable: node id -> state
+    #: The same graph as index arithmetic on a grid (:class:`learnheur.search.lattice.Lattice`), when
+    #: it is one: the engine then runs the lattice loops, which give the same results faster.
+    lattice: Any = None
+    #: Optional: node ids (an int array) -> list of states, faster than ``state_of`` one by one.
+    states_of: Any = None
+
+    def states(self, nodes: np.ndarray) -> list:
+        """The states of ``nodes`` (an array of node ids), in order."""
+        if self.states_of is not None:
+            return self.states_of(nodes)
+        state_of = self.state_of
+        return [state_of(v) for v in nodes.tolist()]
 
 
 @dataclasses.dataclass
@@ -489,6 +501,40 @@ def _bucket_form(graph: ArrayGraph, heuristic: ArrayHeuristic):
     return form[:3]
 
 
+@dataclasses.dataclass
+class Outcome:
+    """What one compiled search returns, per-node outputs in node ids.
+
+    ``reached`` lists the nodes reached, in the order first reached; ``g`` and ``closed`` (a flag,
+    nonzero where closed at the end) are aligned with it. ``close_order``: the nodes closed at the end, in the order of their last closing.
+    ``path``: node ids from the root to the target (empty when the target was not closed).
+    ``full_g()`` / ``full_closed()`` give node-indexed arrays (inf / False where not reached).
+    """
+
+    status: int
+    expanded: int
+    generated: int
+    reopened: int
+    closed_at_target: int
+    reached: np.ndarray
+    g: np.ndarray
+    closed: np.ndarray
+    close_order: np.ndarray
+    path: np.ndarray
+    n: int
+    cost: float  # g of the target when found, else inf
+
+    def full_g(self) -> np.ndarray:
+        out = np.full(self.n, np.inf)
+        out[self.reached] = self.g
+        return out
+
+    def full_closed(self) -> np.ndarray:
+        out = np.zeros(self.n, dtype=bool)
+        out[self.reached] = self.closed != 0
+        return out
+
+
 def run(
     graph: ArrayGraph,
     heuristic: ArrayHeuristic,
@@ -500,10 +546,43 @@ def run(
     max_expansions: int | None,
     reopen: bool,
     rel_tol: float,
-):
-    """Run the compiled loop; returns its raw arrays and counters."""
-    table = heuristic.table if heuristic.table is not None else np.zeros(1)
+) -> Outcome:
+    """Run the compiled search (the lattice loops when the graph has a lattice form, else the CSR
+    loops) and return its :class:`Outcome`."""
     limit = np.inf if max_expansions is None else float(max_expansions)
+    prolong = float(prolong) if math.isfinite(prolong) else np.inf
+    n = len(graph.indptr) - 1
+    if graph.lattice is not None:
+        st, ex, ge, ro, at, nr, m, length, cost, buf, g = lattice.run(
+            graph, heuristic, int(root), int(target), weight=weight, prolong=prolong, limit=limit,
+            reopen=reopen, rel_tol=rel_tol,
+        )
+        return Outcome(
+            st, ex, ge, ro, at, buf[:nr], g, buf[nr : 2 * nr],
+            buf[2 * nr : 2 * nr + m], buf[2 * nr + m :], n, cost if st == FOUND else math.inf,
+        )
+    status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
+        run_csr(graph, heuristic, root, target, weight=weight, prolong=prolong, limit=limit, reopen=reopen,
+                rel_tol=rel_tol)
+    )
+    path = np.empty(0, np.int32)
+    if status == FOUND:
+        chain = [int(target)]
+        v = int(target)
+        while v != int(root):
+            v = int(parent[v])
+            chain.append(v)
+        path = np.asarray(chain[::-1], dtype=np.int32)
+    return Outcome(
+        int(status), int(expanded), int(generated), int(reopened), int(at_target), reached, g[reached],
+        closed[reached], final_close_order(events, last_close, closed), path, n,
+        float(g[target]) if status == FOUND else math.inf,
+    )
+
+
+def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, rel_tol):
+    """The CSR loops (bucket queue where it serves, else the heap); returns their raw arrays."""
+    table = heuristic.table if heuristic.table is not None else np.zeros(1)
     # Without re-opening a node is pushed at most once per incoming edge and closed once.
     cap = len(graph.indices) + len(graph.indptr) + 1
     bucket = _bucket_form(graph, heuristic) if weight == 1.0 else None
@@ -519,7 +598,7 @@ def run(
             int(heuristic.target[1]) if heuristic.kind != ZERO else 0,
             int(root),
             int(target),
-            float(prolong) if math.isfinite(prolong) else np.inf,
+            prolong,
             limit,
             cap,
             fcap,
@@ -540,7 +619,7 @@ def run(
             int(root),
             int(target),
             float(weight),
-            float(prolong) if math.isfinite(prolong) else np.inf,
+            prolong,
             limit,
             bool(reopen),
             float(rel_tol),
@@ -551,6 +630,9 @@ def run(
         cap *= 4
 
 
+from learnheur.search import lattice  # noqa: E402  (it imports this module's constants)
+
+
 class NodeMap(Mapping):
     """A read-only ``state -> value`` view over per-node arrays, iterated in a given node order.
 
@@ -558,10 +640,12 @@ class NodeMap(Mapping):
     unless its caller reads per-node results.
     """
 
-    def __init__(self, graph: ArrayGraph, order, values: np.ndarray | str):
+    def __init__(self, graph: ArrayGraph, order, values):
         self._graph = graph
         self._order_src = order  # an array of node ids, or a function computing it on first use
-        self._values = values  # an array of values, "state" (map to the state) or "none" (map to None)
+        # node-indexed values (or a function computing them on first use), "state" (map to the state)
+        # or "none" (map to None)
+        self._values = values
         self._members: set | None = None
 
     @property
@@ -583,6 +667,8 @@ class NodeMap(Mapping):
 
     def __getitem__(self, state):
         v = self._node(state)
+        if callable(self._values):
+            self._values = self._values()
         if isinstance(self._values, str):
             return self._graph.state_of(v) if self._values == "state" else None
         return float(self._values[v])

@@ -380,6 +380,10 @@ class GridWorld(Domain):
 
     def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
         occ = problem.context["occupancy"]
+        if type(state) is tuple and len(state) == 2 and type(state[0]) is int and type(state[1]) is int:
+            r, c = state  # the common case, checked without the generic tests below
+            if 0 <= r < occ.shape[0] and 0 <= c < occ.shape[1] and not occ[r, c]:
+                return
         if not (
             isinstance(state, tuple)
             and len(state) == 2
@@ -459,10 +463,36 @@ class GridWorld(Domain):
             r, c = state
             return int(inner_ids[r, c]) if 0 <= r < h and 0 <= c < w else -1
 
+        cell_rows, cell_cols = cells[:, 0].astype(np.int64), cells[:, 1].astype(np.int64)
+
+        def states_of(nodes: np.ndarray) -> list[Cell]:
+            return list(zip(cell_rows[nodes].tolist(), cell_cols[nodes].tolist()))
+
         coords = np.ascontiguousarray(cells, dtype=np.float64)
-        graph = ArrayGraph(indptr, indices, costs, coords, node_of, state_of)
+        graph = ArrayGraph(
+            indptr, indices, costs, coords, node_of, state_of, lattice=self._lattice(padded, ids), states_of=states_of
+        )
         problem.cache["gridworld.graph"] = graph
         return graph
+
+    def _lattice(self, padded: np.ndarray, ids: np.ndarray):
+        """The same graph as index arithmetic on the padded map (the compiled engine's fast loops)."""
+        from learnheur.search.lattice import Lattice
+
+        width = padded.shape[1]
+        node_of_cell = ids.ravel().astype(np.int32)
+        return Lattice(
+            free=np.ascontiguousarray(padded.ravel().astype(np.uint8)),
+            width=int(width),
+            dr=np.array([m[0] for m in self._moves], dtype=np.int64),
+            dc=np.array([m[1] for m in self._moves], dtype=np.int64),
+            costs=np.array([m[2] for m in self._moves], dtype=np.float64),
+            guard=np.array(
+                [bool(m[0] and m[1] and not self.corner_cutting) for m in self._moves], dtype=np.uint8
+            ),
+            node_of_cell=node_of_cell,
+            cell_of_node=np.flatnonzero(node_of_cell >= 0).astype(np.int64),
+        )
 
     def lower_bound_array(self, problem: Problem, target: Cell, *, direction: str = "forward"):
         from learnheur.search.compiled import OCTILE, ArrayHeuristic

@@ -1,0 +1,589 @@
+"""The compiled loops for grid-shaped graphs: neighbours by index arithmetic, state kept between searches.
+
+A domain whose graph is a 2-D grid of cells with one move set (:class:`GridWorld` and any lattice
+like it) describes it as a :class:`Lattice` next to its CSR :class:`~learnheur.search.compiled.ArrayGraph`.
+The loops here then run the same search as the CSR loops of :mod:`learnheur.search.compiled` (same
+priorities, same tie-breaking, same re-opening and stopping rules, the same float arithmetic, so the
+same results to the bit), with three differences that are all about speed:
+
+* neighbours are ``cell + offset`` on a padded grid and a move's validity one byte read, instead of
+  reading CSR rows and per-edge costs;
+* the per-cell arrays (g, parent, closing order) live in a :class:`Workspace` kept with the graph and
+  are reset only where a search wrote, so a short search on a large map costs what it touches, not
+  the map's size;
+* :func:`batch` plans many queries of one map in one compiled call.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import numpy as np
+
+from learnheur.search.compiled import (
+    FOUND,
+    HAND_OVER,
+    NODE_LIMIT,
+    OCTILE,
+    OUT_OF_ROOM,
+    TABLE,
+    UNREACHABLE,
+    ZERO,
+    _NUMBA,
+    numba,
+)
+
+__all__ = ["Lattice", "Workspace", "batch", "run"]
+
+
+@dataclasses.dataclass
+class Lattice:
+    """A grid graph as index arithmetic.
+
+    Cells are numbered row-major on the map padded by one blocked cell on every side, so a move
+    never leaves the array: cell ``(r, c)`` is ``(r + 1) * width + c + 1``. A move ``m`` goes from
+    cell ``p`` to ``p + offsets[m]`` (``dr[m]`` rows, ``dc[m]`` columns) at cost ``costs[m]`` when
+    that cell is free and, where ``guard[m]``, both cells it passes diagonally are free too. Moves
+    are listed in the domain's successor order. ``node_of_cell`` and ``cell_of_node`` translate to
+    the CSR graph's node ids (``-1`` for a blocked cell).
+    """
+
+    free: np.ndarray  # uint8 per padded cell, 1 = free
+    width: int
+    dr: np.ndarray  # int64 per move
+    dc: np.ndarray
+    costs: np.ndarray  # float64 per move
+    guard: np.ndarray  # uint8 per move
+    node_of_cell: np.ndarray  # int32 per padded cell
+    cell_of_node: np.ndarray  # int64 per node
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return self.dr * self.width + self.dc
+
+    def integer_costs(self):
+        """The move costs as int32 when all are whole numbers (the bucket queue needs it), else None."""
+        c = self.costs
+        if np.all(c >= 0) and np.all(c == np.round(c)) and c.max(initial=0) < 2**20:
+            return c.astype(np.int32)
+        return None
+
+
+class Workspace:
+    """Per-cell arrays for one lattice, reused by every search on it and reset where a search wrote.
+
+    Held with the graph; a search that finds it busy (another thread) makes its own.
+    """
+
+    def __init__(self, lattice: Lattice, n_nodes: int, fcap: int):
+        cells = len(lattice.free)
+        self.g = np.full(cells, np.inf)
+        self.gi = np.full(cells, 2**31 - 1, np.int32)
+        self.parent = np.full(cells, -1, np.int32)
+        self.last_close = np.full(cells, -1, np.int32)
+        self.reach = np.empty(cells, np.int32)
+        self.head = np.full(max(fcap, 1), -1, np.int32)
+        self.cap = n_nodes * len(lattice.dr) + 1  # pushes without re-opening: one per edge, plus the root
+        self._entries(self.cap)
+        self.lock = threading.Lock()
+
+    def _entries(self, cap: int) -> None:
+        self.cap = cap
+        self.close = np.empty(cap, np.int32)
+        self.eg = np.empty(cap, np.int32)
+        self.en = np.empty(cap, np.int32)
+        self.nxt = np.empty(cap, np.int32)
+        self.keys = np.empty(cap, np.int64)
+        self.hp = np.empty((cap, 4))
+
+    def grow(self) -> None:
+        self._entries(self.cap * 4)
+
+
+def _fcap(lattice: Lattice, n_nodes: int, icosts) -> int:
+    """Buckets needed: every f of a consistent integer search is below it (0 when no bucket form)."""
+    if icosts is None:
+        return 0
+    rows = len(lattice.free) // lattice.width
+    span = 2 * max(rows, lattice.width) + 2
+    return 2 * span + int(icosts.max(initial=1)) * (n_nodes + 1) + 1
+
+
+def workspace(graph):
+    """The graph's shared workspace, or a fresh one when it is in use; call ``release`` after."""
+    lat = graph.lattice
+    ws = graph.__dict__.get("_workspace")
+    if ws is None:
+        icosts = lat.integer_costs()
+        ws = Workspace(lat, len(graph.indptr) - 1, _fcap(lat, len(graph.indptr) - 1, icosts))
+        ws.icosts = icosts
+        graph.__dict__["_workspace"] = ws
+    if ws.lock.acquire(blocking=False):
+        return ws, True
+    own = Workspace(lat, len(graph.indptr) - 1, len(ws.head))
+    own.icosts = ws.icosts
+    return own, False
+
+
+if _NUMBA:
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _hcell(hkind, hk, tx, ty, table, node_of_cell, r, c, v):
+        if hkind == ZERO:
+            return 0.0
+        if hkind == TABLE:
+            return table[node_of_cell[v]]
+        dx = abs(float(r) - tx)
+        dy = abs(float(c) - ty)
+        return dx + dy + hk * (dx if dx < dy else dy)
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _before(fa, ga, ia, fb, gb, ib):
+        return fa < fb or (fa == fb and (ga > gb or (ga == gb and ia > ib)))
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _put(hp, i, f, g, pid, node):
+        hp[i, 0] = f
+        hp[i, 1] = g
+        hp[i, 2] = pid
+        hp[i, 3] = node
+
+    @numba.njit(cache=True, nogil=True)
+    def _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent,
+                last_close, close):
+        """Outputs in node ids, packed into one int32 buffer: ``reached | closed flags | final closing
+        order | path`` (root to target), with the three lengths."""
+        m = 0
+        for i in range(n_events):  # the final closing order: a node's last closing, if it is closed
+            if last_close[close[i]] == i:
+                m += 1
+        length = 0
+        if closed_at_target >= 0 and status < OUT_OF_ROOM:
+            length = 1
+            v = target
+            while v != root:
+                v = parent[v]
+                length += 1
+        buf = np.empty(2 * n_reached + m + length, np.int32)
+        for i in range(n_reached):
+            v = reach[i]
+            buf[i] = node_of_cell[v]
+            buf[n_reached + i] = 1 if last_close[v] >= 0 else 0
+        j = 2 * n_reached
+        for i in range(n_events):
+            v = close[i]
+            if last_close[v] == i:
+                buf[j] = node_of_cell[v]
+                j += 1
+        v = target
+        for i in range(length - 1, -1, -1):
+            buf[j + i] = node_of_cell[v]
+            if i:
+                v = parent[v]
+        return buf, m, length
+
+    @numba.njit(cache=True, nogil=True)
+    def _heap(lat, ws, par, table):
+        """``compiled._loop`` on a lattice: ``g``, ``parent`` and ``last_close`` come in reset
+        (inf, -1, -1) and go out reset; ``closed`` is ``last_close >= 0`` and a re-opened node's
+        ``last_close`` goes back to -1 (its later closing sets it again). Arguments are packed in
+        tuples (see ``_pack``): one tuple costs the dispatcher far less than its members one by one."""
+        free, dr, dc, costs, _icosts, guard, node_of_cell = lat
+        g, _gi, parent, last_close, reach, close, _head, _eg, _en, _nxt, _keys, hp = ws
+        width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel = par
+        cap = len(close)
+        nm = len(dr)
+        n_pushed = 1
+        _put(hp, 0, weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1,
+                                    root % width - 1, root), 0.0, 0, root)
+        size = 1
+        g[root] = 0.0
+        reach[0] = root
+        n_reached = 1
+        expanded = 0
+        reopened = 0
+        n_closed = 0
+        n_events = 0
+        closed_at_target = -1
+        stop_at = np.inf
+        status = UNREACHABLE
+        while size > 0:
+            k = np.int64(hp[0, 3])
+            gtop = hp[0, 1]
+            size -= 1
+            if size > 0:
+                fm = hp[size, 0]
+                gm = hp[size, 1]
+                im = hp[size, 2]
+                nmv = hp[size, 3]
+                i = 0
+                while True:
+                    c = 2 * i + 1
+                    if c >= size:
+                        break
+                    if c + 1 < size and _before(
+                        hp[c + 1, 0], hp[c + 1, 1], hp[c + 1, 2], hp[c, 0], hp[c, 1], hp[c, 2]
+                    ):
+                        c += 1
+                    if _before(hp[c, 0], hp[c, 1], hp[c, 2], fm, gm, im):
+                        _put(hp, i, hp[c, 0], hp[c, 1], hp[c, 2], hp[c, 3])
+                        i = c
+                    else:
+                        break
+                _put(hp, i, fm, gm, im, nmv)
+            if last_close[k] >= 0:
+                continue
+            gk = g[k]
+            if gtop > gk:
+                continue
+            if expanded >= limit:
+                status = NODE_LIMIT
+                break
+            n_closed += 1
+            if n_events == cap:
+                status = OUT_OF_ROOM
+                break
+            close[n_events] = k
+            last_close[k] = n_events
+            n_events += 1
+            expanded += 1
+            if k == target and closed_at_target < 0:
+                closed_at_target = n_closed
+                stop_at = prolong * closed_at_target
+            if n_closed >= stop_at:
+                break
+            r = k // width - 1
+            cc = k % width - 1
+            for m in range(nm):
+                v = k + dr[m] * width + dc[m]
+                if free[v] == 0:
+                    continue
+                if guard[m] and (free[k + dr[m] * width] == 0 or free[k + dc[m]] == 0):
+                    continue
+                g2 = gk + costs[m]
+                old = g[v]
+                if old != np.inf:
+                    if g2 >= old - rel * (1.0 + old):
+                        continue
+                    if last_close[v] >= 0:
+                        if not reopen:
+                            continue
+                        last_close[v] = -1
+                        n_closed -= 1
+                        reopened += 1
+                else:
+                    reach[n_reached] = v
+                    n_reached += 1
+                g[v] = g2
+                parent[v] = k
+                if n_pushed == cap:
+                    status = OUT_OF_ROOM
+                    break
+                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + dr[m], cc + dc[m], v)
+                new = n_pushed
+                n_pushed += 1
+                i = size
+                size += 1
+                while i > 0:
+                    p = (i - 1) >> 1
+                    if f < hp[p, 0] or (f == hp[p, 0] and g2 >= hp[p, 1]):
+                        _put(hp, i, hp[p, 0], hp[p, 1], hp[p, 2], hp[p, 3])
+                        i = p
+                    else:
+                        break
+                _put(hp, i, f, g2, new, v)
+            if status == OUT_OF_ROOM:
+                break
+        if closed_at_target >= 0 and status != OUT_OF_ROOM:
+            status = FOUND
+        gvals = np.empty(n_reached)
+        for i in range(n_reached):
+            gvals[i] = g[reach[i]]
+        buf, m, length = _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell,
+                                 reach, parent, last_close, close)
+        tcost = g[target]
+        for i in range(n_reached):
+            v = reach[i]
+            g[v] = np.inf
+            parent[v] = -1
+        for i in range(n_events):
+            last_close[close[i]] = -1
+        return (status, expanded, n_pushed - 1, reopened, closed_at_target, n_reached, m, length, tcost,
+                buf, gvals)
+
+    @numba.njit(cache=True, nogil=True)
+    def _bucket_sort(head, bucket, eg, nxt, keys):
+        m = 0
+        e = head[bucket]
+        while e >= 0:
+            keys[m] = (np.int64(eg[e]) << 31) | e
+            m += 1
+            e = nxt[e]
+        if m < 2:
+            return
+        part = keys[:m]
+        part.sort()
+        prev = np.int32(-1)
+        for i in range(m):
+            e = np.int32(part[i] & 0x7FFFFFFF)
+            nxt[e] = prev
+            prev = e
+        head[bucket] = prev
+
+    @numba.njit(cache=True, nogil=True)
+    def _bucket(lat, ws, par):
+        """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, weight 1),
+        with the workspace reset on the way out. Returns HAND_OVER where the heap loop must run."""
+        free, dr, dc, _costs, icosts, guard, node_of_cell = lat
+        _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp = ws
+        width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel = par
+        tx = np.int64(ftx)
+        ty = np.int64(fty)
+        cap = len(close)
+        fcap = len(head)
+        nm = len(dr)
+        BIG = np.int32(2**31 - 1)
+        closed_at_target = -1
+        r0 = root // width - 1
+        c0 = root % width - 1
+        f0 = 0 if hkind == ZERO else abs(r0 - tx) + abs(c0 - ty)
+        eg[0] = 0
+        en[0] = root
+        nxt[0] = -1
+        head[f0] = 0
+        fmax = f0
+        n_entries = 1
+        cur = f0
+        remaining = 1
+        gi[root] = 0
+        reach[0] = root
+        n_reached = 1
+        expanded = 0
+        n_events = 0
+        stop_at = np.inf
+        status = UNREACHABLE
+        sorted_cur = -1
+        while remaining > 0:
+            while head[cur] < 0:
+                cur += 1
+            if sorted_cur != cur:
+                _bucket_sort(head, cur, eg, nxt, keys)
+                sorted_cur = cur
+            top = head[cur]
+            head[cur] = nxt[top]
+            remaining -= 1
+            k = en[top]
+            if last_close[k] >= 0:
+                continue
+            gk = gi[k]
+            if eg[top] > gk:
+                continue
+            if expanded >= limit:
+                status = NODE_LIMIT
+                break
+            if n_events == cap:
+                status = OUT_OF_ROOM
+                break
+            close[n_events] = k
+            last_close[k] = n_events
+            n_events += 1
+            expanded += 1
+            if k == target and closed_at_target < 0:
+                closed_at_target = expanded
+                stop_at = prolong * closed_at_target
+            if expanded >= stop_at:
+                break
+            r = k // width - 1
+            c = k % width - 1
+            for m in range(nm):
+                v = k + dr[m] * width + dc[m]
+                if free[v] == 0:
+                    continue
+                if guard[m] and (free[k + dr[m] * width] == 0 or free[k + dc[m]] == 0):
+                    continue
+                g2 = gk + icosts[m]
+                old = gi[v]
+                if old != BIG:
+                    if g2 >= old:
+                        continue
+                    if last_close[v] >= 0:
+                        status = HAND_OVER
+                        break
+                else:
+                    reach[n_reached] = v
+                    n_reached += 1
+                gi[v] = g2
+                parent[v] = k
+                if n_entries == cap:
+                    status = OUT_OF_ROOM
+                    break
+                if hkind == ZERO:
+                    f = g2
+                else:
+                    f = g2 + abs(r + dr[m] - tx) + abs(c + dc[m] - ty)
+                if f < cur or f >= fcap:
+                    status = HAND_OVER
+                    break
+                new = n_entries
+                n_entries += 1
+                eg[new] = g2
+                en[new] = v
+                remaining += 1
+                if f > fmax:
+                    fmax = f
+                if f != cur:
+                    nxt[new] = head[f]
+                    head[f] = new
+                    continue
+                prev = np.int32(-1)
+                e2 = head[f]
+                while e2 >= 0 and eg[e2] > g2:
+                    prev = e2
+                    e2 = nxt[e2]
+                nxt[new] = e2
+                if prev < 0:
+                    head[f] = new
+                else:
+                    nxt[prev] = new
+            if status >= OUT_OF_ROOM:
+                break
+        if closed_at_target >= 0 and status < OUT_OF_ROOM:
+            status = FOUND
+        gvals = np.empty(n_reached)
+        for i in range(n_reached):
+            gvals[i] = float(gi[reach[i]])
+        buf, m, length = _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell,
+                                 reach, parent, last_close, close)
+        tcost = float(gi[target]) if gi[target] != BIG else np.inf
+        for i in range(n_reached):
+            v = reach[i]
+            gi[v] = BIG
+            parent[v] = -1
+        for i in range(n_events):
+            last_close[close[i]] = -1
+        for f in range(f0, fmax + 1):
+            head[f] = -1
+        return (status, expanded, n_entries - 1, 0, closed_at_target, n_reached, m, length, tcost, buf,
+                gvals)
+
+    @numba.njit(cache=True, nogil=True)
+    def _batch(lat, ws, par, roots, goals, targets, use_bucket):
+        """Many queries, one call: query ``q`` searches ``roots[q] -> goals[q]`` (cells) with the
+        closed-form h towards ``targets[q]``; ``par`` as for one search (its root, target and h target
+        are replaced per query). Returns per-query status, counters and cost, and the paths (node ids,
+        root to target) as one CSR array. A query the bucket loop hands over is run by the heap loop."""
+        width, hkind, _root, _target, reopen, _tx, _ty, hk, weight, prolong, limit, rel = par
+        nq = len(roots)
+        status = np.empty(nq, np.int8)
+        counts = np.empty((nq, 3), np.int64)
+        cost = np.full(nq, np.inf)
+        path_ptr = np.zeros(nq + 1, np.int64)
+        chunks = []
+        table = np.zeros(1)
+        for q in range(nq):
+            p = (width, hkind, roots[q], goals[q], reopen, targets[q, 0], targets[q, 1], hk, weight, prolong,
+                 limit, rel)
+            st = HAND_OVER
+            if use_bucket:
+                st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p)
+            if st >= OUT_OF_ROOM:
+                st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
+            status[q] = st
+            counts[q, 0] = ex
+            counts[q, 1] = ge
+            counts[q, 2] = ro
+            if st == FOUND:
+                cost[q] = tc
+            chunks.append(buf[len(buf) - length :])
+            path_ptr[q + 1] = path_ptr[q] + length
+        nodes = np.empty(path_ptr[nq], np.int32)
+        for q in range(nq):
+            nodes[path_ptr[q] : path_ptr[q + 1]] = chunks[q]
+        return status, counts, cost, path_ptr, nodes
+
+
+def _pack(graph, ws):
+    """The kernels' lattice and workspace tuples, made once per workspace."""
+    packed = ws.__dict__.get("packed")
+    if packed is None or packed[2] != ws.cap:
+        lat = graph.lattice
+        icosts = ws.icosts if ws.icosts is not None else np.zeros(len(lat.dr), np.int32)
+        packed = (
+            (lat.free, lat.dr, lat.dc, lat.costs, icosts, lat.guard, lat.node_of_cell),
+            (ws.g, ws.gi, ws.parent, ws.last_close, ws.reach, ws.close, ws.head, ws.eg, ws.en, ws.nxt,
+             ws.keys, ws.hp),
+            ws.cap,
+        )
+        ws.packed = packed
+    return packed
+
+
+def _bucket_serves(ws, weight, kind, k, targets) -> bool:
+    return (
+        weight == 1.0
+        and ws.icosts is not None
+        and (kind == ZERO or (kind == OCTILE and k == 0.0 and all(_whole(t) for t in targets)))
+    )
+
+
+def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reopen, rel_tol):
+    """One search on ``graph.lattice`` (root and target are node ids). Returns ``(status, expanded,
+    generated, reopened, closed_at_target, n_reached, n_closed_order, path_length, g_target, buf, g)``:
+    ``buf`` packs ``reached | closed flags | final closing order | path`` (node ids), ``g`` is aligned
+    with ``reached``."""
+    lat = graph.lattice
+    ws, shared = workspace(graph)
+    try:
+        kind = heuristic.kind
+        tx, ty = (float(heuristic.target[0]), float(heuristic.target[1])) if kind != ZERO else (0.0, 0.0)
+        par = (
+            int(lat.width), int(kind), int(lat.cell_of_node[root]), int(lat.cell_of_node[target]),
+            int(bool(reopen)), tx, ty, float(heuristic.k), float(weight), float(prolong), float(limit),
+            float(rel_tol),
+        )
+        if _bucket_serves(ws, weight, kind, heuristic.k, [(tx, ty)]):
+            out = _bucket(*_pack(graph, ws)[:2], par)
+            if out[0] < OUT_OF_ROOM:
+                return out
+        table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
+        while True:
+            out = _heap(*_pack(graph, ws)[:2], par, table)
+            if out[0] != OUT_OF_ROOM:
+                return out
+            ws.grow()
+    finally:
+        if shared:
+            ws.lock.release()
+
+
+_NO_TABLE = np.zeros(1)
+
+
+def _whole(target) -> bool:
+    x, y = target
+    return float(x).is_integer() and float(y).is_integer() and abs(x) < 2**28 and abs(y) < 2**28
+
+
+def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol):
+    """Many queries of one lattice in one compiled call (see ``_batch``): ``roots``/``goals`` node
+    ids, ``targets`` an ``(m, 2)`` array of the closed-form heuristic's target per query. Returns
+    ``(status int8[m], counts int64[m, 3] (expanded, generated, reopened), cost float64[m], path_ptr,
+    path_nodes)``."""
+    lat = graph.lattice
+    ws, shared = workspace(graph)
+    try:
+        targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
+        roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
+        goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
+        use_bucket = _bucket_serves(ws, weight, kind, k, targets.tolist())
+        par = (int(lat.width), int(kind), 0, 0, int(bool(reopen)), 0.0, 0.0, float(k), float(weight), 1.0,
+               float(limit), float(rel_tol))
+        while True:
+            out = _batch(*_pack(graph, ws)[:2], par, roots, goals, targets, use_bucket)
+            if not np.any(out[0] == OUT_OF_ROOM):
+                return out
+            ws.grow()
+    finally:
+        if shared:
+            ws.lock.release()

@@ -1,0 +1,121 @@
+"""astar_many gives, for every query, exactly what astar gives it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from oracles import bfs_distances, shared_file
+
+import learnheur
+from learnheur.heuristics import BoundedHeuristic, ZeroHeuristic
+from learnheur.search import compiled
+
+VARIANTS = [dict(), dict(connectivity=8), dict(connectivity=8, diagonal_cost=1.0, corner_cutting=True)]
+
+
+def agree(batch, singles):
+    assert len(batch) == len(singles)
+    for i, r in enumerate(singles):
+        q = batch[i]
+        assert (q.path, q.cost, q.status, q.expanded, q.generated, q.reopened) == (
+            r.path,
+            r.cost,
+            r.status,
+            r.expanded,
+            r.generated,
+            r.reopened,
+        ), i
+    np.testing.assert_array_equal(batch.cost, [r.cost for r in singles])
+    np.testing.assert_array_equal(batch.found, [r.found for r in singles])
+
+
+def queries(grid, occ, rng, n):
+    """``n`` queries on one map (shared cache), free endpoints, some of them unreachable."""
+    free = np.argwhere(~occ)
+    base = grid.problem(occ, tuple(map(int, free[0])), tuple(map(int, free[-1])))
+    picks = rng.integers(len(free), size=(n, 2))
+    return [base.with_endpoints(tuple(map(int, free[a])), tuple(map(int, free[b]))) for a, b in picks]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    variant=st.sampled_from(VARIANTS),
+    direction=st.sampled_from(["forward", "backward"]),
+    weight=st.sampled_from([1.0, 1.7]),
+    size=st.integers(2, 20),
+    density=st.floats(0.0, 0.5),
+    limit=st.sampled_from([None, None, 0, 3, 30]),
+    zero=st.booleans(),
+)
+def test_batch_equals_one_query_at_a_time(seed, variant, direction, weight, size, density, limit, zero):
+    grid = learnheur.make("GridWorld-v0", **variant)
+    rng = np.random.default_rng(seed)
+    occ = rng.random((size, size + 1)) < density
+    if occ.all() or (~occ).sum() < 1:
+        occ[0, 0] = False
+    probs = queries(grid, occ, rng, 12)
+    kw = dict(direction=direction, weight=weight, max_expansions=limit, heuristic=ZeroHeuristic() if zero else None)
+    batch = learnheur.astar_many(grid, probs, **kw)
+    if compiled.available():
+        assert batch.engine == "batch"
+    agree(batch, [learnheur.astar(grid, p, engine="python", **kw) for p in probs])
+
+
+def test_batch_costs_are_exact_on_a_movingai_map():
+    grid = learnheur.make("GridWorld-v0")
+    problems = grid.problems_from_scen(
+        shared_file("movingai/mapf/room-32-32-4-random-1.scen"), shared_file("movingai/mapf/room-32-32-4.map")
+    )[:200]
+    batch = learnheur.astar_many(grid, problems)
+    occ = problems[0].context["occupancy"]
+    for p, c in zip(problems, batch.cost):
+        assert c == bfs_distances(occ, p.start)[p.goal]
+    agree(batch, [learnheur.astar(grid, p) for p in problems])
+
+
+def test_batch_serves_unreachable_goals_and_several_maps():
+    grid = learnheur.make("GridWorld-v0")
+    occ = np.zeros((6, 6), bool)
+    occ[:, 3] = True
+    a = grid.problem(occ, (0, 0), (5, 5))  # cut off
+    b = grid.problem(np.zeros((4, 4), bool), (0, 0), (3, 3))  # another map, another graph
+    probs = [a, b, a.with_endpoints((0, 0), (5, 2)), b.with_endpoints((3, 3), (0, 0))]
+    batch = learnheur.astar_many(grid, probs)
+    assert batch.status.tolist() == ["unreachable", "found", "found", "found"]
+    assert batch[0].path is None and batch.cost[0] == np.inf
+    agree(batch, [learnheur.astar(grid, p) for p in probs])
+
+
+def test_batch_falls_back_for_table_heuristics_and_other_domains():
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(4))
+    probs = [p, p.with_endpoints(p.goal, p.start)]
+
+    def h(state):  # inconsistent, no array form: the Python engine one query at a time
+        return float((state[0] * 7 + state[1] * 3) % 11)
+
+    got = learnheur.astar_many(grid, probs, BoundedHeuristic(h, 3.0))
+    assert got.engine == "python"
+    agree(got, [learnheur.astar(grid, q, BoundedHeuristic(h, 3.0)) for q in probs])
+    di = learnheur.make("DoubleIntegrator-v0", size=10)
+    dp = [di.sample_problem(np.random.default_rng(i)) for i in range(3)]
+    agree(learnheur.astar_many(di, dp), [learnheur.astar(di, q) for q in dp])
+
+
+def test_batch_names_the_bad_query():
+    grid = learnheur.make("GridWorld-v0")
+    occ = np.zeros((4, 4), bool)
+    occ[2, 2] = True
+    p = grid.problem(occ, (0, 0), (3, 3))
+    with pytest.raises(ValueError, match=r"query 1: goal \(2, 2\) is a blocked cell"):
+        learnheur.astar_many(grid, [p, p.with_endpoints((0, 0), (2, 2))])
+    with pytest.raises(ValueError, match="query 0: start"):
+        learnheur.astar_many(grid, [p.with_endpoints((9, 9), (0, 0))])
+    assert len(learnheur.astar_many(grid, [])) == 0
+    with pytest.raises(IndexError):
+        learnheur.astar_many(grid, [p])[1]
+    with pytest.raises(ValueError, match="weight"):
+        learnheur.astar_many(grid, [p], weight=0.5)
