@@ -1,20 +1,28 @@
-"""Search and exploration throughput on the shared MovingAI maps, side by side with its peers.
+"""Search throughput on the shared MovingAI maps, side by side with the compiled grid planners.
 
-Runs the same 4-connected queries (taken from each map's ``.scen`` file) through learnheur's A*
-(Python engine and compiled engine, Manhattan ``h_adm``), ``networkx.astar_path`` (same heuristic,
-graph built beforehand and not timed) and, when installed (``pip install -e ".[bench]"``), the compiled
-grid planners ``nano-astar`` and ``pyastar2d``, and a ``scipy.sparse.csgraph`` reference (a whole-map
-breadth-first search from the start, 4-connected, or Dijkstra, 8-connected, on the same CSR graph: it
-touches every reachable cell, so it is reported as nodes per second); checks every cost against an
-exact BFS; and times
-backward PHS on the same problems with both engines. All peers run interleaved per query in one
-process, so the ratios are robust to the noise of a shared machine.
+For each map the same 4-connected (or 8-connected octile, ``--connectivity 8``) queries (``--queries``
+spread over the map's ``.scen`` file, plus as many random connected free-cell pairs) run through
+
+* learnheur's A*, one query per call (``learnheur.astar``, compiled engine, ``h_adm``);
+* learnheur's batch API, all queries of the map in one call (``learnheur.astar_many``);
+* ``nano-astar`` and ``pyastar2d`` (``pip install -e ".[bench]"``), given a prepared grid;
+* ``networkx.astar_path_length`` (graph built beforehand, not timed) and learnheur's Python engine,
+  on the ``.scen`` queries only (they are slow);
+
+checking every cost against an exact breadth-first search (4-connected) or the ``.scen`` optimum
+(8-connected) and every peer's cost against learnheur's. Each planner runs its queries in a loop of
+its own, the loops alternating for ``--repeat`` rounds; a query's time is its fastest round, so a
+noisy neighbour on a shared machine slows a round, not the ratio. (An earlier version interleaved the
+planners query by query, which ran nano-astar right after networkx had evicted the caches and read
+1.43x where back-to-back loops read 2.1x.) Reported per map: totals, the median time per query, and
+the fixed cost of one call (a query whose goal neighbours its start). Backward PHS throughput is
+timed on the ``.scen`` queries with both engines.
 
 Usage::
 
-    python benchmarks/bench_search.py [--queries 32] [--out benchmarks/results]
+    python benchmarks/bench_search.py [--queries 32] [--connectivity 4] [--out benchmarks/results]
 
-Writes ``search.json`` and ``search.md`` to ``--out``.
+Writes ``search.json``/``search.md`` (``search8.*`` for 8-connected) to ``--out``.
 """
 
 from __future__ import annotations
@@ -44,6 +52,8 @@ MAPS = [
     "dao/den312d.map",
     "da2/ht_chantry.map",
     "dao/arena2.map",
+    "cities/Berlin_0_256.map",
+    "random/random512-25-0.map",
     "mazes/maze512-8-0.map",
 ]
 
@@ -110,200 +120,209 @@ def nx_graph(occ):
     return graph
 
 
+def planners(grid, eight, occ):
+    """name -> function(problem) -> cost, for the one-query-per-call planners available here."""
+    out = {"learnheur": lambda p: learnheur.astar(grid, p, engine="compiled").cost}
+    try:
+        import nano_astar
+
+        u8 = occ.astype(np.uint8)
+        hname = "octile" if eight else "manhattan"
+        out["nano_astar"] = lambda p: float(nano_astar.astar(u8, p.start, p.goal, heuristic=hname, diagonal=eight)[1])
+    except ImportError:
+        pass
+    if not eight:  # pyastar2d's diagonal move model is not MovingAI's: 4-connected only
+        try:
+            import pyastar2d
+
+            weights = np.where(occ, np.inf, 1.0).astype(np.float32)
+            out["pyastar2d"] = lambda p: float(len(pyastar2d.astar_path(weights, p.start, p.goal, allow_diagonal=False)) - 1)
+        except ImportError:
+            pass
+    return out
+
+
+def random_queries(grid, base, n, seed):
+    """``n`` random pairs of free cells in one connected component of ``base``'s map."""
+    rng = np.random.default_rng(seed)
+    occ = base.context["occupancy"]
+    free = np.argwhere(~occ)
+    out = []
+    while len(out) < n:
+        a, b = (tuple(int(x) for x in free[i]) for i in rng.integers(len(free), size=2))
+        if a != b and grid.connected(base, a, b):
+            out.append(base.with_endpoints(a, b))
+    return out
+
+
+def timed_rounds(fns, problems, repeat):
+    """Per planner: per-query fastest time over ``repeat`` rounds (planners alternate each round), and
+    the total of one batch call per round (``fns["batch"]`` takes the whole list)."""
+    best = {k: np.full(len(problems), np.inf) for k in fns}
+    answers = {}
+    perf = time.perf_counter
+    for r in range(repeat):
+        order = list(fns) if r % 2 == 0 else list(fns)[::-1]
+        for k in order:
+            fn = fns[k]
+            if k == "batch":
+                t0 = perf()
+                res = fn(problems)
+                dt = perf() - t0
+                best[k] = np.minimum(best[k], np.full(len(problems), dt / len(problems)))
+                answers[k] = list(res.cost)
+                continue
+            got = []
+            for i, p in enumerate(problems):
+                t0 = perf()
+                c = fn(p)
+                dt = perf() - t0
+                if dt < best[k][i]:
+                    best[k][i] = dt
+                got.append(c)
+            answers[k] = got
+    return best, answers
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--queries", type=int, default=32, help="queries per map, spread over the .scen buckets")
+    ap.add_argument("--queries", type=int, default=32, help=".scen queries per map (and as many random ones)")
+    ap.add_argument("--repeat", type=int, default=5, help="rounds; each query's time is its fastest round")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--k-expl", type=float, default=4.25)
-    ap.add_argument(
-        "--connectivity",
-        type=int,
-        choices=[4, 8],
-        default=4,
-        help="8: octile costs, no corner cutting (checked against the .scen optimal lengths)",
-    )
+    ap.add_argument("--connectivity", type=int, choices=[4, 8], default=4)
+    ap.add_argument("--maps", help="comma-separated subset (paths under movingai/)")
     args = ap.parse_args(argv)
     if not DATA.exists():
         sys.exit(f"shared data not found at {DATA}")
     eight = args.connectivity == 8
     grid = learnheur.make("GridWorld-v0", connectivity=args.connectivity)
-    try:
-        import nano_astar
-    except ImportError:
-        nano_astar = None
-    try:
-        import pyastar2d
-    except ImportError:
-        pyastar2d = None
-    try:
-        from scipy.sparse import csgraph, csr_matrix
-    except ImportError:
-        csgraph = None
     rows = []
-    for m in MAPS:
-        problems = grid.problems_from_scen(DATA / SCEN[m], DATA / m)
+    for m in args.maps.split(",") if args.maps else MAPS:
+        scen_problems = grid.problems_from_scen(DATA / SCEN[m], DATA / m)
         reference = [q.optimal_length for q in load_movingai_scen(DATA / SCEN[m])]
-        pick = np.linspace(0, len(problems) - 1, args.queries).round().astype(int)
-        problems = [problems[i] for i in pick]
+        pick = np.linspace(0, len(scen_problems) - 1, args.queries).round().astype(int)
+        scen_problems = [scen_problems[i] for i in pick]
         reference = [reference[i] for i in pick]
-        occ = problems[0].context["occupancy"]
-        graph = nx_graph8(occ) if eight else nx_graph(occ)
-        occ_u8 = occ.astype(np.uint8)
-        weights = np.where(occ, np.inf, 1.0).astype(np.float32)
-        learnheur.astar(grid, problems[0], engine="compiled")  # JIT warm-up and graph build, not timed
-        t = dict.fromkeys(
-            [
-                "python",
-                "compiled",
-                "networkx",
-                "nano_astar",
-                "pyastar2d",
-                "scipy",
-                "phs_python",
-                "phs_compiled",
-            ],
-            0.0,
-        )
-        expansions = phs_samples = checked = scipy_nodes = 0
-        if csgraph is not None:
-            ag = grid.array_graph(problems[0])
-            sp = csr_matrix((ag.costs, ag.indices, ag.indptr), shape=(len(ag.indptr) - 1,) * 2)
-        for p, ref in zip(problems, reference):
-            exact = ref if eight else bfs(occ, p.start).get(p.goal)
-            t0 = time.perf_counter()
-            res = learnheur.astar(grid, p, engine="python")
-            t1 = time.perf_counter()
-            fast = learnheur.astar(grid, p, engine="compiled")
-            t2 = time.perf_counter()
-            nx_cost = nx.astar_path_length(graph, p.start, p.goal, heuristic=octile if eight else manhattan)
-            t3 = time.perf_counter()
-            t["python"] += t1 - t0
-            t["compiled"] += t2 - t1
-            t["networkx"] += t3 - t2
-            costs = {"python": res.cost, "compiled": fast.cost, "networkx": nx_cost}
-            if nano_astar is not None:
-                t4 = time.perf_counter()
-                nano = nano_astar.astar(
-                    occ_u8, p.start, p.goal, heuristic="octile" if eight else "manhattan", diagonal=eight
-                )
-                t["nano_astar"] += time.perf_counter() - t4
-                costs["nano_astar"] = nano[1]
-            if csgraph is not None:
-                s0, s1 = ag.node_of(p.start), ag.node_of(p.goal)
-                t4 = time.perf_counter()
-                if eight:
-                    dist = csgraph.dijkstra(sp, indices=s0)
-                    reached, sc = int(np.isfinite(dist).sum()), float(dist[s1])
-                else:
-                    order, pred = csgraph.breadth_first_order(sp, s0, return_predecessors=True)
-                    reached, sc, v = len(order), 0.0, s1
-                    while v != s0:
-                        v, sc = pred[v], sc + 1.0
-                t["scipy"] += time.perf_counter() - t4
-                scipy_nodes += reached
-                costs["scipy"] = round(sc, 9) if eight else sc
-            if pyastar2d is not None and not eight:  # its diagonal move model is not ours: 4-connected only
-                t4 = time.perf_counter()
-                pa = pyastar2d.astar_path(weights, p.start, p.goal, allow_diagonal=False)
-                t["pyastar2d"] += time.perf_counter() - t4
-                costs["pyastar2d"] = len(pa) - 1
-            for eng in ("python", "compiled"):
-                t4 = time.perf_counter()
-                x = (
-                    BackwardPHS(args.k_expl).explore(grid, p)
-                    if eng == "compiled"
-                    else _phs_python(grid, p, args.k_expl)
-                )
-                t[f"phs_{eng}"] += time.perf_counter() - t4
-            phs_samples += len(x)
-            # .scen lengths carry about six significant digits; the peers must agree among themselves exactly
-            spread = max(costs.values()) - min(costs.values())
-            assert exact is not None and spread < 1e-6 and abs(res.cost - exact) <= 1e-3 + 1e-5 * exact, (
-                m,
-                p.start,
-                p.goal,
-                costs,
-                exact,
-            )
-            assert res.expanded == fast.expanded and res.path == fast.path
-            checked += 1
-            expansions += res.expanded
+        base = scen_problems[0]
+        occ = base.context["occupancy"]
+        problems = scen_problems + random_queries(grid, base, args.queries, seed=len(rows))
+        fns = planners(grid, eight, occ)
+        fns["batch"] = lambda ps: learnheur.astar_many(grid, ps)
+        # JIT, graph and workspace warm-up, not timed
+        learnheur.astar(grid, base, engine="compiled")
+        learnheur.astar_many(grid, problems[:2])
+        best, answers = timed_rounds(fns, problems, args.repeat)
+        # every answer checked: learnheur's costs exact, every peer's equal to them
+        ours = np.array(answers["learnheur"])
+        if eight:
+            exact = np.array(reference + [learnheur.astar(grid, p, engine="python").cost for p in problems[len(reference):]])
+            assert np.allclose(ours[: len(reference)], exact[: len(reference)], rtol=1e-5, atol=1e-3), m
+            assert np.allclose(ours[len(reference):], exact[len(reference):], rtol=0, atol=1e-9), m
+        else:
+            exact = np.array([bfs(occ, p.start)[p.goal] for p in problems], dtype=float)
+            assert np.array_equal(ours, exact), m
+        for k, got in answers.items():
+            assert np.allclose(got, ours, rtol=0, atol=1e-6), (m, k)
+        expansions = learnheur.astar_many(grid, problems).expanded
+        # the fixed cost of one call: a query whose goal is next to its start
+        a = base.start
+        nb = next(s for s, _ in grid.successors(base, a))
+        tiny = [base.with_endpoints(a, nb)] * 200
+        tiny_best, _ = timed_rounds({k: v for k, v in fns.items()}, tiny, args.repeat)
         row = {
             "map": m,
             "shape": list(occ.shape),
             "queries": len(problems),
-            "costs_checked": checked,
-            "expansions": expansions,
+            "costs_checked": len(problems),
+            "expansions_per_query_mean": float(expansions.mean()),
         }
-        for k, v in t.items():
-            if v:
-                row[f"{k}_s"] = round(v, 5)
-        row["python_us_per_expansion"] = round(1e6 * t["python"] / expansions, 3)
-        row["compiled_ns_per_expansion"] = round(1e9 * t["compiled"] / expansions, 1)
-        row["compiled_vs_networkx"] = round(t["networkx"] / t["compiled"], 1)
-        row["compiled_vs_python"] = round(t["python"] / t["compiled"], 1)
-        if t["nano_astar"]:
-            row["compiled_over_nano_astar"] = round(t["compiled"] / t["nano_astar"], 2)
-        if t["pyastar2d"]:
-            row["compiled_over_pyastar2d"] = round(t["compiled"] / t["pyastar2d"], 2)
-        if t["scipy"]:
-            row["scipy_nodes_per_s"] = round(scipy_nodes / t["scipy"])
-            row["compiled_over_scipy"] = round(t["compiled"] / t["scipy"], 2)
-        row["phs_samples"] = phs_samples
-        row["phs_samples_per_s_python"] = round(phs_samples / t["phs_python"])
-        row["phs_samples_per_s_compiled"] = round(phs_samples / t["phs_compiled"])
+        for k in fns:
+            row[f"{k}_total_ms"] = round(1e3 * float(best[k].sum()), 3)
+            row[f"{k}_median_us"] = round(1e6 * float(np.median(best[k])), 2)
+            row[f"{k}_call_us"] = round(1e6 * float(np.median(tiny_best[k])), 2)
+        for peer in ("nano_astar", "pyastar2d"):
+            if peer in fns:
+                row[f"over_{peer}_total"] = round(row["learnheur_total_ms"] / row[f"{peer}_total_ms"], 3)
+                row[f"over_{peer}_median"] = round(row["learnheur_median_us"] / row[f"{peer}_median_us"], 3)
+                row[f"batch_over_{peer}_total"] = round(row["batch_total_ms"] / row[f"{peer}_total_ms"], 3)
+        row.update(slow_peers(grid, eight, scen_problems, args.k_expl))
         rows.append(row)
         print(json.dumps(row), flush=True)
+    write(args, argv, eight, rows)
+
+
+def slow_peers(grid, eight, problems, k_expl):
+    """networkx and the Python engine on the .scen queries (equal answers asserted), and PHS throughput."""
+    occ = problems[0].context["occupancy"]
+    graph = nx_graph8(occ) if eight else nx_graph(occ)
+    t = dict.fromkeys(["python", "compiled", "networkx", "phs_python", "phs_compiled"], 0.0)
+    expansions = samples = 0
+    for p in problems:
+        t0 = time.perf_counter()
+        res = learnheur.astar(grid, p, engine="python")
+        t1 = time.perf_counter()
+        fast = learnheur.astar(grid, p, engine="compiled")
+        t2 = time.perf_counter()
+        nx_cost = nx.astar_path_length(graph, p.start, p.goal, heuristic=octile if eight else manhattan)
+        t3 = time.perf_counter()
+        t["python"] += t1 - t0
+        t["compiled"] += t2 - t1
+        t["networkx"] += t3 - t2
+        assert res.expanded == fast.expanded and res.path == fast.path and abs(nx_cost - res.cost) < 1e-6
+        expansions += res.expanded
+        for eng in ("python", "compiled"):
+            t4 = time.perf_counter()
+            x = BackwardPHS(k_expl).explore(grid, p) if eng == "compiled" else _phs_python(grid, p, k_expl)
+            t[f"phs_{eng}"] += time.perf_counter() - t4
+        samples += len(x)
+    return {
+        "scen_expansions": expansions,
+        "python_us_per_expansion": round(1e6 * t["python"] / expansions, 3),
+        "compiled_vs_python": round(t["python"] / t["compiled"], 1),
+        "compiled_vs_networkx": round(t["networkx"] / t["compiled"], 1),
+        "phs_samples_per_s_python": round(samples / t["phs_python"]),
+        "phs_samples_per_s_compiled": round(samples / t["phs_compiled"]),
+    }
+
+
+def write(args, argv, eight, rows):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
-        "command": "python benchmarks/bench_search.py " + " ".join(argv or sys.argv[1:]),
+        "command": "python benchmarks/bench_search.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "python": platform.python_version(),
         "machine": platform.machine(),
         "learnheur": learnheur.__version__,
         "networkx": nx.__version__,
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    stem = "search" if not eight else "search8"
+    stem = "search8" if eight else "search"
     (out / f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
-    cols = [
-        "map",
-        "queries",
-        "expansions",
-        "python_us_per_expansion",
-        "compiled_ns_per_expansion",
-        "compiled_vs_python",
-        "compiled_vs_networkx",
-        "compiled_over_nano_astar",
-        "compiled_over_pyastar2d",
-        "scipy_nodes_per_s",
-        "compiled_over_scipy",
-        "phs_samples_per_s_python",
-        "phs_samples_per_s_compiled",
-    ]
-    lines = [
-        f"Command: `{meta['command']}` ({meta['date']}, Python {meta['python']}, networkx {meta['networkx']})",
-        "",
-    ]
+    peers = [k for k in ("nano_astar", "pyastar2d") if f"{k}_total_ms" in rows[0]]
+    cols = ["map", "queries", "expansions_per_query_mean", "learnheur_total_ms", "batch_total_ms"]
+    cols += [f"{k}_total_ms" for k in peers]
+    cols += ["learnheur_median_us", "batch_median_us"] + [f"{k}_median_us" for k in peers]
+    cols += ["learnheur_call_us", "batch_call_us"] + [f"{k}_call_us" for k in peers]
+    cols += [c for k in peers for c in (f"over_{k}_total", f"over_{k}_median", f"batch_over_{k}_total")]
+    cols += ["compiled_vs_python", "compiled_vs_networkx", "phs_samples_per_s_compiled"]
+    lines = [f"Command: `{meta['command']}` ({meta['date']}, Python {meta['python']}, networkx {meta['networkx']})", ""]
     lines.append("| " + " | ".join(cols) + " |")
     lines.append("|" + "---|" * len(cols))
     for r in rows:
-        lines.append("| " + " | ".join(str(r.get(c, "-")) for c in cols) + " |")
-    totals = {
-        k: sum(r.get(f"{k}_s", 0.0) for r in rows)
-        for k in ("python", "compiled", "networkx", "nano_astar", "pyastar2d", "scipy")
-    }
-    lines += [
-        "",
-        "Total seconds over all queries: " + ", ".join(f"{k} {v:.3f}" for k, v in totals.items() if v) + ".",
-    ]
-    if totals["nano_astar"]:
+        lines.append("| " + " | ".join(f"{r[c]:,.1f}" if isinstance(r.get(c), float) and c.endswith("mean") else str(r.get(c, "-")) for c in cols) + " |")
+    tot = {k: sum(r[f"{k}_total_ms"] for r in rows) for k in ["learnheur", "batch", *peers]}
+    lines += ["", "Totals over all maps (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in tot.items()) + "."]
+    for k in peers:
         lines.append(
-            f"compiled / nano-astar = {totals['compiled'] / totals['nano_astar']:.2f}; "
-            f"networkx / compiled = {totals['networkx'] / totals['compiled']:.1f}; "
-            f"python / compiled = {totals['python'] / totals['compiled']:.1f}; "
-            f"median per-map compiled / nano-astar = {statistics.median(r['compiled_over_nano_astar'] for r in rows):.2f}."
+            f"learnheur / {k}: total {tot['learnheur'] / tot[k]:.2f}, batch {tot['batch'] / tot[k]:.2f}; "
+            f"median over maps of the per-map median-query ratio {statistics.median(r[f'over_{k}_median'] for r in rows):.2f}."
         )
+    lines.append(
+        "Columns: *_total_ms = sum over the map's queries of each query's fastest round; *_median_us = the "
+        "median query; *_call_us = a one-step query (the fixed cost of a call); batch = astar_many, all "
+        "queries of the map in one call (its per-query time is the call over the queries)."
+    )
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -42,10 +42,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_time  # noqa: E402
 from bench_search import DATA, bfs, scen_of  # noqa: E402 - the sibling script's map helpers
-from bench_search import MAPS as SEARCH_MAPS  # noqa: E402
-
-# bench_search's maps, with a city and a random 512x512 map before the 512x512 maze
-MAPS = [*SEARCH_MAPS[:-1], "cities/Berlin_0_256.map", "random/random512-25-0.map", SEARCH_MAPS[-1]]
+from movingai_transfer import MAPS  # noqa: E402 - every shared map, smallest first
 
 
 def main(argv=None):

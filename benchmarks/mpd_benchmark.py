@@ -94,6 +94,11 @@ def main(argv=None):
     )
     ap.add_argument("--eps", default="1,1.5,2,3")
     ap.add_argument("--min-optimal", type=float, default=0.95, help="share of optimal val paths to keep")
+    ap.add_argument(
+        "--checkpoint",
+        help="evaluate this run (trained elsewhere, e.g. on procedural maps) on every class instead of "
+        "training per class; results go to mpd_transfer.*",
+    )
     ap.add_argument("--work", default="runs/mpd")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
@@ -108,22 +113,27 @@ def main(argv=None):
         if not path.exists():
             print(f"skipping {cls}: {path} not found", file=sys.stderr)
             continue
-        train_domain = learnheur.make("GridWorld-v0", map_file=str(path), map_split="train", **MP_MODEL)
         t0 = time.perf_counter()
-        generate(
-            train_domain, explorer, scenarios=args.scenarios, seed=1, out=work / cls / "data", progress=False
-        )
-        t1 = time.perf_counter()
-        cfg = TrainConfig(
-            model=args.model,
-            steps=args.steps,
-            batch_size=32,
-            lr_schedule="cosine",
-            augment=not args.no_augment,
-            calibrate=False,  # calibrated below, on the val split
-            symmetrize=False,
-        )
-        train(work / cls / "data", work / cls / "run", cfg, progress=False)
+        if args.checkpoint:
+            run = Path(args.checkpoint)
+            t1 = t0
+        else:
+            run = work / cls / "run"
+            train_domain = learnheur.make("GridWorld-v0", map_file=str(path), map_split="train", **MP_MODEL)
+            generate(
+                train_domain, explorer, scenarios=args.scenarios, seed=1, out=work / cls / "data", progress=False
+            )
+            t1 = time.perf_counter()
+            cfg = TrainConfig(
+                model=args.model,
+                steps=args.steps,
+                batch_size=32,
+                lr_schedule="cosine",
+                augment=not args.no_augment,
+                calibrate=False,  # calibrated below, on the val split
+                symmetrize=False,
+            )
+            train(work / cls / "data", run, cfg, progress=False)
         t2 = time.perf_counter()
         grid = learnheur.make("GridWorld-v0", size=32, **MP_MODEL)
         kw = dict(protocol=args.protocol, starts=args.starts)
@@ -134,7 +144,7 @@ def main(argv=None):
             if e > 1:
                 calib[e] = calibrate_inflation(
                     grid,
-                    work / cls / "run",
+                    run,
                     eps=e,
                     target_cost=math.inf,
                     min_optimal=args.min_optimal,
@@ -143,20 +153,20 @@ def main(argv=None):
                     symmetrize=symmetrize,
                     progress=False,
                 )
-        raw = LearnedHeuristic(work / cls / "run", name=name, symmetrize=symmetrize, inflation=1.0)
+        raw = LearnedHeuristic(run, name=name, symmetrize=symmetrize, inflation=1.0)
         res = evaluate(grid, {name: raw}, problems=test, eps=eps, progress=False)
         rows, scen = list(res["rows"]), dict(res["per_scenario"])
         scen["calibrated"] = {}
         for e, c in calib.items():
-            h = LearnedHeuristic(work / cls / "run", symmetrize=symmetrize, inflation=c["factor"])
+            h = LearnedHeuristic(run, symmetrize=symmetrize, inflation=c["factor"])
             r = evaluate(grid, {"calibrated": h}, problems=test, eps=[e], oracle=False, progress=False)
             row = next(x for x in r["rows"] if x["heuristic"] == "calibrated")
             rows.append({**row, "factor": c["factor"], "val_met": c["met"]})
             scen["calibrated"].update(r["per_scenario"]["calibrated"])
-        if 2.0 in calib:  # the run records its eps-2 choice, so LearnedHeuristic(run) applies it
-            save_calibration(work / cls / "run", calib[2.0])
+        if 2.0 in calib and not args.checkpoint:  # the run records its eps-2 choice, so LearnedHeuristic(run) applies it
+            save_calibration(run, calib[2.0])
             write_json_atomic(
-                work / cls / "run" / HEURISTIC_FILE,
+                run / HEURISTIC_FILE,
                 {"inflation": "calibrated", "symmetrize": symmetrize, "factor": calib[2.0]["factor"]},
             )
         report[cls] = {
@@ -165,7 +175,7 @@ def main(argv=None):
             "generate_s_this_run": t1 - t0,
             "train_s_this_run": t2 - t1,
             # the run's own record, also when this invocation only resumed a finished run
-            "train_s": json.loads((work / cls / "run" / "summary.json").read_text())["train_seconds"],
+            "train_s": json.loads((run / "summary.json").read_text())["train_seconds"],
             "calibration": {f"{e:g}": c for e, c in calib.items()},
             "rows": rows,
         }
@@ -195,7 +205,8 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/mpd_benchmark.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    (out / "mpd.json").write_text(
+    stem = "mpd_transfer" if args.checkpoint else "mpd"
+    (out / f"{stem}.json").write_text(
         json.dumps({"command": cmd, "classes": report, "pooled": overall}, indent=2) + "\n"
     )
     lines = [
@@ -203,8 +214,13 @@ def main(argv=None):
         "",
         f"`{cmd}`",
         "",
-        f"Explorer {args.explorer}, {args.scenarios} training problems per class, {args.steps} steps, "
-        f"augment {not args.no_augment}, symmetrize {symmetrize}; problems: {args.protocol} protocol, "
+        (
+            f"One model for every class, trained without MP maps: `{args.checkpoint}`; symmetrize {symmetrize}; problems"
+            if args.checkpoint
+            else f"Explorer {args.explorer}, {args.scenarios} training problems per class, {args.steps} steps, "
+            f"augment {not args.no_augment}, symmetrize {symmetrize}; problems"
+        )
+        + f": {args.protocol} protocol, "
         f"{args.starts} starts per {'band' if args.protocol == 'neural-astar' else 'map'}. `calibrated`: "
         f"the inflation factor chosen on the val split to keep >= {100 * args.min_optimal:g} % of val paths "
         "optimal, with the fewest val expansions.",
@@ -245,7 +261,7 @@ def main(argv=None):
         + ", ".join(f"{c} {rep['train_s']:.0f} s" for c, rep in report.items())
         + ".",
     ]
-    (out / "mpd.md").write_text("\n".join(lines) + "\n")
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -316,3 +316,29 @@ def test_lattice_bucket_queue_serves_integer_manhattan_searches(grid, monkeypatc
     monkeypatch.setattr(lattice, "_bucket", lambda *a: calls.append(1) or real(*a))
     same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
     assert calls, "a 4-connected Manhattan search on a grid should take the lattice bucket queue"
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**31), m=st.integers(0, 60), spread=st.sampled_from([3, 50, 100_000]))
+def test_lattice_bucket_sort_orders_by_g_then_latest_push(seed, m, spread):
+    """Both branches (counting sort for dense g, comparison sort for sparse g) give the heap's order."""
+    from learnheur.search import lattice
+
+    rng = np.random.default_rng(seed)
+    eg = rng.integers(0, spread, m + 5).astype(np.int32)
+    ids = rng.permutation(m + 5)[:m].astype(np.int32)  # the bucket's entries, list order = push order
+    ids.sort()
+    nxt = np.full(m + 5, -1, np.int32)
+    head = np.full(2, -1, np.int32)
+    for e in ids:  # pushed in id order, each prepended: the list runs latest push first
+        nxt[e] = head[1]
+        head[1] = e
+    keys = np.empty(m + 5, np.int64)
+    order = np.empty(m + 5, np.int32)
+    count = np.zeros(200, np.int32)
+    lattice._bucket_sort(head, 1, eg, nxt, keys, order, count)
+    got, e = [], head[1]
+    while e >= 0:
+        got.append(int(e))
+        e = nxt[e]
+    assert got == sorted(ids.tolist(), key=lambda i: (-int(eg[i]), -int(i)))

@@ -15,6 +15,7 @@ from learnheur.heuristics.learned import (  # torch is imported on first use onl
     LearnedHeuristic,
     OracleHeuristic,
 )
+from learnheur.heuristics.safeguard import Safeguarded, map_sha256
 
 __all__ = [
     "AdmissibleHeuristic",
@@ -25,7 +26,9 @@ __all__ = [
     "LearnedHeuristic",
     "NonFiniteHeuristicError",
     "OracleHeuristic",
+    "Safeguarded",
     "WeightedHeuristic",
     "ZeroHeuristic",
     "as_heuristic",
+    "map_sha256",
 ]

@@ -132,6 +132,29 @@ class LearnedHeuristic(Heuristic):
         if name is None and self.inflation != 1.0:
             self.name = f"{self.name}x{self.inflation:g}"
 
+    def with_inflation(self, factor: float) -> LearnedHeuristic:
+        """The same model at another inflation factor, sharing this one's fields (no new forward pass
+        for a goal either has seen)."""
+        import copy
+
+        if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor >= 1):
+            raise ValueError(f"inflation must be a finite number >= 1, got {factor!r}")
+        other = copy.copy(self)
+        other.inflation = float(factor)
+        other.inflation_from_run = False
+        other.calibration = None
+        base = self.name[: -len(f"x{self.inflation:g}")] if self.inflation != 1.0 else self.name
+        other.name = base if factor == 1.0 else f"{base}x{factor:g}"
+        return other
+
+    def safeguarded(self, eps: float, **kwargs: Any):
+        """This model behind a per-map safeguard at ``eps``
+        (:class:`~learnheur.heuristics.safeguard.Safeguarded`): on each new map a short trial decides
+        the inflation, or ``h_adm`` where the field does not help; every path stays within ``eps``."""
+        from learnheur.heuristics.safeguard import Safeguarded
+
+        return Safeguarded(self, eps, **kwargs)
+
     def field(self, domain: Domain, problem: Problem) -> np.ndarray:
         """A map-shaped model's ``(V, H, W)`` field for ``problem``'s context and goal, before inflation.
 

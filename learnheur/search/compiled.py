@@ -64,6 +64,9 @@ class ArrayGraph:
     lattice: Any = None
     #: Optional: node ids (an int array) -> list of states, faster than ``state_of`` one by one.
     states_of: Any = None
+    #: Optional: an ``(m, d)`` integer array of states -> their node ids, ``-1`` exactly where
+    #: ``Domain.validate_state`` would refuse the state (the batch engine's vectorised check).
+    nodes_of: Any = None
 
     def states(self, nodes: np.ndarray) -> list:
         """The states of ``nodes`` (an array of node ids), in order."""

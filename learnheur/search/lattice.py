@@ -84,6 +84,7 @@ class Workspace:
         self.last_close = np.full(cells, -1, np.int32)
         self.reach = np.empty(cells, np.int32)
         self.head = np.full(max(fcap, 1), -1, np.int32)
+        self.count = np.zeros(max(fcap, 1) + 1, np.int32)  # the bucket sort's histogram of g
         self.cap = n_nodes * len(lattice.dr) + 1  # pushes without re-opening: one per edge, plus the root
         self._entries(self.cap)
         self.lock = threading.Lock()
@@ -95,19 +96,19 @@ class Workspace:
         self.en = np.empty(cap, np.int32)
         self.nxt = np.empty(cap, np.int32)
         self.keys = np.empty(cap, np.int64)
+        self.order = np.empty(cap, np.int32)
         self.hp = np.empty((cap, 4))
+        self.pend = np.empty((cap, 4))  # the banded heap's entries of later bands: f, g, push id, node
 
     def grow(self) -> None:
         self._entries(self.cap * 4)
 
 
-def _fcap(lattice: Lattice, n_nodes: int, icosts) -> int:
-    """Buckets needed: every f of a consistent integer search is below it (0 when no bucket form)."""
-    if icosts is None:
-        return 0
+def _fcap(lattice: Lattice, n_nodes: int) -> int:
+    """Buckets (of width 1 in f) needed: every f of a consistent search on the lattice is below it."""
     rows = len(lattice.free) // lattice.width
     span = 2 * max(rows, lattice.width) + 2
-    return 2 * span + int(icosts.max(initial=1)) * (n_nodes + 1) + 1
+    return 2 * span + int(np.ceil(lattice.costs.max(initial=1.0))) * (n_nodes + 1) + 1
 
 
 def workspace(graph):
@@ -116,7 +117,7 @@ def workspace(graph):
     ws = graph.__dict__.get("_workspace")
     if ws is None:
         icosts = lat.integer_costs()
-        ws = Workspace(lat, len(graph.indptr) - 1, _fcap(lat, len(graph.indptr) - 1, icosts))
+        ws = Workspace(lat, len(graph.indptr) - 1, _fcap(lat, len(graph.indptr) - 1))
         ws.icosts = icosts
         graph.__dict__["_workspace"] = ws
     if ws.lock.acquire(blocking=False):
@@ -149,11 +150,24 @@ if _NUMBA:
         hp[i, 2] = pid
         hp[i, 3] = node
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _sift_in(hp, i, f, g, pid, node):
+        """Insert an entry at slot ``i`` (the heap's new last slot) and sift it up by the full key."""
+        while i > 0:
+            p = (i - 1) >> 2
+            if _before(f, g, pid, hp[p, 0], hp[p, 1], hp[p, 2]):
+                _put(hp, i, hp[p, 0], hp[p, 1], hp[p, 2], hp[p, 3])
+                i = p
+            else:
+                break
+        _put(hp, i, f, g, pid, node)
+
     @numba.njit(cache=True, nogil=True)
     def _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent,
                 last_close, close):
         """Outputs in node ids, packed into one int32 buffer: ``reached | closed flags | final closing
-        order | path`` (root to target), with the three lengths."""
+        order | path`` (root to target), with the three lengths. ``n_reached = n_events = 0``: the
+        path alone."""
         m = 0
         for i in range(n_events):  # the final closing order: a node's last closing, if it is closed
             if last_close[close[i]] == i:
@@ -190,8 +204,8 @@ if _NUMBA:
         ``last_close`` goes back to -1 (its later closing sets it again). Arguments are packed in
         tuples (see ``_pack``): one tuple costs the dispatcher far less than its members one by one."""
         free, dr, dc, costs, _icosts, guard, node_of_cell = lat
-        g, _gi, parent, last_close, reach, close, _head, _eg, _en, _nxt, _keys, hp = ws
-        width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel = par
+        g, _gi, parent, last_close, reach, close, head, _eg, _en, nxt, _keys, hp, _order, _count, pend = ws
+        width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, full, banded = par
         cap = len(close)
         nm = len(dr)
         n_pushed = 1
@@ -208,24 +222,44 @@ if _NUMBA:
         closed_at_target = -1
         stop_at = np.inf
         status = UNREACHABLE
-        while size > 0:
+        nb = len(head)
+        band = np.int64(hp[0, 0]) if banded else 0
+        band0 = band
+        band_hi = band
+        pending = 0
+        if banded and band >= nb:
+            status = HAND_OVER
+            size = 0
+        while size > 0 or pending > 0:
+            if size == 0:  # the band is done: its successor's entries become the heap
+                band += 1
+                while head[band] < 0:
+                    band += 1
+                e = head[band]
+                head[band] = -1
+                while e >= 0:
+                    pending -= 1
+                    _sift_in(hp, size, pend[e, 0], pend[e, 1], pend[e, 2], pend[e, 3])
+                    size += 1
+                    e = nxt[e]
+                continue
             k = np.int64(hp[0, 3])
             gtop = hp[0, 1]
             size -= 1
-            if size > 0:
+            if size > 0:  # a 4-ary heap: half the levels of a binary one, its 4 children side by side
                 fm = hp[size, 0]
                 gm = hp[size, 1]
                 im = hp[size, 2]
                 nmv = hp[size, 3]
                 i = 0
                 while True:
-                    c = 2 * i + 1
+                    c = 4 * i + 1
                     if c >= size:
                         break
-                    if c + 1 < size and _before(
-                        hp[c + 1, 0], hp[c + 1, 1], hp[c + 1, 2], hp[c, 0], hp[c, 1], hp[c, 2]
-                    ):
-                        c += 1
+                    end = c + 4 if c + 4 < size else size
+                    for c2 in range(c + 1, end):
+                        if _before(hp[c2, 0], hp[c2, 1], hp[c2, 2], hp[c, 0], hp[c, 1], hp[c, 2]):
+                            c = c2
                     if _before(hp[c, 0], hp[c, 1], hp[c, 2], fm, gm, im):
                         _put(hp, i, hp[c, 0], hp[c, 1], hp[c, 2], hp[c, 3])
                         i = c
@@ -283,25 +317,42 @@ if _NUMBA:
                 f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + dr[m], cc + dc[m], v)
                 new = n_pushed
                 n_pushed += 1
+                if banded:
+                    b = np.int64(f)
+                    if b != band:
+                        if b < band or b >= nb:  # f fell below the band (inconsistent h): the plain heap runs
+                            status = HAND_OVER
+                            break
+                        _put(pend, new, f, g2, new, v)
+                        nxt[new] = head[b]
+                        head[b] = new
+                        pending += 1
+                        if b > band_hi:
+                            band_hi = b
+                        continue
                 i = size
                 size += 1
                 while i > 0:
-                    p = (i - 1) >> 1
+                    p = (i - 1) >> 2
                     if f < hp[p, 0] or (f == hp[p, 0] and g2 >= hp[p, 1]):
                         _put(hp, i, hp[p, 0], hp[p, 1], hp[p, 2], hp[p, 3])
                         i = p
                     else:
                         break
                 _put(hp, i, f, g2, new, v)
-            if status == OUT_OF_ROOM:
+            if status >= OUT_OF_ROOM:
                 break
-        if closed_at_target >= 0 and status != OUT_OF_ROOM:
+        if closed_at_target >= 0 and status < OUT_OF_ROOM:
             status = FOUND
-        gvals = np.empty(n_reached)
-        for i in range(n_reached):
+        if banded:
+            for b in range(band0, min(band_hi, nb - 1) + 1):
+                head[b] = -1
+        n_out = n_reached if full else 0
+        gvals = np.empty(n_out)
+        for i in range(n_out):
             gvals[i] = g[reach[i]]
-        buf, m, length = _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell,
-                                 reach, parent, last_close, close)
+        buf, m, length = _finish(status, n_out, n_events if full else 0, root, target, closed_at_target,
+                                 node_of_cell, reach, parent, last_close, close)
         tcost = g[target]
         for i in range(n_reached):
             v = reach[i]
@@ -309,23 +360,57 @@ if _NUMBA:
             parent[v] = -1
         for i in range(n_events):
             last_close[close[i]] = -1
-        return (status, expanded, n_pushed - 1, reopened, closed_at_target, n_reached, m, length, tcost,
-                buf, gvals)
+        return (status, expanded, n_pushed - 1, reopened, closed_at_target, n_out, m, length, tcost, buf,
+                gvals)
 
     @numba.njit(cache=True, nogil=True)
-    def _bucket_sort(head, bucket, eg, nxt, keys):
+    def _bucket_sort(head, bucket, eg, nxt, keys, order, count):
+        """Order one bucket's list by g descending, then entry id descending (the heap's tie rule).
+
+        The list runs latest push first, so a counting sort on g that keeps list order within equal
+        g gives exactly that order, in time linear in the entries and the g range; a bucket whose g
+        values are spread thin is sorted by comparison instead."""
         m = 0
         e = head[bucket]
+        glo = np.int32(2**31 - 1)
+        ghi = np.int32(-1)
         while e >= 0:
-            keys[m] = (np.int64(eg[e]) << 31) | e
+            order[m] = e
             m += 1
+            ge = eg[e]
+            if ge < glo:
+                glo = ge
+            if ge > ghi:
+                ghi = ge
             e = nxt[e]
         if m < 2:
             return
+        span = ghi - glo + 1
+        if span <= 4 * m + 64 and span < len(count):
+            for j in range(span):
+                count[j] = 0
+            for i in range(m):
+                count[ghi - eg[order[i]]] += 1
+            total = 0
+            for j in range(span):  # count -> first position of each g (largest g first)
+                c = count[j]
+                count[j] = total
+                total += c
+            for i in range(m):  # keys as scratch: position -> entry, stable in list order
+                j = ghi - eg[order[i]]
+                keys[count[j]] = order[i]
+                count[j] += 1
+            for i in range(m - 1):
+                nxt[keys[i]] = keys[i + 1]
+            nxt[keys[m - 1]] = -1
+            head[bucket] = np.int32(keys[0])
+            return
+        for i in range(m):
+            keys[i] = (np.int64(eg[order[i]]) << 31) | order[i]  # g and id in one key: both < 2**31
         part = keys[:m]
         part.sort()
         prev = np.int32(-1)
-        for i in range(m):
+        for i in range(m):  # ascending keys, linked so the largest ends up at the head
             e = np.int32(part[i] & 0x7FFFFFFF)
             nxt[e] = prev
             prev = e
@@ -336,8 +421,8 @@ if _NUMBA:
         """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, weight 1),
         with the workspace reset on the way out. Returns HAND_OVER where the heap loop must run."""
         free, dr, dc, _costs, icosts, guard, node_of_cell = lat
-        _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp = ws
-        width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel = par
+        _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pend = ws
+        width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel, full, _banded = par
         tx = np.int64(ftx)
         ty = np.int64(fty)
         cap = len(close)
@@ -368,7 +453,7 @@ if _NUMBA:
             while head[cur] < 0:
                 cur += 1
             if sorted_cur != cur:
-                _bucket_sort(head, cur, eg, nxt, keys)
+                _bucket_sort(head, cur, eg, nxt, keys, order, count)
                 sorted_cur = cur
             top = head[cur]
             head[cur] = nxt[top]
@@ -450,11 +535,12 @@ if _NUMBA:
                 break
         if closed_at_target >= 0 and status < OUT_OF_ROOM:
             status = FOUND
-        gvals = np.empty(n_reached)
-        for i in range(n_reached):
+        n_out = n_reached if full else 0
+        gvals = np.empty(n_out)
+        for i in range(n_out):
             gvals[i] = float(gi[reach[i]])
-        buf, m, length = _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell,
-                                 reach, parent, last_close, close)
+        buf, m, length = _finish(status, n_out, n_events if full else 0, root, target, closed_at_target,
+                                 node_of_cell, reach, parent, last_close, close)
         tcost = float(gi[target]) if gi[target] != BIG else np.inf
         for i in range(n_reached):
             v = reach[i]
@@ -464,8 +550,7 @@ if _NUMBA:
             last_close[close[i]] = -1
         for f in range(f0, fmax + 1):
             head[f] = -1
-        return (status, expanded, n_entries - 1, 0, closed_at_target, n_reached, m, length, tcost, buf,
-                gvals)
+        return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
 
     @numba.njit(cache=True, nogil=True)
     def _batch(lat, ws, par, roots, goals, targets, use_bucket):
@@ -473,7 +558,7 @@ if _NUMBA:
         closed-form h towards ``targets[q]``; ``par`` as for one search (its root, target and h target
         are replaced per query). Returns per-query status, counters and cost, and the paths (node ids,
         root to target) as one CSR array. A query the bucket loop hands over is run by the heap loop."""
-        width, hkind, _root, _target, reopen, _tx, _ty, hk, weight, prolong, limit, rel = par
+        width, hkind, _root, _target, reopen, _tx, _ty, hk, weight, prolong, limit, rel, _full, banded = par
         nq = len(roots)
         status = np.empty(nq, np.int8)
         counts = np.empty((nq, 3), np.int64)
@@ -483,11 +568,15 @@ if _NUMBA:
         table = np.zeros(1)
         for q in range(nq):
             p = (width, hkind, roots[q], goals[q], reopen, targets[q, 0], targets[q, 1], hk, weight, prolong,
-                 limit, rel)
+                 limit, rel, 0, banded)
             st = HAND_OVER
             if use_bucket:
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p)
             if st >= OUT_OF_ROOM:
+                st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
+            if st == HAND_OVER:
+                p = (width, hkind, roots[q], goals[q], reopen, targets[q, 0], targets[q, 1], hk, weight, prolong,
+                     limit, rel, 0, 0)
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
             status[q] = st
             counts[q, 0] = ex
@@ -512,7 +601,7 @@ def _pack(graph, ws):
         packed = (
             (lat.free, lat.dr, lat.dc, lat.costs, icosts, lat.guard, lat.node_of_cell),
             (ws.g, ws.gi, ws.parent, ws.last_close, ws.reach, ws.close, ws.head, ws.eg, ws.en, ws.nxt,
-             ws.keys, ws.hp),
+             ws.keys, ws.hp, ws.order, ws.count, ws.pend),
             ws.cap,
         )
         ws.packed = packed
@@ -540,7 +629,7 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
         par = (
             int(lat.width), int(kind), int(lat.cell_of_node[root]), int(lat.cell_of_node[target]),
             int(bool(reopen)), tx, ty, float(heuristic.k), float(weight), float(prolong), float(limit),
-            float(rel_tol),
+            float(rel_tol), 1, int(weight == 1.0 and kind in (ZERO, OCTILE)),
         )
         if _bucket_serves(ws, weight, kind, heuristic.k, [(tx, ty)]):
             out = _bucket(*_pack(graph, ws)[:2], par)
@@ -549,6 +638,9 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
         table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
         while True:
             out = _heap(*_pack(graph, ws)[:2], par, table)
+            if out[0] == HAND_OVER:
+                par = (*par[:-1], 0)
+                continue
             if out[0] != OUT_OF_ROOM:
                 return out
             ws.grow()
@@ -578,7 +670,7 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
         use_bucket = _bucket_serves(ws, weight, kind, k, targets.tolist())
         par = (int(lat.width), int(kind), 0, 0, int(bool(reopen)), 0.0, 0.0, float(k), float(weight), 1.0,
-               float(limit), float(rel_tol))
+               float(limit), float(rel_tol), 0, int(weight == 1.0 and kind in (ZERO, OCTILE)))
         while True:
             out = _batch(*_pack(graph, ws)[:2], par, roots, goals, targets, use_bucket)
             if not np.any(out[0] == OUT_OF_ROOM):

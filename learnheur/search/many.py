@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from learnheur.domain import Domain, Problem, State
-from learnheur.heuristics.base import as_heuristic
+from learnheur.heuristics.base import AdmissibleHeuristic, ZeroHeuristic, as_heuristic
 from learnheur.search.astar import _REL_TOL, _bounded, _engine, best_first
 
 __all__ = ["BatchResult", "QueryResult", "astar_many"]
@@ -142,94 +142,146 @@ def astar_many(
     """
     t0 = time.perf_counter()
     problems = list(problems)
-    for i, p in enumerate(problems):
+    _check_arguments(direction, weight, max_expansions, engine)
+    h = as_heuristic(_bounded(heuristic, eps))
+    m = len(problems)
+    out = {
+        "cost": np.full(m, math.inf),
+        "status": np.empty(m, dtype="<U11"),
+        "counts": np.zeros((m, 3), dtype=np.int64),
+        "paths": [None] * m,
+    }
+    engines: set[str] = set()
+    rest = list(range(m))
+    compiled = _engine()
+    if engine != "python" and m and compiled.available():
+        groups: dict[int, list[int]] = {}
+        for i, p in enumerate(problems):  # problems sharing a cache share the domain's graph
+            groups.setdefault(id(p.cache), []).append(i)
+        rest = []
+        for idx in groups.values():
+            if _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, out):
+                engines.add("batch")
+            else:
+                rest.extend(idx)
+        rest.sort()
+    for i in rest:
+        p = problems[i]
         try:
             domain.validate_state(p, p.start, role="start")
             domain.validate_state(p, p.goal, role="goal")
         except ValueError as err:
             raise ValueError(f"query {i}: {err}") from None
-    h = as_heuristic(_bounded(heuristic, eps))
-    m = len(problems)
-    cost = np.full(m, math.inf)
-    status = np.empty(m, dtype="<U11")
-    counts = np.zeros((m, 3), dtype=np.int64)
-    paths: list = [None] * m
-    engines: set[str] = set()
-    rest = list(range(m))
-    if engine != "python" and m:
-        rest = _batched(domain, problems, h, direction, weight, max_expansions, reopen, cost, status, counts, paths)
-        if len(rest) < m:
-            engines.add("batch")
-    for i in rest:
         r = best_first(
-            domain,
-            problems[i],
-            h,
-            direction=direction,
-            weight=weight,
-            max_expansions=max_expansions,
-            reopen=reopen,
+            domain, p, h, direction=direction, weight=weight, max_expansions=max_expansions, reopen=reopen,
             engine=engine,
         )
-        cost[i], status[i], paths[i] = r.cost, r.status, r.path
-        counts[i] = (r.expanded, r.generated, r.reopened)
+        out["cost"][i], out["status"][i], out["paths"][i] = r.cost, r.status, r.path
+        out["counts"][i] = (r.expanded, r.generated, r.reopened)
         engines.add(r.engine)
     label = engines.pop() if len(engines) == 1 else ("mixed" if engines else "batch")
+    counts = out["counts"]
     return BatchResult(
-        cost=cost,
-        status=status,
+        cost=out["cost"],
+        status=out["status"],
         expanded=counts[:, 0].copy(),
         generated=counts[:, 1].copy(),
         reopened=counts[:, 2].copy(),
         time_s=time.perf_counter() - t0,
         engine=label,
-        _paths=paths,
+        _paths=out["paths"],
     )
 
 
-def _batched(domain, problems, h, direction, weight, max_expansions, reopen, cost, status, counts, paths):
-    """Run what the compiled batch loop can (grouped by graph); return the indices left over."""
-    compiled = _engine()
-    if not compiled.available() or direction not in ("forward", "backward"):
-        return list(range(len(problems)))
+def _check_arguments(direction, weight, max_expansions, engine) -> None:
+    """The checks :func:`best_first` makes, once for the whole batch."""
+    if direction not in ("forward", "backward"):
+        raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
     if not (weight >= 1.0 and math.isfinite(weight)):
-        return list(range(len(problems)))  # best_first raises the clear error
-    groups: dict[int, tuple[Any, list]] = {}
-    rest = []
-    for i, p in enumerate(problems):
-        graph = domain.array_graph(p, direction=direction)
-        if graph is None or graph.lattice is None:
-            rest.append(i)
-            continue
-        form = h.array_form(domain, p, graph, direction=direction)
-        if form is None or form.kind not in (compiled.ZERO, compiled.OCTILE):
-            rest.append(i)
-            continue
-        groups.setdefault(id(graph), (graph, []))[1].append((i, form))
-    limit = math.inf if max_expansions is None else float(max_expansions)
-    names = np.array(STATUS_NAMES)
-    for graph, members in groups.values():
-        by_kind: dict[tuple, list] = {}
-        for i, form in members:
-            by_kind.setdefault((form.kind, float(form.k)), []).append((i, form))
-        for (kind, k), group in by_kind.items():
-            idx = np.array([i for i, _ in group], dtype=np.int64)
-            ends = [
-                (problems[i].start, problems[i].goal) if direction == "forward" else (problems[i].goal, problems[i].start)
-                for i in idx.tolist()
-            ]
-            roots = np.array([graph.node_of(a) for a, _ in ends], dtype=np.int64)
-            goals = np.array([graph.node_of(b) for _, b in ends], dtype=np.int64)
-            targets = np.array([form.target for _, form in group], dtype=np.float64).reshape(-1, 2)
-            st, cnt, cst, ptr, nodes = compiled.lattice.batch(
-                graph, kind, k, targets, roots, goals, weight=weight, limit=limit, reopen=reopen, rel_tol=_REL_TOL
-            )
-            cost[idx] = cst
-            status[idx] = names[np.minimum(st, 2)]
-            counts[idx] = cnt
-            for j, i in enumerate(idx.tolist()):
-                if st[j] == compiled.FOUND:
-                    seg = nodes[ptr[j] : ptr[j + 1]]
-                    paths[i] = (graph, seg if direction == "forward" else seg[::-1])
-    return rest
+        raise ValueError(f"weight must be a finite number >= 1, got {weight!r}")
+    if max_expansions is not None and max_expansions < 0:
+        raise ValueError(f"max_expansions must be >= 0, got {max_expansions!r}")
+    if engine not in ("auto", "python", "compiled"):
+        raise ValueError(f"engine must be 'auto', 'python' or 'compiled', not {engine!r}")
 
+
+def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, out) -> bool:
+    """Run the queries ``idx`` (one map) in one compiled batch call; ``False`` when this group cannot
+    (no lattice graph, no closed-form heuristic, no vectorised state check), leaving them untouched."""
+    compiled = _engine()
+    rep = problems[idx[0]]
+    graph = domain.array_graph(rep, direction=direction)
+    if graph is None or graph.lattice is None or graph.nodes_of is None:
+        return False
+    group = [problems[i] for i in idx]
+    starts = _as_rows([p.start for p in group])
+    goals = _as_rows([p.goal for p in group])
+    if starts is None or goals is None:
+        return False  # states that are not rows of integers: the per-query path checks them
+    start_nodes, goal_nodes = graph.nodes_of(starts), graph.nodes_of(goals)
+    bad = np.flatnonzero((start_nodes < 0) | (goal_nodes < 0))
+    if len(bad):  # say exactly what is wrong with the first bad query
+        i = idx[int(bad[0])]
+        p = problems[i]
+        try:
+            domain.validate_state(p, p.start, role="start")
+            domain.validate_state(p, p.goal, role="goal")
+        except ValueError as err:
+            raise ValueError(f"query {i}: {err}") from None
+        return False
+    forward = direction == "forward"
+    form = _closed_form(domain, h, group, graph, [p.goal if forward else p.start for p in group], direction)
+    if form is None:
+        return False
+    kind, k, xy = form
+    limit = math.inf if max_expansions is None else float(max_expansions)
+    st, cnt, cst, ptr, nodes = compiled.lattice.batch(
+        graph,
+        kind,
+        k,
+        xy if xy is not None else np.zeros((len(group), 2)),
+        start_nodes if forward else goal_nodes,
+        goal_nodes if forward else start_nodes,
+        weight=weight,
+        limit=limit,
+        reopen=reopen,
+        rel_tol=_REL_TOL,
+    )
+    where = np.asarray(idx, dtype=np.int64)
+    out["cost"][where] = cst
+    out["status"][where] = np.array(STATUS_NAMES)[np.minimum(st, 2)]
+    out["counts"][where] = cnt
+    paths = out["paths"]
+    found = st == compiled.FOUND
+    for j in np.flatnonzero(found).tolist():
+        seg = nodes[ptr[j] : ptr[j + 1]]
+        paths[idx[j]] = (graph, seg if forward else seg[::-1])
+    return True
+
+
+def _as_rows(states):
+    """States as an ``(m, d)`` integer array, or ``None`` if they are not all rows of integers."""
+    try:
+        a = np.asarray(states)
+    except (ValueError, TypeError):
+        return None
+    if a.ndim != 2 or a.dtype.kind not in "iu":
+        return None
+    return a.astype(np.int64, copy=False)
+
+
+def _closed_form(domain, h, group, graph, targets, direction):
+    """``(kind, k, xy)`` of ``h`` for every query of the group when it is one closed form (zero, or a
+    lattice metric such as Manhattan or octile) the batch loop evaluates itself; else ``None``."""
+    compiled = _engine()
+    cls = type(h)
+    if isinstance(h, AdmissibleHeuristic) and cls.array_form is AdmissibleHeuristic.array_form:
+        return domain.lower_bound_batch(group[0], targets, direction=direction)
+    if isinstance(h, ZeroHeuristic) and cls.array_form is ZeroHeuristic.array_form:
+        return compiled.ZERO, 0.0, None
+    forms = [h.array_form(domain, p, graph, direction=direction) for p in group]
+    if any(f is None or f.kind not in (compiled.ZERO, compiled.OCTILE) for f in forms):
+        return None
+    if len({(f.kind, float(f.k)) for f in forms}) != 1:
+        return None
+    return forms[0].kind, float(forms[0].k), np.array([f.target for f in forms], dtype=np.float64)

@@ -468,9 +468,18 @@ class GridWorld(Domain):
         def states_of(nodes: np.ndarray) -> list[Cell]:
             return list(zip(cell_rows[nodes].tolist(), cell_cols[nodes].tolist()))
 
+        def nodes_of(cells: np.ndarray) -> np.ndarray:
+            """Node ids of an ``(m, 2)`` integer array of cells; -1 for a blocked or outside cell."""
+            r, c = cells[:, 0], cells[:, 1]
+            inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+            out = np.full(len(cells), -1, dtype=np.int64)
+            out[inside] = inner_ids[r[inside], c[inside]]
+            return out
+
         coords = np.ascontiguousarray(cells, dtype=np.float64)
         graph = ArrayGraph(
-            indptr, indices, costs, coords, node_of, state_of, lattice=self._lattice(padded, ids), states_of=states_of
+            indptr, indices, costs, coords, node_of, state_of, lattice=self._lattice(padded, ids), states_of=states_of,
+            nodes_of=nodes_of,
         )
         problem.cache["gridworld.graph"] = graph
         return graph
@@ -498,6 +507,11 @@ class GridWorld(Domain):
         from learnheur.search.compiled import OCTILE, ArrayHeuristic
 
         return ArrayHeuristic(OCTILE, k=self._k, target=(float(target[0]), float(target[1])))
+
+    def lower_bound_batch(self, problem: Problem, targets, *, direction: str = "forward"):
+        from learnheur.search.compiled import OCTILE
+
+        return OCTILE, self._k, np.asarray(targets, dtype=np.float64).reshape(-1, 2)
 
     # ------------------------------------------------------------------ arrays and encoding
     def states_to_array(self, states: Sequence[Cell]) -> np.ndarray:

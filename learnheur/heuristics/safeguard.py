@@ -1,0 +1,260 @@
+"""A per-map safeguard: check a learned heuristic on a map once, then use it there only if it helps.
+
+A model trained on some maps can make search slower on a map unlike them. :class:`Safeguarded` runs
+a short trial the first time it meets a map: a few random queries of that map (drawn from its own
+free, connected cells, seeded by the map's hash, never the user's queries), planned with ``h_adm``
+and with the learned field at each candidate inflation factor, at the same ``eps``. It keeps the
+factor with the fewest expansions whose mean cost stays within ``target_cost`` times optimal and
+whose expansions stay below ``max_ratio`` times ``h_adm``'s; where none does, it plans on that map
+with ``h_adm`` alone. The decision is recorded with the map's SHA-256 (in memory, and in a JSON file
+when ``store`` is given), so it is made once per map and applied automatically from then on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learnheur._io import file_sha256, read_json, write_json_atomic
+from learnheur.domain import Domain, Problem
+from learnheur.heuristics.base import AdmissibleHeuristic, BatchFn, BoundedHeuristic, Heuristic
+
+__all__ = ["DEFAULT_FACTORS", "Safeguarded", "map_sha256"]
+
+#: The inflation factors a trial tries (1: the model's own values).
+DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.5, 2.0)
+
+
+def map_sha256(domain: Domain, problem: Problem) -> str:
+    """SHA-256 of what makes a map a map: the domain's id and parameters and every context array."""
+    h = hashlib.sha256()
+    h.update(json.dumps([domain.id, domain.params()], sort_keys=True, default=str).encode())
+    for name in sorted(problem.context):
+        a = np.ascontiguousarray(np.asarray(problem.context[name]))
+        h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+class Safeguarded(Heuristic):
+    """A learned heuristic, eps-bounded, that falls back to ``h_adm`` on maps where it does not help.
+
+    Guarantee
+    ---------
+    On every map the heuristic is either ``clip(f * h_learned, h_adm, eps * h_adm)`` or ``h_adm``
+    itself, so every path costs at most ``eps`` times the optimum whatever the trial decided (pass it
+    to :func:`learnheur.astar` without ``eps``). The trial only chooses between the two; it bounds
+    expansions in the statistical sense of its queries, not per query.
+
+    Parameters
+    ----------
+    inner
+        A :class:`~learnheur.heuristics.LearnedHeuristic` (any heuristic with ``with_inflation``).
+    eps
+        The suboptimality bound of every search, ``>= 1``.
+    goals, starts
+        The trial: ``goals`` random goals of the map, ``starts`` random starts each, connected to
+        the goal (one field per goal, so the trial costs ``goals`` forward passes).
+    factors
+        Inflation factors to try (:data:`DEFAULT_FACTORS`).
+    target_cost
+        Largest mean cost / optimal the trial accepts (default 1.01).
+    max_ratio
+        A factor is kept only if its total expansions are below ``max_ratio`` times ``h_adm``'s
+        (default 0.95: a field that saves less than 5 % is not worth its forward passes).
+    store
+        A JSON file that keeps the decisions across processes (written atomically); ``None`` keeps
+        them in memory only. Decisions made for another model (checkpoint bytes), eps or trial are
+        not reused.
+    seed
+        Mixed with the map's hash to draw the trial's queries.
+
+    Examples
+    --------
+    >>> import learnheur
+    >>> from learnheur.heuristics import Safeguarded
+    >>> h = Safeguarded(learnheur.pretrained.load("gridworld-4"), eps=2)  # doctest: +SKIP
+    >>> learnheur.astar(grid, problem, h).cost  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        inner: Any,
+        eps: float,
+        *,
+        goals: int = 8,
+        starts: int = 4,
+        factors: Sequence[float] = DEFAULT_FACTORS,
+        target_cost: float = 1.01,
+        max_ratio: float = 0.95,
+        store: str | os.PathLike | None = None,
+        seed: int = 0,
+    ):
+        if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1.0):
+            raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
+        if not hasattr(inner, "with_inflation"):
+            raise TypeError(f"{inner!r} has no with_inflation(): pass a LearnedHeuristic")
+        factors = tuple(float(f) for f in factors)
+        if not factors or any(not (math.isfinite(f) and f >= 1.0) for f in factors):
+            raise ValueError(f"factors must be finite numbers >= 1, got {factors!r}")
+        if int(goals) < 1 or int(starts) < 1:
+            raise ValueError("goals and starts must be >= 1")
+        if not target_cost >= 1.0 or not max_ratio > 0:
+            raise ValueError("target_cost must be >= 1 and max_ratio > 0")
+        self.inner = inner
+        self.eps = float(eps)
+        self.goals, self.starts = int(goals), int(starts)
+        self.factors = factors
+        self.target_cost = float(target_cost)
+        self.max_ratio = float(max_ratio)
+        self.store = None if store is None else Path(store)
+        self.seed = int(seed)
+        self.name = f"{getattr(inner, 'name', 'h')}@eps={self.eps:g}+safeguard"
+        self._decisions: dict[str, dict[str, Any]] = {}
+        self._lock = threading.Lock()
+        self._lower = AdmissibleHeuristic()
+        self._bounded: dict[float, BoundedHeuristic] = {}
+
+    # ------------------------------------------------------------------ the decision
+    def _trial_key(self) -> dict[str, Any]:
+        model = getattr(self.inner, "checkpoint", None)
+        if model is not None and os.path.isdir(model):
+            model = os.path.join(model, "model.pt")
+        return {
+            "model_sha256": file_sha256(model) if model and os.path.isfile(model) else repr(self.inner),
+            "symmetrize": bool(getattr(self.inner, "symmetrize", False)),
+            "eps": self.eps,
+            "goals": self.goals,
+            "starts": self.starts,
+            "factors": list(self.factors),
+            "target_cost": self.target_cost,
+            "max_ratio": self.max_ratio,
+            "seed": self.seed,
+        }
+
+    def decision(self, domain: Domain, problem: Problem) -> dict[str, Any]:
+        """The decision for ``problem``'s map (made now if this map is new): ``{"map_sha256",
+        "factor"`` (``None``: ``h_adm``), ``"expansion_ratio"``, ``"mean_cost"``, ``"queries"``, ...``}``."""
+        cached = problem.cache.get(("learnheur.safeguard", id(self)))
+        if cached is not None:
+            return cached
+        digest = map_sha256(domain, problem)
+        with self._lock:
+            made = self._decisions.get(digest)
+            if made is None:
+                made = self._load(digest)
+            if made is None:
+                made = self._trial(domain, problem, digest)
+                self._save(digest, made)
+            self._decisions[digest] = made
+        problem.cache[("learnheur.safeguard", id(self))] = made
+        return made
+
+    def _load(self, digest: str) -> dict[str, Any] | None:
+        if self.store is None or not self.store.is_file():
+            return None
+        try:
+            record = read_json(self.store)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{self.store} is not a safeguard store ({exc}): delete it to start afresh") from None
+        made = record.get("maps", {}).get(digest) if isinstance(record, dict) else None
+        if made is not None and made.get("trial") == self._trial_key():
+            return made
+        return None
+
+    def _save(self, digest: str, made: dict[str, Any]) -> None:
+        if self.store is None:
+            return
+        record = read_json(self.store) if self.store.is_file() else {"maps": {}}
+        record.setdefault("maps", {})[digest] = made
+        write_json_atomic(self.store, record)
+
+    def _queries(self, domain: Domain, problem: Problem, digest: str) -> list[Problem]:
+        rng = np.random.default_rng([self.seed, int(digest[:15], 16)])
+        states = domain.enumerate_states(problem)
+        if len(states) < 2:
+            return []
+        connected = getattr(domain, "connected", None)
+        out: list[Problem] = []
+        for _ in range(self.goals):
+            goal = states[int(rng.integers(len(states)))]
+            found, tries = 0, 0
+            while found < self.starts and tries < 50 * self.starts:
+                tries += 1
+                start = states[int(rng.integers(len(states)))]
+                if start == goal or (connected is not None and not connected(problem, start, goal)):
+                    continue
+                out.append(problem.with_endpoints(start, goal))
+                found += 1
+        return out
+
+    def _trial(self, domain: Domain, problem: Problem, digest: str) -> dict[str, Any]:
+        from learnheur.search.many import astar_many
+
+        queries = self._queries(domain, problem, digest)
+        base = astar_many(domain, queries)
+        keep = [i for i in range(len(queries)) if base.status[i] == "found" and base.cost[i] > 0]
+        queries = [queries[i] for i in keep]
+        made: dict[str, Any] = {
+            "map_sha256": digest,
+            "factor": None,
+            "queries": len(queries),
+            "expansion_ratio": 1.0,
+            "mean_cost": 1.0,
+            "trial": self._trial_key(),
+            "tried": {},
+        }
+        if not queries:
+            made["why"] = "no connected random queries on this map: h_adm"
+            return made
+        optimal = base.cost[keep]
+        h_adm_total = int(base.expanded[keep].sum())
+        best = None
+        for f in self.factors:
+            h = self._clipped(f)
+            res = [_astar(domain, q, h) for q in queries]
+            total = sum(r.expanded for r in res)
+            ratio = total / max(h_adm_total, 1)
+            mean_cost = float(np.mean([r.cost / c for r, c in zip(res, optimal)]))
+            made["tried"][f"{f:g}"] = {"expansion_ratio": round(ratio, 4), "mean_cost": round(mean_cost, 5)}
+            ok = mean_cost <= self.target_cost + 1e-12 and ratio < self.max_ratio
+            if ok and (best is None or ratio < best[1]):
+                best = (f, ratio, mean_cost)
+        if best is None:
+            made["why"] = (
+                f"no factor kept mean cost <= {self.target_cost:g} with expansions < {self.max_ratio:g}x h_adm's: h_adm"
+            )
+        else:
+            made.update(factor=best[0], expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
+        return made
+
+    def _clipped(self, factor: float) -> BoundedHeuristic:
+        h = self._bounded.get(factor)
+        if h is None:
+            h = self._bounded[factor] = BoundedHeuristic(self.inner.with_inflation(factor), self.eps)
+        return h
+
+    def _chosen(self, domain: Domain, problem: Problem) -> Heuristic:
+        factor = self.decision(domain, problem)["factor"]
+        return self._lower if factor is None else self._clipped(float(factor))
+
+    # ------------------------------------------------------------------ the Heuristic protocol
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        return self._chosen(domain, problem).bind(domain, problem, direction=direction)
+
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        return self._chosen(domain, problem).array_form(domain, problem, graph, direction=direction)
+
+
+def _astar(domain, problem, heuristic):
+    from learnheur.search.astar import astar
+
+    return astar(domain, problem, heuristic)

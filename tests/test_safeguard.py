@@ -1,0 +1,107 @@
+"""The per-map safeguard: a decision per map, made once, applied automatically, never over the bound."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from oracles import bfs_distances, shared_file  # noqa: E402
+
+import learnheur  # noqa: E402
+from learnheur import pretrained  # noqa: E402
+from learnheur.heuristics import Safeguarded, map_sha256  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def model():
+    return pretrained.load("gridworld-4")
+
+
+def movingai(rel: str, n: int = 40):
+    grid = learnheur.make("GridWorld-v0")
+    scen = rel[:-4] + "-random-1.scen" if rel.startswith("mapf/") else rel + ".scen"
+    problems = grid.problems_from_scen(shared_file("movingai/" + scen), shared_file("movingai/" + rel))
+    return grid, problems[:: max(1, len(problems) // n)]
+
+
+def test_a_map_like_the_training_maps_keeps_the_field(model, tmp_path):
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(77))  # a random 30x30 map, the model's own kind
+    sg = model.safeguarded(2, store=tmp_path / "sg.json")
+    d = sg.decision(grid, p)
+    assert d["factor"] is not None and d["expansion_ratio"] < 0.95 and d["mean_cost"] <= 1.01
+    assert d["map_sha256"] == map_sha256(grid, p) and d["queries"] == 32
+    assert json.loads((tmp_path / "sg.json").read_text())["maps"][d["map_sha256"]]["factor"] == d["factor"]
+
+
+def test_a_map_where_the_field_misleads_falls_back_to_h_adm(model):
+    """A learned field that says 'far' everywhere near the goal misleads: the trial must refuse it."""
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.problem(np.zeros((30, 30), bool), (0, 0), (29, 29))  # open ground: Manhattan is exact
+
+    sg = Safeguarded(model, 2.0)
+    d = sg.decision(grid, p)
+    assert d["factor"] is None and "h_adm" in d["why"]
+    # planning with the safeguard is then planning with h_adm, node for node
+    q = p.with_endpoints((3, 4), (25, 9))
+    a, b = learnheur.astar(grid, q, sg), learnheur.astar(grid, q)
+    assert (a.path, a.expanded) == (b.path, b.expanded)
+
+
+def test_decisions_are_made_once_per_map_and_reused_from_the_store(model, tmp_path, monkeypatch):
+    grid, problems = movingai("mapf/room-32-32-4.map", n=10)
+    store = tmp_path / "decisions.json"
+    first = Safeguarded(model, 2.0, store=store)
+    d = first.decision(grid, problems[0])
+    calls = []
+    real = Safeguarded._trial
+    monkeypatch.setattr(Safeguarded, "_trial", lambda self, *a: calls.append(1) or real(self, *a))
+    for p in problems:  # the same map: no new trial in this process
+        assert first.decision(grid, p) == d
+    again = Safeguarded(model, 2.0, store=store)  # a new process, say: read from the store
+    fresh = grid.problem(problems[0].context["occupancy"], problems[0].start, problems[0].goal)
+    assert again.decision(grid, fresh) == d and not calls
+    other = Safeguarded(model, 3.0, store=store)  # another eps: its own trial
+    other.decision(grid, fresh.with_endpoints(fresh.start, fresh.goal))
+    assert calls == [1]
+
+
+def test_every_safeguarded_path_is_within_eps_on_real_maps(model):
+    for rel in ["mapf/maze-32-32-2.map", "dao/den312d.map"]:
+        grid, problems = movingai(rel, n=25)
+        sg = model.safeguarded(2)
+        occ = problems[0].context["occupancy"]
+        for p in problems:
+            exact = bfs_distances(occ, p.start)[p.goal]
+            r = learnheur.astar(grid, p, sg)
+            assert exact <= r.cost <= 2 * exact
+
+
+def test_bad_arguments_name_the_problem(model, tmp_path):
+    with pytest.raises(ValueError, match="eps"):
+        Safeguarded(model, 0.5)
+    with pytest.raises(ValueError, match="factors"):
+        Safeguarded(model, 2, factors=[0.9])
+    with pytest.raises(TypeError, match="LearnedHeuristic"):
+        Safeguarded(learnheur.heuristics.AdmissibleHeuristic(), 2)
+    bad = tmp_path / "broken.json"
+    bad.write_text("{not json")
+    grid = learnheur.make("GridWorld-v0")
+    with pytest.raises(ValueError, match="not a safeguard store"):
+        Safeguarded(model, 2, store=bad).decision(grid, grid.sample_problem(np.random.default_rng(0)))
+
+
+def test_with_inflation_shares_the_field(model):
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(5))
+    b = model.with_inflation(1.4)
+    a = model.field(grid, p)
+    before = b.forward_passes
+    assert np.array_equal(a, b.field(grid, p)) and b.inflation == 1.4
+    assert b.forward_passes == before  # served from the field the first one computed
+    with pytest.raises(ValueError, match="inflation"):
+        model.with_inflation(0.5)
