@@ -135,8 +135,20 @@ def best_first(
     Engine: ``"python"`` runs the loop below on any domain. ``"compiled"`` runs the same loop in
     numba (:mod:`learnheur.search.compiled`) and needs a domain that describes the problem as arrays
     and a heuristic with an array form; ``"auto"`` (default) takes it whenever both are available.
-    Both give identical results.
+    Both give identical results. Per-node outputs (``g``, ``closed``, ``states``, ``arrays``) are
+    collected with the search; :func:`astar`, which serves planning, builds them on first read instead.
     """
+    return _best_first(
+        domain, problem, heuristic, direction=direction, weight=weight, prolong=prolong,
+        max_expansions=max_expansions, reopen=reopen, engine=engine, nodes=True,
+    )
+
+
+def _best_first(
+    domain, problem, heuristic, *, direction, weight, prolong, max_expansions, reopen, engine, nodes
+) -> SearchResult:
+    """:func:`best_first`; ``nodes=False``: the compiled path collects path and counters only and
+    recomputes the per-node outputs (the same search again) if they are read."""
     if direction not in ("forward", "backward"):
         raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
     if not (weight >= 1.0 and math.isfinite(weight)):
@@ -153,7 +165,7 @@ def best_first(
     t0 = time.perf_counter()
     h_obj = as_heuristic(heuristic)
     if engine != "python":
-        fast = _compiled(domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0)
+        fast = _compiled(domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0, nodes)
         if fast is not None:
             return fast
         if engine == "compiled":
@@ -305,7 +317,7 @@ def _engine():
 
 
 def _compiled(
-    domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0
+    domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0, nodes=True
 ) -> SearchResult | None:
     compiled = _engine()
     if not compiled.available():
@@ -321,63 +333,87 @@ def _compiled(
         root, target = graph.node_of(problem.start), graph.node_of(problem.goal)
     else:
         root, target = graph.node_of(problem.goal), graph.node_of(problem.start)
-    out = compiled.run(
-        graph,
-        ah,
-        root,
-        target,
-        weight=weight,
-        prolong=prolong,
-        max_expansions=max_expansions,
-        reopen=reopen,
-        rel_tol=_REL_TOL,
-    )
-    return _result(out, graph, direction, t0, t_h)
+    run = compiled.run
+    out = run(graph, ah, root, target, weight=weight, prolong=prolong, max_expansions=max_expansions,
+              reopen=reopen, rel_tol=_REL_TOL, nodes=nodes)
+    if out.reached is None:  # per-node outputs left out: the same search again when they are read
+        def again():
+            return run(graph, ah, root, target, weight=weight, prolong=prolong, max_expansions=max_expansions,
+                       reopen=reopen, rel_tol=_REL_TOL)
+
+        return _CompiledResult(out, graph, direction, t0, t_h, again)
+    return _CompiledResult(out, graph, direction, t0, t_h)
 
 
-def _result(out, graph, direction: str, t0: float, t_h: float) -> SearchResult:
-    """A :class:`SearchResult` over a compiled :class:`~learnheur.search.compiled.Outcome`: per-node
-    views and node-indexed arrays are built only when read."""
-    compiled = _engine()
-    if out.status == compiled.FOUND:
-        path = graph.states(out.path if direction == "forward" else out.path[::-1])
-        cost = out.cost
-        label = "found"
-    else:
-        path, cost = None, math.inf
-        label = "node_limit" if out.status == compiled.NODE_LIMIT else "unreachable"
-    return SearchResult(
-        path=path,
-        cost=cost,
-        status=label,
-        direction=direction,
-        expanded=out.expanded,
-        generated=out.generated,
-        reopened=out.reopened,
-        closed_at_target=out.closed_at_target if out.closed_at_target >= 0 else None,
-        time_s=time.perf_counter() - t0,
-        time_heuristic_s=t_h,
-        g=compiled.NodeMap(graph, out.reached, out.full_g),
-        closed=compiled.NodeMap(graph, out.close_order, "none"),
-        states=compiled.NodeMap(graph, out.reached, "state"),
-        engine="compiled",
-        arrays=_Arrays(graph, out),
-    )
+class _CompiledResult(SearchResult):
+    """A compiled search's :class:`SearchResult`: the per-node views (``g``, ``closed``, ``states``,
+    ``arrays``) are made on first read, from the search's outcome, or from the same search run again
+    (``again``) when the outcome left them out."""
+
+    def __init__(self, out, graph, direction: str, t0: float, t_h: float, again=None):
+        compiled = _engine()
+        if out.status == compiled.FOUND:
+            self.path = graph.states(out.path if direction == "forward" else out.path[::-1])
+            self.cost = out.cost
+            self.status = "found"
+        else:
+            self.path, self.cost = None, math.inf
+            self.status = "node_limit" if out.status == compiled.NODE_LIMIT else "unreachable"
+        self.direction = direction
+        self.expanded = out.expanded
+        self.generated = out.generated
+        self.reopened = out.reopened
+        self.closed_at_target = out.closed_at_target if out.closed_at_target >= 0 else None
+        self.time_s = time.perf_counter() - t0
+        self.time_heuristic_s = t_h
+        self.engine = "compiled"
+        self._graph = graph
+        self._out = out if again is None else None
+        self._again = again
+        self._views: dict = {}
+
+    def _outcome(self):
+        if self._out is None:
+            self._out = self._again()
+            self._again = None
+        return self._out
+
+    def _view(self, name: str):
+        v = self._views.get(name)
+        if v is None:
+            compiled, graph, out = _engine(), self._graph, self._outcome
+            if name == "g":
+                v = compiled.NodeMap(graph, lambda: out().reached, lambda: out().full_g())
+            elif name == "closed":
+                v = compiled.NodeMap(graph, lambda: out().close_order, "none")
+            elif name == "states":
+                v = compiled.NodeMap(graph, lambda: out().reached, "state")
+            else:
+                v = _Arrays(graph, out)
+            self._views[name] = v
+        return v
+
+    g = property(lambda self: self._view("g"))  # type: ignore[assignment]
+    closed = property(lambda self: self._view("closed"))  # type: ignore[assignment]
+    states = property(lambda self: self._view("states"))  # type: ignore[assignment]
+    arrays = property(lambda self: self._view("arrays"))  # type: ignore[assignment]
 
 
 class _Arrays(dict):
-    """``SearchResult.arrays`` of a compiled search: ``graph``, ``reached_nodes``, ``closed_order``
-    (a function, as before) eagerly; the node-indexed ``g`` and ``closed`` arrays on first read."""
+    """``SearchResult.arrays`` of a compiled search: ``graph`` and ``closed_order`` (a function, as
+    before); ``reached_nodes`` and the node-indexed ``g`` and ``closed`` arrays on first read."""
 
-    def __init__(self, graph, out):
-        super().__init__(graph=graph, reached_nodes=out.reached, closed_order=lambda: out.close_order)
-        self._out = out
+    def __init__(self, graph, outcome):
+        super().__init__(graph=graph, closed_order=lambda: outcome().close_order)
+        self._outcome = outcome
 
     def __missing__(self, key):
         if key == "g":
-            value = self._out.full_g()
+            value = self._outcome().full_g()
         elif key == "closed":
-            value = self._out.full_closed()
+            value = self._outcome().full_closed()
+        elif key == "reached_nodes":
+            value = self._outcome().reached
         else:
             raise KeyError(key)
         self[key] = value
@@ -447,7 +483,7 @@ def astar(
     (6.0, [(0, 0), (0, 1), (0, 2)])
     """
     heuristic = _bounded(heuristic, eps)
-    return best_first(
+    return _best_first(
         domain,
         problem,
         heuristic,
@@ -457,6 +493,7 @@ def astar(
         max_expansions=max_expansions,
         reopen=reopen,
         engine=engine,
+        nodes=False,
     )
 
 

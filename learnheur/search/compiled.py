@@ -70,7 +70,7 @@ class ArrayGraph:
 
     def states(self, nodes: np.ndarray) -> list:
         """The states of ``nodes`` (an array of node ids), in order."""
-        if self.states_of is not None:
+        if self.states_of is not None and len(nodes) > 32:  # vectorised pays from a few dozen on
             return self.states_of(nodes)
         state_of = self.state_of
         return [state_of(v) for v in nodes.tolist()]
@@ -549,20 +549,25 @@ def run(
     max_expansions: int | None,
     reopen: bool,
     rel_tol: float,
+    nodes: bool = True,
 ) -> Outcome:
     """Run the compiled search (the lattice loops when the graph has a lattice form, else the CSR
-    loops) and return its :class:`Outcome`."""
+    loops) and return its :class:`Outcome`. ``nodes=False`` lets the lattice loops skip the per-node
+    outputs (``reached``, ``g``, ``closed`` and ``close_order`` are then ``None``): path, cost and
+    counters alone, which is what planning reads."""
     limit = np.inf if max_expansions is None else float(max_expansions)
     prolong = float(prolong) if math.isfinite(prolong) else np.inf
     n = len(graph.indptr) - 1
     if graph.lattice is not None:
         st, ex, ge, ro, at, nr, m, length, cost, buf, g = lattice.run(
             graph, heuristic, int(root), int(target), weight=weight, prolong=prolong, limit=limit,
-            reopen=reopen, rel_tol=rel_tol,
+            reopen=reopen, rel_tol=rel_tol, full=nodes,
         )
+        cost = cost if st == FOUND else math.inf
+        if not nodes:
+            return Outcome(st, ex, ge, ro, at, None, None, None, None, buf, n, cost)
         return Outcome(
-            st, ex, ge, ro, at, buf[:nr], g, buf[nr : 2 * nr],
-            buf[2 * nr : 2 * nr + m], buf[2 * nr + m :], n, cost if st == FOUND else math.inf,
+            st, ex, ge, ro, at, buf[:nr], g, buf[nr : 2 * nr], buf[2 * nr : 2 * nr + m], buf[2 * nr + m :], n, cost
         )
     status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
         run_csr(graph, heuristic, root, target, weight=weight, prolong=prolong, limit=limit, reopen=reopen,

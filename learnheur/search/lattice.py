@@ -609,29 +609,37 @@ def _pack(graph, ws):
 
 
 def _bucket_serves(ws, weight, kind, k, targets) -> bool:
-    return (
-        weight == 1.0
-        and ws.icosts is not None
-        and (kind == ZERO or (kind == OCTILE and k == 0.0 and all(_whole(t) for t in targets)))
-    )
+    """Whether the bucket queue runs these searches: whole-number costs, zero or Manhattan towards
+    whole-number targets (an ``(m, 2)`` array), weight 1."""
+    if weight != 1.0 or ws.icosts is None:
+        return False
+    if kind == ZERO:
+        return True
+    t = np.asarray(targets)
+    return bool(kind == OCTILE and k == 0.0 and np.all(t == np.round(t)) and np.all(np.abs(t) < 2**28))
 
 
-def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reopen, rel_tol):
+def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reopen, rel_tol, full=True):
     """One search on ``graph.lattice`` (root and target are node ids). Returns ``(status, expanded,
     generated, reopened, closed_at_target, n_reached, n_closed_order, path_length, g_target, buf, g)``:
     ``buf`` packs ``reached | closed flags | final closing order | path`` (node ids), ``g`` is aligned
-    with ``reached``."""
+    with ``reached``; ``full=False``: the path alone (``n_reached = n_closed_order = 0``)."""
     lat = graph.lattice
     ws, shared = workspace(graph)
     try:
         kind = heuristic.kind
         tx, ty = (float(heuristic.target[0]), float(heuristic.target[1])) if kind != ZERO else (0.0, 0.0)
+        k = float(heuristic.k)
+        weight = float(weight)
+        cells = lat.cell_of_node
         par = (
-            int(lat.width), int(kind), int(lat.cell_of_node[root]), int(lat.cell_of_node[target]),
-            int(bool(reopen)), tx, ty, float(heuristic.k), float(weight), float(prolong), float(limit),
-            float(rel_tol), 1, int(weight == 1.0 and kind in (ZERO, OCTILE)),
+            lat.width, kind, cells[root], cells[target], 1 if reopen else 0, tx, ty, k, weight, float(prolong),
+            float(limit), float(rel_tol), 1 if full else 0, 1 if weight == 1.0 and kind <= OCTILE else 0,
         )
-        if _bucket_serves(ws, weight, kind, heuristic.k, [(tx, ty)]):
+        serves = weight == 1.0 and ws.icosts is not None
+        if serves and kind != ZERO:
+            serves = kind == OCTILE and k == 0.0 and tx.is_integer() and ty.is_integer() and max(abs(tx), abs(ty)) < 2**28
+        if serves:
             out = _bucket(*_pack(graph, ws)[:2], par)
             if out[0] < OUT_OF_ROOM:
                 return out
@@ -652,11 +660,6 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
 _NO_TABLE = np.zeros(1)
 
 
-def _whole(target) -> bool:
-    x, y = target
-    return float(x).is_integer() and float(y).is_integer() and abs(x) < 2**28 and abs(y) < 2**28
-
-
 def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol):
     """Many queries of one lattice in one compiled call (see ``_batch``): ``roots``/``goals`` node
     ids, ``targets`` an ``(m, 2)`` array of the closed-form heuristic's target per query. Returns
@@ -668,7 +671,7 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
         roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
         goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
-        use_bucket = _bucket_serves(ws, weight, kind, k, targets.tolist())
+        use_bucket = _bucket_serves(ws, weight, kind, k, targets)
         par = (int(lat.width), int(kind), 0, 0, int(bool(reopen)), 0.0, 0.0, float(k), float(weight), 1.0,
                float(limit), float(rel_tol), 0, int(weight == 1.0 and kind in (ZERO, OCTILE)))
         while True:
