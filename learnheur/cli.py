@@ -272,6 +272,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="a parameter of the model's constructor, e.g. width=32 (repeatable; VALUE parsed as JSON)",
     )
     p.add_argument("--threads", type=int, help="CPU threads (default: all cores)")
+    p.add_argument(
+        "--init",
+        help="fine-tune: start from this run's model (a run folder, checkpoint or pretrained:NAME) "
+        "instead of a fresh one",
+    )
     p.add_argument("--out", required=True, help="run folder (resumed if it holds the same configuration)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_train)
@@ -434,6 +439,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         calibration_seed=args.calibration_seed,
         calibration_eps=args.calibration_eps,
         symmetrize=args.symmetrize,
+        init=args.init,
     )
     summary = train(
         args.data,

@@ -104,11 +104,18 @@ class TrainConfig:
     #: Average the field over the map's 8 symmetries at inference (recorded in the run); ``None``: on
     #: where the domain declares ``field_symmetry == "d4"`` under ``"auto"``.
     symmetrize: bool | None = None
+    #: Fine-tuning: a run folder or checkpoint (``"pretrained:NAME"`` for a shipped model) whose
+    #: architecture and weights this run starts from instead of a fresh initialisation. Its model must
+    #: be ``model`` (``None`` takes the init's) and its encoder this domain's (name, version and
+    #: channels; the map size may differ: map-shaped models are fully convolutional).
+    init: str | None = None
 
     def resolved(self, domain: Domain) -> TrainConfig:
         """This configuration with every ``None`` replaced by the preset's choice for ``domain``."""
         self.validate()
         model = self.model
+        if model is None and self.init is not None:
+            model = _init_metadata(self.init)["model"]["name"]
         if model is None:
             model = "paper-cnn"
             if self.preset == "auto" and _has_field_encoder(domain):
@@ -433,6 +440,12 @@ def train(
 
     ckpt_path = out / "checkpoint.pt"
     ckpt = load_checkpoint(ckpt_path) if ckpt_path.exists() else None
+    init_state = None
+    if config.init is not None:
+        init_meta, init_state = _init_weights(config.init, config.model, domain, kind)
+        model_params = saved_model_params(init_meta)  # the init's architecture, scale included
+        metadata["model"]["params"] = model_params
+        metadata["init"] = {"from": config.init, "model_sha256": init_meta["_sha256"]}
     if ckpt is not None and ckpt["metadata"]["model"]["name"] == config.model:
         # A run resumes with the architecture it began with, even where a default changed since.
         model_params = saved_model_params(ckpt["metadata"])
@@ -445,6 +458,8 @@ def train(
     if hasattr(model, "norm"):
         # recorded explicitly, so that the checkpoint does not depend on the constructor's default
         model_params["norm"] = model.norm
+    if init_state is not None and ckpt is None:
+        model.load_state_dict(init_state)
     # ~1.8x faster convolutions on CPU for the paper's CNN (measured); map-shaped inputs are images too
     channels_last = dev.type == "cpu" and (len(input_shape) == 3 or kind == "field")
     memory_format = torch.channels_last if channels_last else torch.contiguous_format
@@ -637,6 +652,41 @@ def _calibrate_run(domain: Domain, out: Path, config: TrainConfig, *, device: st
         {"inflation": "calibrated", "symmetrize": bool(config.symmetrize), "factor": record["factor"]},
     )
     return {k: record[k] for k in ("factor", "met", "eps", "target_cost", "scenarios", "seed")}
+
+
+def _init_path(init: str) -> Path:
+    if init.startswith("pretrained:"):
+        from learnheur import pretrained
+
+        return pretrained.path(init.split(":", 1)[1])
+    return Path(init)
+
+
+def _init_metadata(init: str) -> dict[str, Any]:
+    return load_checkpoint(_init_path(init), map_location="cpu")["metadata"]
+
+
+def _init_weights(init: str, model: str, domain: Domain, kind: str):
+    """``(metadata, weights)`` of the run fine-tuning starts from, checked against this run."""
+    from learnheur._io import file_sha256
+
+    path = _init_path(init)
+    ckpt = load_checkpoint(path, map_location="cpu")
+    meta = ckpt["metadata"]
+    where = ckpt["path"]
+    if meta["model"]["name"] != model:
+        raise CheckpointError(f"{where} holds a {meta['model']['name']}, not a {model}: fine-tuning keeps the model")
+    if meta["domain"]["id"] != domain.id:
+        raise CheckpointError(f"{where} was trained on {meta['domain']['id']!r}, not on {domain.id!r}")
+    enc = domain.field_encoder_info() if kind == "field" else domain.encoder_info()
+    saved = meta["encoder"]
+    for key in ("name", "version", "channels"):
+        if saved.get(key) != enc.get(key):
+            raise CheckpointError(f"{where}: encoder {key} {saved.get(key)!r} vs this domain's {enc.get(key)!r}")
+    if kind != "field" and saved.get("shape") != enc.get("shape"):
+        raise CheckpointError(f"{where}: input shape {saved.get('shape')} vs this domain's {enc.get('shape')}")
+    meta = {**meta, "_sha256": file_sha256(ckpt["path"])}
+    return meta, ckpt["model"]
 
 
 def saved_model_params(metadata: dict[str, Any]) -> dict[str, Any]:
