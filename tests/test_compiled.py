@@ -295,7 +295,7 @@ def test_lattice_workspace_is_reset_between_searches_and_busy_ones_are_not_share
     same(first, learnheur.astar(grid, p, engine="compiled"))  # runs on a fresh workspace meanwhile
     ws.lock.release()
     assert np.all(ws.gi == 2**31 - 1) and np.all(ws.parent == -1) and np.all(ws.last_close == -1)
-    assert np.all(np.isinf(ws.g)) and np.all(ws.head == -1)
+    assert np.all(np.isinf(ws.g)) and np.all(ws.head == -1) and np.all(ws.pos == -1)
 
 
 def test_bucket_queue_serves_integer_manhattan_searches(grid, monkeypatch, csr_only):

@@ -82,6 +82,7 @@ class Workspace:
         self.gi = np.full(cells, 2**31 - 1, np.int32)
         self.parent = np.full(cells, -1, np.int32)
         self.last_close = np.full(cells, -1, np.int32)
+        self.pos = np.full(cells, -1, np.int32)  # the heap slot of each open cell
         self.reach = np.empty(cells, np.int32)
         self.head = np.full(max(fcap, 1), -1, np.int32)
         self.count = np.zeros(max(fcap, 1) + 1, np.int32)  # the bucket sort's histogram of g
@@ -150,18 +151,6 @@ if _NUMBA:
         hp[i, 2] = pid
         hp[i, 3] = node
 
-    @numba.njit(cache=True, nogil=True, inline="always")
-    def _sift_in(hp, i, f, g, pid, node):
-        """Insert an entry at slot ``i`` (the heap's new last slot) and sift it up by the full key."""
-        while i > 0:
-            p = (i - 1) >> 2
-            if _before(f, g, pid, hp[p, 0], hp[p, 1], hp[p, 2]):
-                _put(hp, i, hp[p, 0], hp[p, 1], hp[p, 2], hp[p, 3])
-                i = p
-            else:
-                break
-        _put(hp, i, f, g, pid, node)
-
     @numba.njit(cache=True, nogil=True)
     def _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent,
                 last_close, close):
@@ -197,20 +186,64 @@ if _NUMBA:
                 v = parent[v]
         return buf, m, length
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _hput(hp, pos, i, f, g, pid, node):
+        hp[i, 0] = f
+        hp[i, 1] = g
+        hp[i, 2] = pid
+        hp[i, 3] = node
+        pos[node] = i
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _up(hp, pos, i, f, g, pid, node):
+        """Sift the key ``(f, g, pid)`` of ``node`` up from slot ``i``; returns its final slot."""
+        while i > 0:
+            p = (i - 1) >> 2
+            if _before(f, g, pid, hp[p, 0], hp[p, 1], hp[p, 2]):
+                _hput(hp, pos, i, hp[p, 0], hp[p, 1], hp[p, 2], np.int64(hp[p, 3]))
+                i = p
+            else:
+                break
+        _hput(hp, pos, i, f, g, pid, node)
+        return i
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _down(hp, pos, size, i, f, g, pid, node):
+        """Sift the key of ``node`` down from slot ``i`` of a 4-ary heap of ``size`` entries."""
+        while True:
+            c = 4 * i + 1
+            if c >= size:
+                break
+            end = c + 4 if c + 4 < size else size
+            for c2 in range(c + 1, end):
+                if _before(hp[c2, 0], hp[c2, 1], hp[c2, 2], hp[c, 0], hp[c, 1], hp[c, 2]):
+                    c = c2
+            if _before(hp[c, 0], hp[c, 1], hp[c, 2], f, g, pid):
+                _hput(hp, pos, i, hp[c, 0], hp[c, 1], hp[c, 2], np.int64(hp[c, 3]))
+                i = c
+            else:
+                break
+        _hput(hp, pos, i, f, g, pid, node)
+
     @numba.njit(cache=True, nogil=True)
     def _heap(lat, ws, par, table):
-        """``compiled._loop`` on a lattice: ``g``, ``parent`` and ``last_close`` come in reset
-        (inf, -1, -1) and go out reset; ``closed`` is ``last_close >= 0`` and a re-opened node's
-        ``last_close`` goes back to -1 (its later closing sets it again). Arguments are packed in
-        tuples (see ``_pack``): one tuple costs the dispatcher far less than its members one by one."""
+        """``compiled._loop`` on a lattice, with a 4-ary heap that holds each open node once
+        (decrease-key: a node reached more cheaply takes its new key, push id included, in place).
+        That pops exactly the lazy heap's sequence, whose stale entries are never expanded, with a
+        smaller heap. ``g``, ``parent``, ``last_close`` and ``pos`` come in reset (inf, -1, -1, -1)
+        and go out reset; ``closed`` is ``last_close >= 0``, and a re-opened node's ``last_close``
+        goes back to -1. ``banded``: entries of later f bands (width 1) wait in lists and the heap
+        holds the current band only; a key below the band (an inconsistent heuristic) hands over.
+        Arguments are packed in tuples (see ``_pack``): one tuple costs the dispatcher far less than
+        its members one by one."""
         free, dr, dc, costs, _icosts, guard, node_of_cell = lat
-        g, _gi, parent, last_close, reach, close, head, _eg, _en, nxt, _keys, hp, _order, _count, pend = ws
+        g, _gi, parent, last_close, reach, close, head, _eg, _en, nxt, _keys, hp, _order, _count, pend, pos = ws
         width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, full, banded = par
         cap = len(close)
         nm = len(dr)
         n_pushed = 1
-        _put(hp, 0, weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1,
-                                    root % width - 1, root), 0.0, 0, root)
+        f0 = weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root)
+        _hput(hp, pos, 0, f0, 0.0, 0.0, root)
         size = 1
         g[root] = 0.0
         reach[0] = root
@@ -223,7 +256,7 @@ if _NUMBA:
         stop_at = np.inf
         status = UNREACHABLE
         nb = len(head)
-        band = np.int64(hp[0, 0]) if banded else 0
+        band = np.int64(f0) if banded else 0
         band0 = band
         band_hi = band
         pending = 0
@@ -231,7 +264,7 @@ if _NUMBA:
             status = HAND_OVER
             size = 0
         while size > 0 or pending > 0:
-            if size == 0:  # the band is done: its successor's entries become the heap
+            if size == 0:  # the band is done: its successor's live entries become the heap
                 band += 1
                 while head[band] < 0:
                     band += 1
@@ -239,33 +272,18 @@ if _NUMBA:
                 head[band] = -1
                 while e >= 0:
                     pending -= 1
-                    _sift_in(hp, size, pend[e, 0], pend[e, 1], pend[e, 2], pend[e, 3])
-                    size += 1
+                    v = np.int64(pend[e, 3])
+                    if last_close[v] < 0 and pos[v] < 0 and pend[e, 1] == g[v]:  # else superseded
+                        _up(hp, pos, size, pend[e, 0], pend[e, 1], pend[e, 2], v)
+                        size += 1
                     e = nxt[e]
                 continue
             k = np.int64(hp[0, 3])
             gtop = hp[0, 1]
+            pos[k] = -1
             size -= 1
-            if size > 0:  # a 4-ary heap: half the levels of a binary one, its 4 children side by side
-                fm = hp[size, 0]
-                gm = hp[size, 1]
-                im = hp[size, 2]
-                nmv = hp[size, 3]
-                i = 0
-                while True:
-                    c = 4 * i + 1
-                    if c >= size:
-                        break
-                    end = c + 4 if c + 4 < size else size
-                    for c2 in range(c + 1, end):
-                        if _before(hp[c2, 0], hp[c2, 1], hp[c2, 2], hp[c, 0], hp[c, 1], hp[c, 2]):
-                            c = c2
-                    if _before(hp[c, 0], hp[c, 1], hp[c, 2], fm, gm, im):
-                        _put(hp, i, hp[c, 0], hp[c, 1], hp[c, 2], hp[c, 3])
-                        i = c
-                    else:
-                        break
-                _put(hp, i, fm, gm, im, nmv)
+            if size > 0:
+                _down(hp, pos, size, 0, hp[size, 0], hp[size, 1], hp[size, 2], np.int64(hp[size, 3]))
             if last_close[k] >= 0:
                 continue
             gk = g[k]
@@ -323,6 +341,9 @@ if _NUMBA:
                         if b < band or b >= nb:  # f fell below the band (inconsistent h): the plain heap runs
                             status = HAND_OVER
                             break
+                        if pos[v] >= 0:
+                            status = HAND_OVER  # an open key moved up a band: cannot happen for consistent h
+                            break
                         _put(pend, new, f, g2, new, v)
                         nxt[new] = head[b]
                         head[b] = new
@@ -330,16 +351,13 @@ if _NUMBA:
                         if b > band_hi:
                             band_hi = b
                         continue
-                i = size
-                size += 1
-                while i > 0:
-                    p = (i - 1) >> 2
-                    if f < hp[p, 0] or (f == hp[p, 0] and g2 >= hp[p, 1]):
-                        _put(hp, i, hp[p, 0], hp[p, 1], hp[p, 2], hp[p, 3])
-                        i = p
-                    else:
-                        break
-                _put(hp, i, f, g2, new, v)
+                pv = pos[v]
+                if pv >= 0:  # open: its key changes in place, up (or, on an equal f, down)
+                    if _up(hp, pos, pv, f, g2, float(new), v) == pv:
+                        _down(hp, pos, size, pv, f, g2, float(new), v)
+                else:
+                    _up(hp, pos, size, f, g2, float(new), v)
+                    size += 1
             if status >= OUT_OF_ROOM:
                 break
         if closed_at_target >= 0 and status < OUT_OF_ROOM:
@@ -358,6 +376,7 @@ if _NUMBA:
             v = reach[i]
             g[v] = np.inf
             parent[v] = -1
+            pos[v] = -1
         for i in range(n_events):
             last_close[close[i]] = -1
         return (status, expanded, n_pushed - 1, reopened, closed_at_target, n_out, m, length, tcost, buf,
@@ -421,7 +440,7 @@ if _NUMBA:
         """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, weight 1),
         with the workspace reset on the way out. Returns HAND_OVER where the heap loop must run."""
         free, dr, dc, _costs, icosts, guard, node_of_cell = lat
-        _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pend = ws
+        _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pend, _pos = ws
         width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel, full, _banded = par
         tx = np.int64(ftx)
         ty = np.int64(fty)
@@ -601,7 +620,7 @@ def _pack(graph, ws):
         packed = (
             (lat.free, lat.dr, lat.dc, lat.costs, icosts, lat.guard, lat.node_of_cell),
             (ws.g, ws.gi, ws.parent, ws.last_close, ws.reach, ws.close, ws.head, ws.eg, ws.en, ws.nxt,
-             ws.keys, ws.hp, ws.order, ws.count, ws.pend),
+             ws.keys, ws.hp, ws.order, ws.count, ws.pend, ws.pos),
             ws.cap,
         )
         ws.packed = packed
