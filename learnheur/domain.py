@@ -43,8 +43,10 @@ class DomainSpecs:
         it; it only lets tools skip work.
     consistent_lower_bound
         :meth:`Domain.lower_bound` is consistent (monotone) in *both* directions:
-        ``h(s, t) <= c(s, s') + h(s', t)`` and ``h(s, t) <= h(s, t') + c(t', t)``. Backward search then
-        closes every node with its exact cost-to-go, so explorers mark CLOSED samples as exact.
+        ``h(s, t) <= c(s, s') + h(s', t)`` and ``h(s, t) <= h(s, t') + c(t', t)``, on every edge except
+        those of the search's root (leaving the start forward, entering the goal backward: the root is
+        expanded first, whatever its value). Backward search then closes every node with its exact
+        cost-to-go, so explorers mark CLOSED samples as exact.
     map_shaped
         Problems carry a 2-D occupancy context (``context["occupancy"]``), :meth:`Domain.encode` yields
         images, and every state begins with its ``(row, col)`` cell, so map-shaped (convolutional)

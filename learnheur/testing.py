@@ -160,7 +160,11 @@ def check_domain(
                             "predecessors invert successors",
                             f"problem {n}: {s!r} -> {label} {t!r} (cost {c}) has no match in {other}({t!r}): {back}",
                         )
-                    if domain.specs.consistent_lower_bound:
+                    # Consistency matters on every edge a search follows after its root: the root is
+                    # expanded first whatever its own value, so an edge leaving the start (forward)
+                    # or the goal (backward) carries no condition.
+                    at_root = key(s) == (key(p.start) if label == "successor" else key(p.goal))
+                    if domain.specs.consistent_lower_bound and not at_root:
                         if label == "successor":
                             lhs, rhs = domain.lower_bound(p, s, p.goal), c + domain.lower_bound(p, t, p.goal)
                         else:

@@ -1,0 +1,315 @@
+"""``Highway-v0``: an ego vehicle on a multi-lane road among moving traffic, on a space-time lattice.
+
+A state is ``(t, s, lane, v)``: time step, the cell of the ego's front along the road, its lane and
+its speed (cells per step). An action picks an acceleration ``a`` in ``[-max_brake, max_accel]`` and a
+lane move in ``{-1, 0, +1}`` (a lane change needs speed >= 1): ``v' = v + a`` (in ``[0, max_speed]``),
+``s' = s + v'``, ``t' = t + 1``. A move is valid when the cells the ego sweeps, from its rear at ``s``
+to its front at ``s'``, are free of traffic in every lane it uses, both at ``t`` and at ``t + 1``
+(the traffic grid already carries the safety margin), and ``t + 1 < horizon``.
+
+**Goal region.** The goal is the region "front at or past ``goal_distance``", in any lane, at any
+speed and time. The lattice has one absorbing state for it, :data:`GOAL`: a valid move whose ``s'``
+reaches the region leads to ``GOAL`` instead of to a state in the region. So backward search starts
+from the region (every move into it is a predecessor of ``GOAL``) without any special case in the
+engine, and a path's cost is its arrival time.
+
+**Cost.** ``1 + comfort * (|a| / max_accel + |lane move|)`` per step: time, plus an optional comfort
+term (default 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from learnheur.domain import Domain, DomainSpecs, Problem
+
+from learnheur_driving.traffic import occupancy, random_traffic
+
+__all__ = ["GOAL", "Highway", "min_steps"]
+
+#: The absorbing goal state: the region ``s >= goal_distance``.
+GOAL = (-1, -1, -1, -1)
+
+State = tuple[int, int, int, int]
+
+
+def min_steps(distance: int, speed: int, max_speed: int, max_accel: int) -> int:
+    """The fewest steps that cover ``distance`` cells from ``speed``: full acceleration, capped at
+    ``max_speed`` (``0`` for ``distance <= 0``; ``inf`` if the car can never move)."""
+    if distance <= 0:
+        return 0
+    n, covered, v = 0, 0, speed
+    while covered < distance:
+        v = min(v + max_accel, max_speed)
+        if v <= 0:
+            return math.inf  # type: ignore[return-value]
+        covered += v
+        n += 1
+    return n
+
+
+class Highway(Domain):
+    """A straight road of ``lanes`` lanes, traffic with known trajectories, the ego from ``(0, s0,
+    lane0, v0)`` to the region ``s >= goal_distance``.
+
+    Parameters
+    ----------
+    lanes, goal_distance, horizon
+        Lanes, the distance to the goal region (cells), and the last time step + 1.
+    max_speed, max_accel, max_brake
+        Speed limit (cells per step) and acceleration bounds (cells per step per step).
+    ego_length, margin
+        The ego's length and the safety margin around every other vehicle (cells).
+    density, traffic_speed, slowdown, lane_change
+        Procedural traffic (:func:`learnheur_driving.traffic.random_traffic`): vehicles per 10 cells
+        per lane, their base speed range, and how often they brake and change lanes.
+    comfort
+        Weight of the comfort term in the cost (0: time alone).
+
+    Heuristic
+    ---------
+    ``lower_bound(p, s, GOAL)`` is :func:`min_steps` from ``s`` to the region: the exact cost-to-go of
+    the relaxed problem without traffic, lanes, horizon or comfort term. Every real move is a move of
+    the relaxed problem and costs at least 1, so the bound never exceeds the true cost (admissible),
+    and ``h(s) <= 1 + h(s')`` for every move ``s -> s'`` (an exact cost-to-go of a relaxation is
+    consistent); a move into the region has ``h(s) = 1``. To any other target ``x`` the bound is
+    ``t_x - t_s`` (each step costs at least 1 and advances time by 1), exact in time and consistent.
+    Both are checked against exact backward Dijkstra by :func:`learnheur.testing.check_domain` and a
+    hypothesis test.
+    """
+
+    specs = DomainSpecs(reversible=False, consistent_lower_bound=True, state_dim=4)
+
+    def __init__(
+        self,
+        lanes: int = 3,
+        goal_distance: int = 100,
+        horizon: int = 30,
+        max_speed: int = 8,
+        max_accel: int = 1,
+        max_brake: int = 2,
+        ego_length: int = 3,
+        margin: int = 1,
+        density: float = 1.0,
+        traffic_speed: Sequence[int] = (2, 6),
+        slowdown: float = 0.3,
+        lane_change: float = 0.3,
+        comfort: float = 0.0,
+        max_resample: int = 1000,
+    ):
+        for name, v, lo in (
+            ("lanes", lanes, 1),
+            ("goal_distance", goal_distance, 2),
+            ("horizon", horizon, 2),
+            ("max_speed", max_speed, 1),
+            ("max_accel", max_accel, 1),
+            ("max_brake", max_brake, 0),
+            ("ego_length", ego_length, 1),
+            ("margin", margin, 0),
+        ):
+            if not (isinstance(v, (int, np.integer)) and v >= lo):
+                raise ValueError(f"{name} must be an int >= {lo}, got {v!r}")
+        lo, hi = (int(x) for x in traffic_speed)
+        if not 0 <= lo <= hi:
+            raise ValueError(f"traffic_speed must be (low, high) with 0 <= low <= high, got {traffic_speed!r}")
+        if not (math.isfinite(density) and density >= 0):
+            raise ValueError(f"density must be a number >= 0, got {density!r}")
+        if not (math.isfinite(comfort) and comfort >= 0):
+            raise ValueError(f"comfort must be a number >= 0, got {comfort!r}")
+        self.lanes, self.goal_distance, self.horizon = int(lanes), int(goal_distance), int(horizon)
+        self.max_speed, self.max_accel, self.max_brake = int(max_speed), int(max_accel), int(max_brake)
+        self.ego_length, self.margin = int(ego_length), int(margin)
+        self.density, self.traffic_speed = float(density), (lo, hi)
+        self.slowdown, self.lane_change = float(slowdown), float(lane_change)
+        self.comfort = float(comfort)
+        self.max_resample = int(max_resample)
+        #: Cells of traffic tracked: the ego's sweep never reaches past the region's start + max_speed.
+        self.road = self.goal_distance + self.max_speed + 1
+        self._actions = [
+            (a, dl) for a in range(-self.max_brake, self.max_accel + 1) for dl in (0, -1, 1) if self.lanes > 1 or dl == 0
+        ]
+        self._steps = np.array(
+            [[min_steps(self.goal_distance - s, v, self.max_speed, self.max_accel) for v in range(self.max_speed + 1)]
+             for s in range(self.goal_distance)],
+            dtype=np.float64,
+        )  # (s, v) -> h to the region
+
+    def params(self) -> dict[str, Any]:
+        return {
+            "lanes": self.lanes,
+            "goal_distance": self.goal_distance,
+            "horizon": self.horizon,
+            "max_speed": self.max_speed,
+            "max_accel": self.max_accel,
+            "max_brake": self.max_brake,
+            "ego_length": self.ego_length,
+            "margin": self.margin,
+            "density": self.density,
+            "traffic_speed": list(self.traffic_speed),
+            "slowdown": self.slowdown,
+            "lane_change": self.lane_change,
+            "comfort": self.comfort,
+        }
+
+    # ------------------------------------------------------------------ problems
+    def problem(self, occupancy_grid: Any, start: Sequence[int]) -> Problem:
+        """A problem from a traffic grid ``occ[t, lane, s]`` (``(horizon, lanes, >= road)`` bool, the
+        safety margin included) and the ego's start ``(t, s, lane, v)``; the goal is the region."""
+        occ = np.asarray(occupancy_grid)
+        if occ.ndim != 3 or occ.dtype != bool:
+            raise ValueError(f"the traffic grid must be a 3-D bool array occ[t, lane, s], got {occ.dtype} {occ.shape}")
+        if occ.shape[0] != self.horizon or occ.shape[1] != self.lanes or occ.shape[2] < self.road:
+            raise ValueError(
+                f"the traffic grid is {occ.shape}; this domain needs ({self.horizon}, {self.lanes}, >= {self.road})"
+            )
+        p = Problem(tuple(int(x) for x in start), GOAL, {"occupancy": np.ascontiguousarray(occ[:, :, : self.road])})
+        self.validate_state(p, p.start, role="start")
+        return p
+
+    def sample_problem(self, rng: np.random.Generator) -> Problem:
+        """Random traffic and a free start in the first 10 cells, resampled until the region is
+        reachable within the horizon."""
+        from learnheur.search import astar
+
+        for _ in range(self.max_resample):
+            vehicles = random_traffic(
+                rng,
+                lanes=self.lanes,
+                road=self.road,
+                horizon=self.horizon,
+                density=self.density,
+                speed=self.traffic_speed,
+                slowdown=self.slowdown,
+                lane_change=self.lane_change,
+            )
+            occ = occupancy(vehicles, lanes=self.lanes, road=self.road, horizon=self.horizon, margin=self.margin)
+            start = (0, int(rng.integers(0, 10)), int(rng.integers(self.lanes)), int(rng.integers(0, self.max_speed + 1)))
+            p = Problem(start, GOAL, {"occupancy": occ})
+            if not self._footprint_free(p, start):
+                continue
+            if astar(self, p).found:
+                return p
+        raise ValueError(
+            f"could not sample a problem with a reachable goal region in {self.max_resample} tries: "
+            "the traffic is too dense for the horizon"
+        )
+
+    def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
+        if state == GOAL:
+            return
+        if not (isinstance(state, tuple) and len(state) == 4 and all(isinstance(x, (int, np.integer)) for x in state)):
+            raise ValueError(f"{role} must be a (t, s, lane, v) tuple of ints, got {state!r}")
+        t, s, lane, v = state
+        if not (0 <= t < self.horizon and 0 <= s < self.goal_distance and 0 <= lane < self.lanes and 0 <= v <= self.max_speed):
+            raise ValueError(
+                f"{role} {state} is outside the lattice (t < {self.horizon}, s < {self.goal_distance}, "
+                f"lane < {self.lanes}, v <= {self.max_speed})"
+            )
+        if not self._footprint_free(problem, state):
+            raise ValueError(f"{role} {state} overlaps traffic (or its safety margin) at time step {t}")
+
+    # ------------------------------------------------------------------ model
+    def _prefix(self, problem: Problem) -> np.ndarray:
+        """Prefix sums of the traffic grid along s: ``P[t, lane, s]`` = taken cells before ``s``."""
+        pre = problem.cache.get("highway.prefix")
+        if pre is None:
+            occ = problem.context["occupancy"]
+            pre = np.zeros(occ.shape[:2] + (occ.shape[2] + 1,), dtype=np.int32)
+            np.cumsum(occ, axis=2, out=pre[:, :, 1:])
+            problem.cache["highway.prefix"] = pre
+        return pre
+
+    def _free(self, pre: np.ndarray, t: int, lane: int, a: int, b: int) -> bool:
+        """Cells ``a .. b`` of ``lane`` free at ``t`` (cells before the road's start are free)."""
+        a, b = max(a, 0), min(b, self.road - 1)
+        return a > b or pre[t, lane, b + 1] == pre[t, lane, a]
+
+    def _footprint_free(self, problem: Problem, state: State) -> bool:
+        t, s, lane, _ = state
+        return self._free(self._prefix(problem), t, lane, s - self.ego_length + 1, s)
+
+    def _move(self, pre: np.ndarray, t: int, s: int, lane: int, v: int, a: int, dl: int):
+        """The state (or ``GOAL``) one move reaches, with its cost, or ``None`` if the move is invalid."""
+        v2, lane2, t2 = v + a, lane + dl, t + 1
+        if not (0 <= v2 <= self.max_speed and 0 <= lane2 < self.lanes and t2 < self.horizon):
+            return None
+        if dl and v2 < 1:
+            return None
+        s2 = s + v2
+        rear = s - self.ego_length + 1
+        for ln in (lane, lane2) if dl else (lane,):
+            if not (self._free(pre, t, ln, rear, s2) and self._free(pre, t2, ln, rear, s2)):
+                return None
+        cost = 1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl))
+        return (GOAL if s2 >= self.goal_distance else (t2, s2, lane2, v2)), cost
+
+    def successors(self, problem: Problem, state: State) -> Iterable[tuple[State, float]]:
+        if state == GOAL:
+            return []
+        pre = self._prefix(problem)
+        t, s, lane, v = state
+        out = []
+        for a, dl in self._actions:
+            m = self._move(pre, t, s, lane, v, a, dl)
+            if m is not None:
+                out.append(m)
+        return out
+
+    def predecessors(self, problem: Problem, state: State) -> Iterable[tuple[State, float]]:
+        pre = self._prefix(problem)
+        out = []
+        if state == GOAL:  # every valid move into the region (made once per problem)
+            made = problem.cache.get("highway.into_goal")
+            if made is not None:
+                return made
+            for t in range(self.horizon - 1):
+                for s in range(max(0, self.goal_distance - self.max_speed), self.goal_distance):
+                    for lane in range(self.lanes):
+                        for v in range(self.max_speed + 1):
+                            if not self._footprint_free(problem, (t, s, lane, v)):
+                                continue
+                            for a, dl in self._actions:
+                                m = self._move(pre, t, s, lane, v, a, dl)
+                                if m is not None and m[0] == GOAL:
+                                    out.append(((t, s, lane, v), m[1]))
+            problem.cache["highway.into_goal"] = out
+            return out
+        t2, s2, lane2, v2 = state
+        for a, dl in self._actions:
+            t, v, lane, s = t2 - 1, v2 - a, lane2 - dl, s2 - v2
+            if t < 0 or s < 0 or not (0 <= v <= self.max_speed) or not (0 <= lane < self.lanes):
+                continue
+            prev = (t, s, lane, v)
+            if not self._footprint_free(problem, prev):
+                continue
+            m = self._move(pre, t, s, lane, v, a, dl)
+            if m is not None and m[0] == state:
+                out.append((prev, m[1]))
+        return out
+
+    def lower_bound(self, problem: Problem, state: State, target: State) -> float:
+        if state == GOAL:
+            return 0.0
+        if target == GOAL:
+            return float(self._steps[state[1], state[3]])
+        return float(max(0, target[0] - state[0]))
+
+    def lower_bound_to(self, problem: Problem, target: State):
+        if target == GOAL:
+            steps = self._steps
+
+            def to_goal(s: State) -> float:
+                return 0.0 if s == GOAL else float(steps[s[1], s[3]])
+
+            return to_goal
+        return super().lower_bound_to(problem, target)
+
+    def states_to_array(self, states: Sequence[State]) -> np.ndarray:
+        return np.asarray(states, dtype=np.int32).reshape(len(states), 4)
+
+    def array_to_states(self, array: np.ndarray) -> list[State]:
+        return [tuple(int(x) for x in row) for row in np.asarray(array).tolist()]  # type: ignore[misc]

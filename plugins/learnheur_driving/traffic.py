@@ -1,0 +1,89 @@
+"""Procedural traffic on a straight multi-lane road: the training scenarios of ``Highway-v0``.
+
+Vehicles keep a base speed with random slowdowns and occasional lane changes; their trajectories are
+known in advance (as a prediction would give them), and :func:`occupancy` turns them into a
+space-time occupancy grid ``occ[t, lane, s]``: cell ``s`` of ``lane`` is taken at time step ``t`` when
+some vehicle's footprint, stretched by the safety margin, covers it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["Vehicle", "occupancy", "random_traffic"]
+
+
+@dataclasses.dataclass
+class Vehicle:
+    """One other road user: per time step, the cell of its front and its lane (two lanes while it
+    changes: ``lane_to`` differs from ``lane`` for the steps of the change), and its length in cells."""
+
+    front: np.ndarray  # int, (T,)
+    lane: np.ndarray  # int, (T,)
+    lane_to: np.ndarray  # int, (T,)
+    length: int
+
+
+def random_traffic(
+    rng: np.random.Generator,
+    *,
+    lanes: int,
+    road: int,
+    horizon: int,
+    density: float,
+    speed: tuple[int, int],
+    slowdown: float = 0.3,
+    lane_change: float = 0.3,
+) -> list[Vehicle]:
+    """Vehicles on ``lanes`` lanes of a road ``road`` cells long, over ``horizon`` steps.
+
+    Each lane gets vehicles ``density`` per 10 cells on average (gaps drawn exponentially, at least
+    one vehicle length), placed from a quarter of the road behind the start to the road's end, so
+    that traffic also enters from behind. A vehicle drives at a base speed drawn from ``speed``
+    (cells per step, inclusive); with probability ``slowdown`` it brakes once to about a third of it
+    for 3-8 steps; with probability ``lane_change`` it moves to a neighbouring lane at a random step,
+    taking both lanes for 2 steps.
+    """
+    out: list[Vehicle] = []
+    lo, hi = speed
+    for lane in range(lanes):
+        x = -road / 4 + rng.exponential(10.0 / max(density, 1e-9))
+        while x < road:
+            length = int(rng.integers(2, 4))
+            base = float(rng.uniform(lo, hi))
+            v = np.full(horizon, base)
+            if rng.random() < slowdown:
+                t0, dur = int(rng.integers(0, horizon)), int(rng.integers(3, 9))
+                v[t0 : t0 + dur] = max(0.0, base / 3)
+            pos = x + np.concatenate([[0.0], np.cumsum(v[:-1])])
+            front = np.floor(pos).astype(np.int64)
+            lanes_t = np.full(horizon, lane, dtype=np.int64)
+            to = lanes_t.copy()
+            if lanes > 1 and rng.random() < lane_change:
+                t0 = int(rng.integers(1, horizon))
+                new = lane + (1 if (lane == 0 or (lane < lanes - 1 and rng.random() < 0.5)) else -1)
+                to[t0 : t0 + 2] = new
+                lanes_t[t0 + 2 :] = new
+                to[t0 + 2 :] = new
+            out.append(Vehicle(front, lanes_t, to, length))
+            x += length + 1 + rng.exponential(10.0 / max(density, 1e-9))
+    return out
+
+
+def occupancy(vehicles: list[Vehicle], *, lanes: int, road: int, horizon: int, margin: int) -> np.ndarray:
+    """``occ[t, lane, s]`` (bool, ``(horizon, lanes, road)``): covered by a vehicle's footprint
+    ``[front - length + 1, front]`` stretched by ``margin`` cells at both ends, in its lane (both
+    lanes while it changes)."""
+    occ = np.zeros((horizon, lanes, road), dtype=bool)
+    for veh in vehicles:
+        for t in range(horizon):
+            a = int(veh.front[t]) - veh.length + 1 - margin
+            b = int(veh.front[t]) + margin
+            if b < 0 or a >= road:
+                continue
+            a, b = max(a, 0), min(b, road - 1)
+            occ[t, veh.lane[t], a : b + 1] = True
+            occ[t, veh.lane_to[t], a : b + 1] = True
+    return occ

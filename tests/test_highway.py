@@ -1,0 +1,105 @@
+"""Highway-v0: the driving lattice meets the domain contracts, its bound is admissible and consistent
+against exact backward search, and every planned trajectory keeps clear of the traffic."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import learnheur
+from learnheur.heuristics import ZeroHeuristic
+from learnheur.search import best_first
+from learnheur.testing import check_domain
+from learnheur_driving.highway import GOAL, min_steps
+
+SMALL = dict(goal_distance=30, horizon=12, max_speed=5, lanes=2)
+
+
+def test_highway_meets_the_domain_contracts():
+    check_domain(learnheur.make("Highway-v0", **SMALL), problems=3, max_states=20000)
+    check_domain(learnheur.make("Highway-v0", comfort=0.5, density=1.5), problems=2, max_states=4000)
+
+
+@pytest.mark.parametrize("v", range(0, 7))
+def test_min_steps_is_the_relaxed_optimum(v):
+    """Breadth-first search over (distance, speed) of the traffic-free 1-D problem."""
+    vmax, amax, brake = 6, 2, 2
+    for d in range(0, 40):
+        frontier, n, best = {(0, v)}, 0, None
+        while best is None:
+            if any(x >= d for x, _ in frontier):
+                best = n
+                break
+            frontier = {
+                (x + w, w) for x, u in frontier for a in range(-brake, amax + 1) if 0 <= (w := u + a) <= vmax and w > 0
+            }
+            n += 1
+            assert n < 100
+        assert min_steps(d, v, vmax, amax) == best, (d, v)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    lanes=st.integers(1, 3),
+    density=st.floats(0.0, 2.0),
+    comfort=st.sampled_from([0.0, 0.3]),
+)
+def test_h_adm_is_admissible_and_consistent_against_exact_backward_search(seed, lanes, density, comfort):
+    hw = learnheur.make("Highway-v0", goal_distance=25, horizon=10, max_speed=5, lanes=lanes, density=density, comfort=comfort)
+    p = hw.sample_problem(np.random.default_rng(seed))
+    exact = best_first(hw, p, ZeroHeuristic(), direction="backward", prolong=math.inf).g  # cost-to-go of all
+    for s in list(exact)[:3000]:
+        h = hw.lower_bound(p, s, GOAL)
+        assert h <= exact[s] + 1e-9, (s, h, exact[s])
+        for s2, c in hw.successors(p, s):
+            assert h <= c + hw.lower_bound(p, s2, GOAL) + 1e-9
+    a = learnheur.astar(hw, p)
+    assert a.cost == pytest.approx(exact[p.start])
+    assert a.cost == pytest.approx(learnheur.astar(hw, p, ZeroHeuristic()).cost)
+
+
+def test_a_planned_trajectory_keeps_clear_of_every_vehicle():
+    hw = learnheur.make("Highway-v0", density=1.5)
+    for seed in range(5):
+        p = hw.sample_problem(np.random.default_rng(seed))
+        occ = p.context["occupancy"]
+        path = learnheur.astar(hw, p).path
+        assert path[0] == p.start and path[-1] == GOAL
+        for (t, s, lane, v), nxt in zip(path[:-1], path[1:]):
+            rear = max(0, s - hw.ego_length + 1)
+            s2 = nxt[1] if nxt != GOAL else hw.goal_distance  # the last move reaches at least the region
+            lanes = {lane} if nxt == GOAL else {lane, nxt[2]}
+            for ln in lanes:  # an independent check: the swept cells at both ends of every move
+                assert not occ[t, ln, rear : s2 + 1].any() and not occ[min(t + 1, hw.horizon - 1), ln, rear : s2 + 1].any()
+
+
+def test_cost_is_arrival_time_and_astar_beats_dijkstra():
+    hw = learnheur.make("Highway-v0")
+    p = hw.sample_problem(np.random.default_rng(11))
+    a, d = learnheur.astar(hw, p), learnheur.astar(hw, p, ZeroHeuristic())
+    assert a.cost == len(a.path) - 1 == d.cost and a.expanded < d.expanded
+
+
+def test_bad_inputs_name_the_problem():
+    hw = learnheur.make("Highway-v0", **SMALL)
+    with pytest.raises(ValueError, match="3-D bool array"):
+        hw.problem(np.zeros((12, 2)), (0, 0, 0, 0))
+    with pytest.raises(ValueError, match="needs \\(12, 2, >= 36\\)"):
+        hw.problem(np.zeros((12, 3, 36), bool), (0, 0, 0, 0))
+    occ = np.zeros((12, 2, 36), bool)
+    occ[0, 1, 3:6] = True
+    with pytest.raises(ValueError, match="overlaps traffic"):
+        hw.problem(occ, (0, 4, 1, 2))
+    with pytest.raises(ValueError, match="outside the lattice"):
+        hw.problem(occ, (0, 4, 2, 2))
+    with pytest.raises(ValueError, match="max_speed"):
+        learnheur.make("Highway-v0", max_speed=0)
+    with pytest.raises(ValueError, match="traffic_speed"):
+        learnheur.make("Highway-v0", traffic_speed=(5, 2))
+    with pytest.raises(ValueError, match="too dense"):
+        learnheur.make("Highway-v0", density=40.0, margin=3, max_resample=3).sample_problem(np.random.default_rng(0))
