@@ -4,6 +4,8 @@ The paper expects PHS to pay off more in higher-dimensional problems. Both domai
 from a seeded generator in the same way (map, then start and goal among the free cells), so scenario
 ``i`` is the same map with the same start and goal cells in both: the grid world moves cell to cell,
 the double integrator must accelerate, respect its speed limit and stop. Checked below.
+``Highway-v0`` (an ego vehicle among moving traffic: time, position, lane and speed) draws its own
+scenarios (procedural traffic) from the same seeds.
 
 Usage::
 
@@ -41,12 +43,13 @@ def main(argv=None):
     domains = {
         "GridWorld-v0 (2-D)": learnheur.make("GridWorld-v0", density=args.density),
         "DoubleIntegrator-v0 (4-D)": learnheur.make("DoubleIntegrator-v0", density=args.density),
+        "Highway-v0 (4-D: t, s, lane, v)": learnheur.make("Highway-v0"),
     }
     problems = {
         name: [d.sample_problem(scenario_rng(args.seed, i)) for i in range(args.scenarios)]
         for name, d in domains.items()
     }
-    grid_p, di_p = problems.values()
+    grid_p, di_p = list(problems.values())[:2]
     for a, b in zip(grid_p, di_p):  # the same scenario in both domains
         assert np.array_equal(a.context["occupancy"], b.context["occupancy"])
         assert a.start == b.start[:2] and a.goal == b.goal[:2]
