@@ -34,7 +34,7 @@ def test_a_map_like_the_training_maps_keeps_the_field(model, tmp_path):
     sg = model.safeguarded(2, store=tmp_path / "sg.json")
     d = sg.decision(grid, p)
     assert d["factor"] is not None and d["expansion_ratio"] < 0.95 and d["mean_cost"] <= 1.01
-    assert d["map_sha256"] == map_sha256(grid, p) and d["queries"] == 32
+    assert d["map_sha256"] == map_sha256(grid, p) and d["queries"] == 48
     assert json.loads((tmp_path / "sg.json").read_text())["maps"][d["map_sha256"]]["factor"] == d["factor"]
 
 

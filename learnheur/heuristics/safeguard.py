@@ -70,6 +70,10 @@ class Safeguarded(Heuristic):
     max_ratio
         A factor is kept only if its total expansions are below ``max_ratio`` times ``h_adm``'s
         (default 0.95: a field that saves less than 5 % is not worth its forward passes).
+    confidence
+        And only if, resampling the trial's goals (bootstrap, 1000 draws), the ``confidence``
+        quantile of that ratio is below 1: the saving must hold for other queries of the map, not
+        only for these. ``None``: the point estimate alone.
     store
         A JSON file that keeps the decisions across processes (written atomically); ``None`` keeps
         them in memory only. Decisions made for another model (checkpoint bytes), eps or trial are
@@ -90,11 +94,12 @@ class Safeguarded(Heuristic):
         inner: Any,
         eps: float,
         *,
-        goals: int = 8,
+        goals: int = 12,
         starts: int = 4,
         factors: Sequence[float] = DEFAULT_FACTORS,
         target_cost: float = 1.01,
         max_ratio: float = 0.95,
+        confidence: float | None = 0.9,
         store: str | os.PathLike | None = None,
         seed: int = 0,
     ):
@@ -109,6 +114,9 @@ class Safeguarded(Heuristic):
             raise ValueError("goals and starts must be >= 1")
         if not target_cost >= 1.0 or not max_ratio > 0:
             raise ValueError("target_cost must be >= 1 and max_ratio > 0")
+        if confidence is not None and not 0.5 <= confidence < 1:
+            raise ValueError(f"confidence must be in [0.5, 1) or None, got {confidence!r}")
+        self.confidence = None if confidence is None else float(confidence)
         self.inner = inner
         self.eps = float(eps)
         self.goals, self.starts = int(goals), int(starts)
@@ -137,6 +145,7 @@ class Safeguarded(Heuristic):
             "factors": list(self.factors),
             "target_cost": self.target_cost,
             "max_ratio": self.max_ratio,
+            "confidence": self.confidence,
             "seed": self.seed,
         }
 
@@ -184,7 +193,7 @@ class Safeguarded(Heuristic):
             return []
         connected = getattr(domain, "connected", None)
         out: list[Problem] = []
-        for _ in range(self.goals):
+        for _gi in range(self.goals):
             goal = states[int(rng.integers(len(states)))]
             found, tries = 0, 0
             while found < self.starts and tries < 50 * self.starts:
@@ -216,21 +225,40 @@ class Safeguarded(Heuristic):
             made["why"] = "no connected random queries on this map: h_adm"
             return made
         optimal = base.cost[keep]
-        h_adm_total = int(base.expanded[keep].sum())
+        h_adm_exp = base.expanded[keep].astype(np.float64)
+        h_adm_total = float(h_adm_exp.sum())
+        # goal of each query (the trial draws them goal by goal), for resampling whole goals
+        index: dict = {}
+        goal_ids = np.array([index.setdefault(domain.key(q.goal), len(index)) for q in queries])
+        draws = np.random.default_rng([self.seed, 1, int(digest[:15], 16)]).integers(
+            0, goal_ids.max() + 1, size=(1000, goal_ids.max() + 1)
+        )
         best = None
         for f in self.factors:
             h = self._clipped(f)
             res = [_astar(domain, q, h) for q in queries]
-            total = sum(r.expanded for r in res)
-            ratio = total / max(h_adm_total, 1)
+            exp = np.array([r.expanded for r in res], dtype=np.float64)
+            ratio = float(exp.sum() / max(h_adm_total, 1))
+            upper = ratio
+            if self.confidence is not None:
+                per_goal_l = np.bincount(goal_ids, weights=exp)
+                per_goal_b = np.bincount(goal_ids, weights=h_adm_exp)
+                boot = per_goal_l[draws].sum(axis=1) / np.maximum(per_goal_b[draws].sum(axis=1), 1)
+                upper = float(np.quantile(boot, self.confidence))
             mean_cost = float(np.mean([r.cost / c for r, c in zip(res, optimal)]))
-            made["tried"][f"{f:g}"] = {"expansion_ratio": round(ratio, 4), "mean_cost": round(mean_cost, 5)}
-            ok = mean_cost <= self.target_cost + 1e-12 and ratio < self.max_ratio
+            made["tried"][f"{f:g}"] = {
+                "expansion_ratio": round(ratio, 4),
+                "expansion_ratio_upper": round(upper, 4),
+                "mean_cost": round(mean_cost, 5),
+            }
+            ok = mean_cost <= self.target_cost + 1e-12 and ratio < self.max_ratio and upper < 1.0
             if ok and (best is None or ratio < best[1]):
                 best = (f, ratio, mean_cost)
         if best is None:
             made["why"] = (
-                f"no factor kept mean cost <= {self.target_cost:g} with expansions < {self.max_ratio:g}x h_adm's: h_adm"
+                f"no factor kept mean cost <= {self.target_cost:g} with expansions < {self.max_ratio:g}x h_adm's"
+                + (f" (and < 1x at confidence {self.confidence:g})" if self.confidence is not None else "")
+                + ": h_adm"
             )
         else:
             made.update(factor=best[0], expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))

@@ -1,0 +1,112 @@
+"""Choosing the safeguard's settings on procedural validation maps (never on benchmark maps).
+
+For each procedural map (``learnheur.mapgen`` families, ``--size`` cells a side, seeds from
+``--seed``), each safeguard setting makes its decision from its own trial, and the decision is then
+judged on ``--queries`` *other* random connected queries of the same map: total expansions against
+Manhattan's and mean cost against the optimum. A setting is good when it rarely makes search slower
+(``harmed``: more expansions than Manhattan) and keeps most of the saving (geometric mean).
+
+Usage::
+
+    python benchmarks/safeguard_validation.py --checkpoint pretrained:gridworld-4 [--size 128]
+
+Writes ``safeguard_validation.json`` and ``.md`` to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import learnheur
+from learnheur import mapgen
+from learnheur.heuristics import Safeguarded
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from movingai_transfer import load  # noqa: E402
+
+SETTINGS = {
+    "8 goals, point estimate": dict(goals=8, starts=4, confidence=None),
+    "12 goals, 90 % bootstrap bound": dict(goals=12, starts=4, confidence=0.9),
+}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--families", default="random,rooms,corridors,bugtraps,caves,city,open,multiscale")
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--maps-per-family", type=int, default=2)
+    ap.add_argument("--density", type=float, default=0.25)
+    ap.add_argument("--queries", type=int, default=48)
+    ap.add_argument("--eps", type=float, default=2.0)
+    ap.add_argument("--seed", type=int, default=7000, help="map seeds: none a dataset or a test uses")
+    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
+    args = ap.parse_args(argv)
+    grid = learnheur.make("GridWorld-v0")
+    learned = load(args.checkpoint)
+    guards = {name: Safeguarded(learned, args.eps, **kw) for name, kw in SETTINGS.items()}
+    rows = []
+    for fam in args.families.split(","):
+        for i in range(args.maps_per_family):
+            rng = np.random.default_rng([args.seed, len(rows)])
+            occ = mapgen.generate(fam, rng, (args.size, args.size), args.density)
+            free = np.argwhere(~occ)
+            base = grid.problem(occ, tuple(map(int, free[0])), tuple(map(int, free[-1])))
+            queries = []
+            while len(queries) < args.queries:  # the judging queries: their own seed
+                a, b = (tuple(int(x) for x in free[j]) for j in rng.integers(len(free), size=2))
+                if a != b and grid.connected(base, a, b):
+                    queries.append(base.with_endpoints(a, b))
+            man = learnheur.astar_many(grid, queries)
+            row = {"family": fam, "map": i, "free": int(len(free))}
+            for name, guard in guards.items():
+                t0 = time.perf_counter()
+                d = guard.decision(grid, base)
+                trial_s = time.perf_counter() - t0
+                res = [learnheur.astar(grid, q, guard) for q in queries]
+                ratio = sum(r.expanded for r in res) / man.expanded.sum()
+                cost = float(np.mean([r.cost / c for r, c in zip(res, man.cost)]))
+                row[name] = {"factor": d["factor"], "ratio": round(float(ratio), 4), "cost": round(cost, 5),
+                             "trial_ratio": d["expansion_ratio"], "trial_s": round(trial_s, 2)}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    summary = {}
+    for name in SETTINGS:
+        ratios = [r[name]["ratio"] for r in rows]
+        summary[name] = {
+            "harmed": int(sum(x > 1.0 + 1e-9 for x in ratios)),
+            "worst": max(ratios),
+            "geomean": float(math.exp(np.mean(np.log(ratios)))),
+            "mean_cost_worst": max(r[name]["cost"] for r in rows),
+        }
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = "python benchmarks/safeguard_validation.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    (out / "safeguard_validation.json").write_text(json.dumps({"command": cmd, "rows": rows, "summary": summary}, indent=2) + "\n")
+    names = list(SETTINGS)
+    lines = [f"`{cmd}` (eps {args.eps:g}; each decision judged on {args.queries} other random queries of its map)", ""]
+    lines.append("| family | map | " + " | ".join(f"{n}: choice, ratio @ cost" for n in names) + " |")
+    lines.append("|---|---|" + "---|" * len(names))
+    for r in rows:
+        cells = []
+        for n in names:
+            c = r[n]
+            cells.append(f"{'h_adm' if c['factor'] is None else 'x%g' % c['factor']}, {c['ratio']:.3f} @ {c['cost']:.4f}")
+        lines.append(f"| {r['family']} | {r['map']} | " + " | ".join(cells) + " |")
+    lines += ["", "| setting | maps made slower | worst ratio | geometric mean | worst mean cost |", "|---|---|---|---|---|"]
+    for n, s in summary.items():
+        lines.append(f"| {n} | {s['harmed']} of {len(rows)} | {s['worst']:.3f} | {s['geomean']:.3f} | {s['mean_cost_worst']:.4f} |")
+    (out / "safeguard_validation.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
