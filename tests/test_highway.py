@@ -103,3 +103,25 @@ def test_bad_inputs_name_the_problem():
         learnheur.make("Highway-v0", traffic_speed=(5, 2))
     with pytest.raises(ValueError, match="too dense"):
         learnheur.make("Highway-v0", density=40.0, margin=3, max_resample=3).sample_problem(np.random.default_rng(0))
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    lanes=st.integers(1, 3),
+    direction=st.sampled_from(["forward", "backward"]),
+    weight=st.sampled_from([1.0, 1.5]),
+    comfort=st.sampled_from([0.0, 0.4]),
+)
+def test_compiled_engine_equals_python_on_the_lattice(seed, lanes, direction, weight, comfort):
+    from learnheur.search import compiled
+
+    if not compiled.available():
+        pytest.skip("numba is not installed")
+    hw = learnheur.make("Highway-v0", goal_distance=40, horizon=15, max_speed=6, lanes=lanes, comfort=comfort)
+    p = hw.sample_problem(np.random.default_rng(seed))
+    a = best_first(hw, p, direction=direction, weight=weight, engine="python")
+    b = best_first(hw, p, direction=direction, weight=weight, engine="compiled")
+    assert b.engine == "compiled"
+    assert (a.path, a.cost, a.expanded, a.generated, a.reopened) == (b.path, b.cost, b.expanded, b.generated, b.reopened)
+    assert list(a.closed) == list(b.closed) and [a.g[k] for k in a.closed] == [b.g[k] for k in b.closed]

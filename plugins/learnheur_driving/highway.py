@@ -308,6 +308,103 @@ class Highway(Domain):
             return to_goal
         return super().lower_bound_to(problem, target)
 
+    # ------------------------------------------------------------------ arrays (the compiled engine)
+    def array_graph(self, problem: Problem, *, direction: str = "forward"):
+        """CSR over every valid state plus ``GOAL`` (the last node), rows in :meth:`successors` /
+        :meth:`predecessors` order, built with numpy once per problem and direction."""
+        key = f"highway.graph.{direction}"
+        graph = problem.cache.get(key)
+        if graph is not None:
+            return graph
+        from learnheur.search.compiled import ArrayGraph
+
+        T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
+        pre = self._prefix(problem).astype(np.int64)
+        R = self.road
+        tt, ss, ll, vv = (x.ravel() for x in np.meshgrid(np.arange(T), np.arange(G), np.arange(L), np.arange(V), indexing="ij"))
+
+        def free(t, lane, a, b):
+            a, b = np.maximum(a, 0), np.minimum(b, R - 1)
+            return pre[t, lane, b + 1] == pre[t, lane, a]
+
+        ok = free(tt, ll, ss - self.ego_length + 1, ss)
+        ids = np.full((T, G, L, V), -1, dtype=np.int64)
+        n = int(ok.sum())
+        ids[tt[ok], ss[ok], ll[ok], vv[ok]] = np.arange(n)
+        t, s, lane, v = tt[ok], ss[ok], ll[ok], vv[ok]  # node i, lexicographic in (t, s, lane, v)
+        goal = n
+        fwd_valid, fwd_target, fwd_cost = [], [], []
+        for a, dl in self._actions:
+            v2, l2, t2 = v + a, lane + dl, t + 1
+            good = (v2 >= 0) & (v2 <= self.max_speed) & (l2 >= 0) & (l2 < L) & (t2 < T)
+            if dl:
+                good &= v2 >= 1
+            s2 = s + v2
+            rear = s - self.ego_length + 1
+            tc, l2c, s2c = np.minimum(t2, T - 1), np.clip(l2, 0, L - 1), np.clip(s2, 0, None)
+            good &= free(t, lane, rear, s2c) & free(tc, lane, rear, s2c)
+            if dl:
+                good &= free(t, l2c, rear, s2c) & free(tc, l2c, rear, s2c)
+            into_goal = s2 >= G
+            target = np.where(
+                into_goal, goal, ids[tc, np.minimum(s2c, G - 1), l2c, np.clip(v2, 0, V - 1)]
+            )
+            fwd_valid.append(good)
+            fwd_target.append(np.where(good, target, -1))
+            fwd_cost.append(np.full(n, 1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl))))
+        valid = np.stack(fwd_valid, axis=1)  # (n, actions)
+        target = np.stack(fwd_target, axis=1)
+        cost = np.stack(fwd_cost, axis=1)
+        coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
+        if direction == "forward":
+            counts = np.concatenate([valid.sum(axis=1), [0]])
+            indices, costs = target[valid], cost[valid]
+        else:
+            src = np.broadcast_to(np.arange(n)[:, None], valid.shape)[valid]  # forward edges, source-major
+            dst, c = target[valid], cost[valid]
+            act = np.broadcast_to(np.arange(len(self._actions))[None, :], valid.shape)[valid]
+            # predecessors(x): for x != GOAL in action order (one source per action); for GOAL in
+            # (t, s, lane, v, action) order, the forward edges' own (source-major) order
+            nact = len(self._actions)
+            sec = np.where(dst == goal, src * nact + act, act)
+            edges = np.lexsort((sec, dst))
+            counts = np.bincount(dst, minlength=n + 1)
+            indices, costs = src[edges], c[edges]
+        indptr = np.zeros(n + 2, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+
+        def node_of(state) -> int:
+            if state == GOAL:
+                return goal
+            a, b, c, d = state
+            if not (0 <= a < T and 0 <= b < G and 0 <= c < L and 0 <= d < V):
+                return -1
+            return int(ids[a, b, c, d])
+
+        rows = coords.astype(np.int64).tolist()
+
+        def state_of(i: int) -> State:
+            return tuple(rows[i])  # type: ignore[return-value]
+
+        graph = ArrayGraph(indptr, indices.astype(np.int64), costs.astype(np.float64), coords, node_of, state_of)
+        problem.cache[key] = graph
+        return graph
+
+    def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
+        """``lower_bound`` as a table over the graph's nodes (to ``GOAL`` forward, from the start backward)."""
+        from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+        graph = self.array_graph(problem, direction=direction)
+        c = graph.coords[:-1].astype(np.int64)
+        if target == GOAL:
+            table = np.concatenate([self._steps[c[:, 1], c[:, 3]], [0.0]])
+        else:  # backward: from the source (the start) to each node
+            src = target
+            table = np.concatenate(
+                [np.maximum(0, c[:, 0] - src[0]).astype(np.float64), [float(self._steps[src[1], src[3]])]]
+            )
+        return ArrayHeuristic(TABLE, table=table)
+
     def states_to_array(self, states: Sequence[State]) -> np.ndarray:
         return np.asarray(states, dtype=np.int32).reshape(len(states), 4)
 
