@@ -128,7 +128,9 @@ def planners(grid, eight, occ):
 
         u8 = occ.astype(np.uint8)
         hname = "octile" if eight else "manhattan"
-        out["nano_astar"] = lambda p: float(nano_astar.astar(u8, p.start, p.goal, heuristic=hname, diagonal=eight)[1])
+        out["nano_astar"] = lambda p: float(
+            nano_astar.astar(u8, p.start, p.goal, heuristic=hname, diagonal=eight)[1]
+        )
     except ImportError:
         pass
     if not eight:  # pyastar2d's diagonal move model is not MovingAI's: 4-connected only
@@ -136,7 +138,9 @@ def planners(grid, eight, occ):
             import pyastar2d
 
             weights = np.where(occ, np.inf, 1.0).astype(np.float32)
-            out["pyastar2d"] = lambda p: float(len(pyastar2d.astar_path(weights, p.start, p.goal, allow_diagonal=False)) - 1)
+            out["pyastar2d"] = lambda p: float(
+                len(pyastar2d.astar_path(weights, p.start, p.goal, allow_diagonal=False)) - 1
+            )
         except ImportError:
             pass
     return out
@@ -216,9 +220,12 @@ def main(argv=None):
         # every answer checked: learnheur's costs exact, every peer's equal to them
         ours = np.array(answers["learnheur"])
         if eight:
-            exact = np.array(reference + [learnheur.astar(grid, p, engine="python").cost for p in problems[len(reference):]])
+            exact = np.array(
+                reference
+                + [learnheur.astar(grid, p, engine="python").cost for p in problems[len(reference) :]]
+            )
             assert np.allclose(ours[: len(reference)], exact[: len(reference)], rtol=1e-5, atol=1e-3), m
-            assert np.allclose(ours[len(reference):], exact[len(reference):], rtol=0, atol=1e-9), m
+            assert np.allclose(ours[len(reference) :], exact[len(reference) :], rtol=0, atol=1e-9), m
         else:
             exact = np.array([bfs(occ, p.start)[p.goal] for p in problems], dtype=float)
             assert np.array_equal(ours, exact), m
@@ -290,7 +297,8 @@ def write(args, argv, eight, rows):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
-        "command": "python benchmarks/bench_search.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": "python benchmarks/bench_search.py "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
         "python": platform.python_version(),
         "machine": platform.machine(),
         "learnheur": learnheur.__version__,
@@ -306,11 +314,21 @@ def write(args, argv, eight, rows):
     cols += ["learnheur_call_us", "batch_call_us"] + [f"{k}_call_us" for k in peers]
     cols += [c for k in peers for c in (f"over_{k}_total", f"over_{k}_median", f"batch_over_{k}_total")]
     cols += ["compiled_vs_python", "compiled_vs_networkx", "phs_samples_per_s_compiled"]
-    lines = [f"Command: `{meta['command']}` ({meta['date']}, Python {meta['python']}, networkx {meta['networkx']})", ""]
+    lines = [
+        f"Command: `{meta['command']}` ({meta['date']}, Python {meta['python']}, networkx {meta['networkx']})",
+        "",
+    ]
     lines.append("| " + " | ".join(cols) + " |")
     lines.append("|" + "---|" * len(cols))
     for r in rows:
-        lines.append("| " + " | ".join(f"{r[c]:,.1f}" if isinstance(r.get(c), float) and c.endswith("mean") else str(r.get(c, "-")) for c in cols) + " |")
+        lines.append(
+            "| "
+            + " | ".join(
+                f"{r[c]:,.1f}" if isinstance(r.get(c), float) and c.endswith("mean") else str(r.get(c, "-"))
+                for c in cols
+            )
+            + " |"
+        )
     tot = {k: sum(r[f"{k}_total_ms"] for r in rows) for k in ["learnheur", "batch", *peers]}
     lines += ["", "Totals over all maps (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in tot.items()) + "."]
     for k in peers:

@@ -76,7 +76,9 @@ def geomean(xs):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", required=True, help="a run folder or pretrained:NAME (GridWorld-v0, 4-connected)")
+    ap.add_argument(
+        "--checkpoint", required=True, help="a run folder or pretrained:NAME (GridWorld-v0, 4-connected)"
+    )
     ap.add_argument("--queries", type=int, default=64)
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--maps", help="comma-separated subset (paths under movingai/)")

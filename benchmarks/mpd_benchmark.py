@@ -121,7 +121,12 @@ def main(argv=None):
             run = work / cls / "run"
             train_domain = learnheur.make("GridWorld-v0", map_file=str(path), map_split="train", **MP_MODEL)
             generate(
-                train_domain, explorer, scenarios=args.scenarios, seed=1, out=work / cls / "data", progress=False
+                train_domain,
+                explorer,
+                scenarios=args.scenarios,
+                seed=1,
+                out=work / cls / "data",
+                progress=False,
             )
             t1 = time.perf_counter()
             cfg = TrainConfig(
@@ -163,7 +168,9 @@ def main(argv=None):
             row = next(x for x in r["rows"] if x["heuristic"] == "calibrated")
             rows.append({**row, "factor": c["factor"], "val_met": c["met"]})
             scen["calibrated"].update(r["per_scenario"]["calibrated"])
-        if 2.0 in calib and not args.checkpoint:  # the run records its eps-2 choice, so LearnedHeuristic(run) applies it
+        if (
+            2.0 in calib and not args.checkpoint
+        ):  # the run records its eps-2 choice, so LearnedHeuristic(run) applies it
             save_calibration(run, calib[2.0])
             write_json_atomic(
                 run / HEURISTIC_FILE,

@@ -74,8 +74,13 @@ def main(argv=None):
                 res = [learnheur.astar(grid, q, guard) for q in queries]
                 ratio = sum(r.expanded for r in res) / man.expanded.sum()
                 cost = float(np.mean([r.cost / c for r, c in zip(res, man.cost)]))
-                row[name] = {"factor": d["factor"], "ratio": round(float(ratio), 4), "cost": round(cost, 5),
-                             "trial_ratio": d["expansion_ratio"], "trial_s": round(trial_s, 2)}
+                row[name] = {
+                    "factor": d["factor"],
+                    "ratio": round(float(ratio), 4),
+                    "cost": round(cost, 5),
+                    "trial_ratio": d["expansion_ratio"],
+                    "trial_s": round(trial_s, 2),
+                }
             rows.append(row)
             print(json.dumps(row), flush=True)
     summary = {}
@@ -90,20 +95,32 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/safeguard_validation.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    (out / "safeguard_validation.json").write_text(json.dumps({"command": cmd, "rows": rows, "summary": summary}, indent=2) + "\n")
+    (out / "safeguard_validation.json").write_text(
+        json.dumps({"command": cmd, "rows": rows, "summary": summary}, indent=2) + "\n"
+    )
     names = list(SETTINGS)
-    lines = [f"`{cmd}` (eps {args.eps:g}; each decision judged on {args.queries} other random queries of its map)", ""]
+    lines = [
+        f"`{cmd}` (eps {args.eps:g}; each decision judged on {args.queries} other random queries of its map)",
+        "",
+    ]
     lines.append("| family | map | " + " | ".join(f"{n}: choice, ratio @ cost" for n in names) + " |")
     lines.append("|---|---|" + "---|" * len(names))
     for r in rows:
         cells = []
         for n in names:
             c = r[n]
-            cells.append(f"{'h_adm' if c['factor'] is None else 'x%g' % c['factor']}, {c['ratio']:.3f} @ {c['cost']:.4f}")
+            choice = "h_adm" if c["factor"] is None else f"x{c['factor']:g}"
+            cells.append(f"{choice}, {c['ratio']:.3f} @ {c['cost']:.4f}")
         lines.append(f"| {r['family']} | {r['map']} | " + " | ".join(cells) + " |")
-    lines += ["", "| setting | maps made slower | worst ratio | geometric mean | worst mean cost |", "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| setting | maps made slower | worst ratio | geometric mean | worst mean cost |",
+        "|---|---|---|---|---|",
+    ]
     for n, s in summary.items():
-        lines.append(f"| {n} | {s['harmed']} of {len(rows)} | {s['worst']:.3f} | {s['geomean']:.3f} | {s['mean_cost_worst']:.4f} |")
+        lines.append(
+            f"| {n} | {s['harmed']} of {len(rows)} | {s['worst']:.3f} | {s['geomean']:.3f} | {s['mean_cost_worst']:.4f} |"
+        )
     (out / "safeguard_validation.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

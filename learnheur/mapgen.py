@@ -37,7 +37,20 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["FAMILIES", "NAMES", "SCALES", "bugtraps", "caves", "check_family", "city", "corridors", "generate", "open_terrain", "random_clutter", "rooms"]
+__all__ = [
+    "FAMILIES",
+    "NAMES",
+    "SCALES",
+    "bugtraps",
+    "caves",
+    "check_family",
+    "city",
+    "corridors",
+    "generate",
+    "open_terrain",
+    "random_clutter",
+    "rooms",
+]
 
 
 def random_clutter(rng: np.random.Generator, shape: tuple[int, int], density: float = 0.2) -> np.ndarray:

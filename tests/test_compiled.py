@@ -55,7 +55,9 @@ def csr_only(monkeypatch):
     lattice=st.booleans(),
     limit=st.sampled_from([None, None, 0, 5, 40]),
 )
-def test_compiled_equals_python_on_random_maps(seed, variant, direction, weight, size, density, lattice, limit):
+def test_compiled_equals_python_on_random_maps(
+    seed, variant, direction, weight, size, density, lattice, limit
+):
     grid = learnheur.make("GridWorld-v0", size=size, density=density, **variant)
     p = grid.sample_problem(np.random.default_rng(seed))
     if not lattice:

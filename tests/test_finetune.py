@@ -17,7 +17,14 @@ from learnheur.models.checkpoint import load_checkpoint  # noqa: E402
 def rooms_data(tmp_path_factory):
     """A user's own maps: rooms and doors, 40x40 (the shipped model saw random 30x30 maps)."""
     out = tmp_path_factory.mktemp("ft") / "data"
-    generate(learnheur.make("GridWorld-v0", size=40, family="rooms"), BackwardPHS(), scenarios=6, seed=3, out=out, progress=False)
+    generate(
+        learnheur.make("GridWorld-v0", size=40, family="rooms"),
+        BackwardPHS(),
+        scenarios=6,
+        seed=3,
+        out=out,
+        progress=False,
+    )
     return out
 
 
@@ -28,7 +35,10 @@ def test_fine_tuning_starts_from_the_shipped_weights(rooms_data, tmp_path):
     shipped = load_checkpoint(learnheur.pretrained.path("gridworld-4"))
     meta = tuned["metadata"]
     assert meta["init"]["from"] == "pretrained:gridworld-4" and len(meta["init"]["model_sha256"]) == 64
-    assert meta["model"]["name"] == "field-unet" and meta["model"]["params"] == shipped["metadata"]["model"]["params"]
+    assert (
+        meta["model"]["name"] == "field-unet"
+        and meta["model"]["params"] == shipped["metadata"]["model"]["params"]
+    )
     for name, w in shipped["model"].items():  # lr 1e-12: the weights are the shipped ones
         if w.dtype.is_floating_point and "running_" not in name:  # batch statistics move with any lr
             assert torch.allclose(tuned["model"][name], w, atol=1e-6), name
@@ -40,8 +50,18 @@ def test_fine_tuning_starts_from_the_shipped_weights(rooms_data, tmp_path):
 
 def test_fine_tuning_refuses_another_model_or_domain(rooms_data, tmp_path):
     with pytest.raises(CheckpointError, match="not a paper-cnn"):
-        train(rooms_data, tmp_path / "a", TrainConfig(init="pretrained:gridworld-4", model="paper-cnn", steps=1), progress=False)
+        train(
+            rooms_data,
+            tmp_path / "a",
+            TrainConfig(init="pretrained:gridworld-4", model="paper-cnn", steps=1),
+            progress=False,
+        )
     with pytest.raises(CheckpointError, match="DoubleIntegrator-v0"):
-        train(rooms_data, tmp_path / "b", TrainConfig(init="pretrained:double-integrator-30", steps=1), progress=False)
+        train(
+            rooms_data,
+            tmp_path / "b",
+            TrainConfig(init="pretrained:double-integrator-30", steps=1),
+            progress=False,
+        )
     with pytest.raises(ValueError, match="no pretrained model"):
         train(rooms_data, tmp_path / "c", TrainConfig(init="pretrained:nope", steps=1), progress=False)

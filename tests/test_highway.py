@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from learnheur_driving.highway import GOAL, min_steps
 
 import learnheur
 from learnheur.heuristics import ZeroHeuristic
 from learnheur.search import best_first
 from learnheur.testing import check_domain
-from learnheur_driving.highway import GOAL, min_steps
 
 SMALL = dict(goal_distance=30, horizon=12, max_speed=5, lanes=2)
 
@@ -35,7 +35,10 @@ def test_min_steps_is_the_relaxed_optimum(v):
                 best = n
                 break
             frontier = {
-                (x + w, w) for x, u in frontier for a in range(-brake, amax + 1) if 0 <= (w := u + a) <= vmax and w > 0
+                (x + w, w)
+                for x, u in frontier
+                for a in range(-brake, amax + 1)
+                if 0 <= (w := u + a) <= vmax and w > 0
             }
             n += 1
             assert n < 100
@@ -50,7 +53,9 @@ def test_min_steps_is_the_relaxed_optimum(v):
     comfort=st.sampled_from([0.0, 0.3]),
 )
 def test_h_adm_is_admissible_and_consistent_against_exact_backward_search(seed, lanes, density, comfort):
-    hw = learnheur.make("Highway-v0", goal_distance=25, horizon=10, max_speed=5, lanes=lanes, density=density, comfort=comfort)
+    hw = learnheur.make(
+        "Highway-v0", goal_distance=25, horizon=10, max_speed=5, lanes=lanes, density=density, comfort=comfort
+    )
     p = hw.sample_problem(np.random.default_rng(seed))
     exact = best_first(hw, p, ZeroHeuristic(), direction="backward", prolong=math.inf).g  # cost-to-go of all
     for s in list(exact)[:3000]:
@@ -70,12 +75,15 @@ def test_a_planned_trajectory_keeps_clear_of_every_vehicle():
         occ = p.context["occupancy"]
         path = learnheur.astar(hw, p).path
         assert path[0] == p.start and path[-1] == GOAL
-        for (t, s, lane, v), nxt in zip(path[:-1], path[1:]):
+        for (t, s, lane, _v), nxt in zip(path[:-1], path[1:]):
             rear = max(0, s - hw.ego_length + 1)
             s2 = nxt[1] if nxt != GOAL else hw.goal_distance  # the last move reaches at least the region
             lanes = {lane} if nxt == GOAL else {lane, nxt[2]}
             for ln in lanes:  # an independent check: the swept cells at both ends of every move
-                assert not occ[t, ln, rear : s2 + 1].any() and not occ[min(t + 1, hw.horizon - 1), ln, rear : s2 + 1].any()
+                assert (
+                    not occ[t, ln, rear : s2 + 1].any()
+                    and not occ[min(t + 1, hw.horizon - 1), ln, rear : s2 + 1].any()
+                )
 
 
 def test_cost_is_arrival_time_and_astar_beats_dijkstra():
@@ -102,7 +110,9 @@ def test_bad_inputs_name_the_problem():
     with pytest.raises(ValueError, match="traffic_speed"):
         learnheur.make("Highway-v0", traffic_speed=(5, 2))
     with pytest.raises(ValueError, match="too dense"):
-        learnheur.make("Highway-v0", density=40.0, margin=3, max_resample=3).sample_problem(np.random.default_rng(0))
+        learnheur.make("Highway-v0", density=40.0, margin=3, max_resample=3).sample_problem(
+            np.random.default_rng(0)
+        )
 
 
 @settings(max_examples=20, deadline=None)
@@ -123,5 +133,11 @@ def test_compiled_engine_equals_python_on_the_lattice(seed, lanes, direction, we
     a = best_first(hw, p, direction=direction, weight=weight, engine="python")
     b = best_first(hw, p, direction=direction, weight=weight, engine="compiled")
     assert b.engine == "compiled"
-    assert (a.path, a.cost, a.expanded, a.generated, a.reopened) == (b.path, b.cost, b.expanded, b.generated, b.reopened)
+    assert (a.path, a.cost, a.expanded, a.generated, a.reopened) == (
+        b.path,
+        b.cost,
+        b.expanded,
+        b.generated,
+        b.reopened,
+    )
     assert list(a.closed) == list(b.closed) and [a.g[k] for k in a.closed] == [b.g[k] for k in b.closed]

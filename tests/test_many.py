@@ -57,7 +57,9 @@ def test_batch_equals_one_query_at_a_time(seed, variant, direction, weight, size
     if occ.all() or (~occ).sum() < 1:
         occ[0, 0] = False
     probs = queries(grid, occ, rng, 12)
-    kw = dict(direction=direction, weight=weight, max_expansions=limit, heuristic=ZeroHeuristic() if zero else None)
+    kw = dict(
+        direction=direction, weight=weight, max_expansions=limit, heuristic=ZeroHeuristic() if zero else None
+    )
     batch = learnheur.astar_many(grid, probs, **kw)
     if compiled.available():
         assert batch.engine == "batch"

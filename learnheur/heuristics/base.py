@@ -177,7 +177,9 @@ class BoundedHeuristic(Heuristic):
         The admissible heuristic; defaults to the domain's ``h_adm``.
     """
 
-    def __init__(self, inner: Heuristic | Callable[[State], float], eps: float, lower: Heuristic | None = None):
+    def __init__(
+        self, inner: Heuristic | Callable[[State], float], eps: float, lower: Heuristic | None = None
+    ):
         if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 1.0):
             raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
         self.inner = as_heuristic(inner)

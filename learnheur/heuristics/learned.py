@@ -137,7 +137,9 @@ class LearnedHeuristic(Heuristic):
         for a goal either has seen)."""
         import copy
 
-        if isinstance(factor, bool) or not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor >= 1):
+        if isinstance(factor, bool) or not (
+            isinstance(factor, (int, float)) and math.isfinite(factor) and factor >= 1
+        ):
             raise ValueError(f"inflation must be a finite number >= 1, got {factor!r}")
         other = copy.copy(self)
         other.inflation = float(factor)

@@ -173,7 +173,9 @@ class Safeguarded(Heuristic):
         try:
             record = read_json(self.store)
         except (OSError, ValueError) as exc:
-            raise ValueError(f"{self.store} is not a safeguard store ({exc}): delete it to start afresh") from None
+            raise ValueError(
+                f"{self.store} is not a safeguard store ({exc}): delete it to start afresh"
+            ) from None
         made = record.get("maps", {}).get(digest) if isinstance(record, dict) else None
         if made is not None and made.get("trial") == self._trial_key():
             return made

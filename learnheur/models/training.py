@@ -675,16 +675,22 @@ def _init_weights(init: str, model: str, domain: Domain, kind: str):
     meta = ckpt["metadata"]
     where = ckpt["path"]
     if meta["model"]["name"] != model:
-        raise CheckpointError(f"{where} holds a {meta['model']['name']}, not a {model}: fine-tuning keeps the model")
+        raise CheckpointError(
+            f"{where} holds a {meta['model']['name']}, not a {model}: fine-tuning keeps the model"
+        )
     if meta["domain"]["id"] != domain.id:
         raise CheckpointError(f"{where} was trained on {meta['domain']['id']!r}, not on {domain.id!r}")
     enc = domain.field_encoder_info() if kind == "field" else domain.encoder_info()
     saved = meta["encoder"]
     for key in ("name", "version", "channels"):
         if saved.get(key) != enc.get(key):
-            raise CheckpointError(f"{where}: encoder {key} {saved.get(key)!r} vs this domain's {enc.get(key)!r}")
+            raise CheckpointError(
+                f"{where}: encoder {key} {saved.get(key)!r} vs this domain's {enc.get(key)!r}"
+            )
     if kind != "field" and saved.get("shape") != enc.get("shape"):
-        raise CheckpointError(f"{where}: input shape {saved.get('shape')} vs this domain's {enc.get('shape')}")
+        raise CheckpointError(
+            f"{where}: input shape {saved.get('shape')} vs this domain's {enc.get('shape')}"
+        )
     meta = {**meta, "_sha256": file_sha256(ckpt["path"])}
     return meta, ckpt["model"]
 

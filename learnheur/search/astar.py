@@ -14,8 +14,6 @@ from collections.abc import Hashable, Mapping
 from heapq import heappop, heappush
 from typing import Any
 
-import numpy as np
-
 from learnheur.domain import Domain, Problem, State
 from learnheur.heuristics.base import BoundedHeuristic, as_heuristic
 
@@ -139,8 +137,16 @@ def best_first(
     collected with the search; :func:`astar`, which serves planning, builds them on first read instead.
     """
     return _best_first(
-        domain, problem, heuristic, direction=direction, weight=weight, prolong=prolong,
-        max_expansions=max_expansions, reopen=reopen, engine=engine, nodes=True,
+        domain,
+        problem,
+        heuristic,
+        direction=direction,
+        weight=weight,
+        prolong=prolong,
+        max_expansions=max_expansions,
+        reopen=reopen,
+        engine=engine,
+        nodes=True,
     )
 
 
@@ -165,7 +171,9 @@ def _best_first(
     t0 = time.perf_counter()
     h_obj = as_heuristic(heuristic)
     if engine != "python":
-        fast = _compiled(domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0, nodes)
+        fast = _compiled(
+            domain, problem, h_obj, direction, weight, prolong, max_expansions, reopen, t0, nodes
+        )
         if fast is not None:
             return fast
         if engine == "compiled":
@@ -334,12 +342,32 @@ def _compiled(
     else:
         root, target = graph.node_of(problem.goal), graph.node_of(problem.start)
     run = compiled.run
-    out = run(graph, ah, root, target, weight=weight, prolong=prolong, max_expansions=max_expansions,
-              reopen=reopen, rel_tol=_REL_TOL, nodes=nodes)
+    out = run(
+        graph,
+        ah,
+        root,
+        target,
+        weight=weight,
+        prolong=prolong,
+        max_expansions=max_expansions,
+        reopen=reopen,
+        rel_tol=_REL_TOL,
+        nodes=nodes,
+    )
     if out.reached is None:  # per-node outputs left out: the same search again when they are read
+
         def again():
-            return run(graph, ah, root, target, weight=weight, prolong=prolong, max_expansions=max_expansions,
-                       reopen=reopen, rel_tol=_REL_TOL)
+            return run(
+                graph,
+                ah,
+                root,
+                target,
+                weight=weight,
+                prolong=prolong,
+                max_expansions=max_expansions,
+                reopen=reopen,
+                rel_tol=_REL_TOL,
+            )
 
         return _CompiledResult(out, graph, direction, t0, t_h, again)
     return _CompiledResult(out, graph, direction, t0, t_h)

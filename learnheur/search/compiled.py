@@ -560,18 +560,46 @@ def run(
     n = len(graph.indptr) - 1
     if graph.lattice is not None:
         st, ex, ge, ro, at, nr, m, length, cost, buf, g = lattice.run(
-            graph, heuristic, int(root), int(target), weight=weight, prolong=prolong, limit=limit,
-            reopen=reopen, rel_tol=rel_tol, full=nodes,
+            graph,
+            heuristic,
+            int(root),
+            int(target),
+            weight=weight,
+            prolong=prolong,
+            limit=limit,
+            reopen=reopen,
+            rel_tol=rel_tol,
+            full=nodes,
         )
         cost = cost if st == FOUND else math.inf
         if not nodes:
             return Outcome(st, ex, ge, ro, at, None, None, None, None, buf, n, cost)
         return Outcome(
-            st, ex, ge, ro, at, buf[:nr], g, buf[nr : 2 * nr], buf[2 * nr : 2 * nr + m], buf[2 * nr + m :], n, cost
+            st,
+            ex,
+            ge,
+            ro,
+            at,
+            buf[:nr],
+            g,
+            buf[nr : 2 * nr],
+            buf[2 * nr : 2 * nr + m],
+            buf[2 * nr + m :],
+            n,
+            cost,
         )
     status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
-        run_csr(graph, heuristic, root, target, weight=weight, prolong=prolong, limit=limit, reopen=reopen,
-                rel_tol=rel_tol)
+        run_csr(
+            graph,
+            heuristic,
+            root,
+            target,
+            weight=weight,
+            prolong=prolong,
+            limit=limit,
+            reopen=reopen,
+            rel_tol=rel_tol,
+        )
     )
     path = np.empty(0, np.int32)
     if status == FOUND:
@@ -582,8 +610,17 @@ def run(
             chain.append(v)
         path = np.asarray(chain[::-1], dtype=np.int32)
     return Outcome(
-        int(status), int(expanded), int(generated), int(reopened), int(at_target), reached, g[reached],
-        closed[reached], final_close_order(events, last_close, closed), path, n,
+        int(status),
+        int(expanded),
+        int(generated),
+        int(reopened),
+        int(at_target),
+        reached,
+        g[reached],
+        closed[reached],
+        final_close_order(events, last_close, closed),
+        path,
+        n,
         float(g[target]) if status == FOUND else math.inf,
     )
 

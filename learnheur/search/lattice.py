@@ -22,6 +22,7 @@ import threading
 import numpy as np
 
 from learnheur.search.compiled import (
+    _NUMBA,
     FOUND,
     HAND_OVER,
     NODE_LIMIT,
@@ -30,7 +31,6 @@ from learnheur.search.compiled import (
     TABLE,
     UNREACHABLE,
     ZERO,
-    _NUMBA,
     numba,
 )
 
@@ -152,8 +152,19 @@ if _NUMBA:
         hp[i, 3] = node
 
     @numba.njit(cache=True, nogil=True)
-    def _finish(status, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent,
-                last_close, close):
+    def _finish(
+        status,
+        n_reached,
+        n_events,
+        root,
+        target,
+        closed_at_target,
+        node_of_cell,
+        reach,
+        parent,
+        last_close,
+        close,
+    ):
         """Outputs in node ids, packed into one int32 buffer: ``reached | closed flags | final closing
         order | path`` (root to target), with the three lengths. ``n_reached = n_events = 0``: the
         path alone."""
@@ -237,12 +248,31 @@ if _NUMBA:
         Arguments are packed in tuples (see ``_pack``): one tuple costs the dispatcher far less than
         its members one by one."""
         free, dr, dc, costs, _icosts, guard, node_of_cell = lat
-        g, _gi, parent, last_close, reach, close, head, _eg, _en, nxt, _keys, hp, _order, _count, pend, pos = ws
+        (
+            g,
+            _gi,
+            parent,
+            last_close,
+            reach,
+            close,
+            head,
+            _eg,
+            _en,
+            nxt,
+            _keys,
+            hp,
+            _order,
+            _count,
+            pend,
+            pos,
+        ) = ws
         width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, full, banded = par
         cap = len(close)
         nm = len(dr)
         n_pushed = 1
-        f0 = weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root)
+        f0 = weight * _hcell(
+            hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root
+        )
         _hput(hp, pos, 0, f0, 0.0, 0.0, root)
         size = 1
         g[root] = 0.0
@@ -369,8 +399,19 @@ if _NUMBA:
         gvals = np.empty(n_out)
         for i in range(n_out):
             gvals[i] = g[reach[i]]
-        buf, m, length = _finish(status, n_out, n_events if full else 0, root, target, closed_at_target,
-                                 node_of_cell, reach, parent, last_close, close)
+        buf, m, length = _finish(
+            status,
+            n_out,
+            n_events if full else 0,
+            root,
+            target,
+            closed_at_target,
+            node_of_cell,
+            reach,
+            parent,
+            last_close,
+            close,
+        )
         tcost = g[target]
         for i in range(n_reached):
             v = reach[i]
@@ -379,8 +420,19 @@ if _NUMBA:
             pos[v] = -1
         for i in range(n_events):
             last_close[close[i]] = -1
-        return (status, expanded, n_pushed - 1, reopened, closed_at_target, n_out, m, length, tcost, buf,
-                gvals)
+        return (
+            status,
+            expanded,
+            n_pushed - 1,
+            reopened,
+            closed_at_target,
+            n_out,
+            m,
+            length,
+            tcost,
+            buf,
+            gvals,
+        )
 
     @numba.njit(cache=True, nogil=True)
     def _bucket_sort(head, bucket, eg, nxt, keys, order, count):
@@ -558,8 +610,19 @@ if _NUMBA:
         gvals = np.empty(n_out)
         for i in range(n_out):
             gvals[i] = float(gi[reach[i]])
-        buf, m, length = _finish(status, n_out, n_events if full else 0, root, target, closed_at_target,
-                                 node_of_cell, reach, parent, last_close, close)
+        buf, m, length = _finish(
+            status,
+            n_out,
+            n_events if full else 0,
+            root,
+            target,
+            closed_at_target,
+            node_of_cell,
+            reach,
+            parent,
+            last_close,
+            close,
+        )
         tcost = float(gi[target]) if gi[target] != BIG else np.inf
         for i in range(n_reached):
             v = reach[i]
@@ -586,16 +649,44 @@ if _NUMBA:
         chunks = []
         table = np.zeros(1)
         for q in range(nq):
-            p = (width, hkind, roots[q], goals[q], reopen, targets[q, 0], targets[q, 1], hk, weight, prolong,
-                 limit, rel, 0, banded)
+            p = (
+                width,
+                hkind,
+                roots[q],
+                goals[q],
+                reopen,
+                targets[q, 0],
+                targets[q, 1],
+                hk,
+                weight,
+                prolong,
+                limit,
+                rel,
+                0,
+                banded,
+            )
             st = HAND_OVER
             if use_bucket:
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p)
             if st >= OUT_OF_ROOM:
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
             if st == HAND_OVER:
-                p = (width, hkind, roots[q], goals[q], reopen, targets[q, 0], targets[q, 1], hk, weight, prolong,
-                     limit, rel, 0, 0)
+                p = (
+                    width,
+                    hkind,
+                    roots[q],
+                    goals[q],
+                    reopen,
+                    targets[q, 0],
+                    targets[q, 1],
+                    hk,
+                    weight,
+                    prolong,
+                    limit,
+                    rel,
+                    0,
+                    0,
+                )
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
             status[q] = st
             counts[q, 0] = ex
@@ -619,8 +710,24 @@ def _pack(graph, ws):
         icosts = ws.icosts if ws.icosts is not None else np.zeros(len(lat.dr), np.int32)
         packed = (
             (lat.free, lat.dr, lat.dc, lat.costs, icosts, lat.guard, lat.node_of_cell),
-            (ws.g, ws.gi, ws.parent, ws.last_close, ws.reach, ws.close, ws.head, ws.eg, ws.en, ws.nxt,
-             ws.keys, ws.hp, ws.order, ws.count, ws.pend, ws.pos),
+            (
+                ws.g,
+                ws.gi,
+                ws.parent,
+                ws.last_close,
+                ws.reach,
+                ws.close,
+                ws.head,
+                ws.eg,
+                ws.en,
+                ws.nxt,
+                ws.keys,
+                ws.hp,
+                ws.order,
+                ws.count,
+                ws.pend,
+                ws.pos,
+            ),
             ws.cap,
         )
         ws.packed = packed
@@ -652,12 +759,30 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
         weight = float(weight)
         cells = lat.cell_of_node
         par = (
-            lat.width, kind, cells[root], cells[target], 1 if reopen else 0, tx, ty, k, weight, float(prolong),
-            float(limit), float(rel_tol), 1 if full else 0, 1 if weight == 1.0 and kind <= OCTILE else 0,
+            lat.width,
+            kind,
+            cells[root],
+            cells[target],
+            1 if reopen else 0,
+            tx,
+            ty,
+            k,
+            weight,
+            float(prolong),
+            float(limit),
+            float(rel_tol),
+            1 if full else 0,
+            1 if weight == 1.0 and kind <= OCTILE else 0,
         )
         serves = weight == 1.0 and ws.icosts is not None
         if serves and kind != ZERO:
-            serves = kind == OCTILE and k == 0.0 and tx.is_integer() and ty.is_integer() and max(abs(tx), abs(ty)) < 2**28
+            serves = (
+                kind == OCTILE
+                and k == 0.0
+                and tx.is_integer()
+                and ty.is_integer()
+                and max(abs(tx), abs(ty)) < 2**28
+            )
         if serves:
             out = _bucket(*_pack(graph, ws)[:2], par)
             if out[0] < OUT_OF_ROOM:
@@ -691,8 +816,22 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
         goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
         use_bucket = _bucket_serves(ws, weight, kind, k, targets)
-        par = (int(lat.width), int(kind), 0, 0, int(bool(reopen)), 0.0, 0.0, float(k), float(weight), 1.0,
-               float(limit), float(rel_tol), 0, int(weight == 1.0 and kind in (ZERO, OCTILE)))
+        par = (
+            int(lat.width),
+            int(kind),
+            0,
+            0,
+            int(bool(reopen)),
+            0.0,
+            0.0,
+            float(k),
+            float(weight),
+            1.0,
+            float(limit),
+            float(rel_tol),
+            0,
+            int(weight == 1.0 and kind in (ZERO, OCTILE)),
+        )
         while True:
             out = _batch(*_pack(graph, ws)[:2], par, roots, goals, targets, use_bucket)
             if not np.any(out[0] == OUT_OF_ROOM):

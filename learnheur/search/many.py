@@ -173,7 +173,13 @@ def astar_many(
         except ValueError as err:
             raise ValueError(f"query {i}: {err}") from None
         r = best_first(
-            domain, p, h, direction=direction, weight=weight, max_expansions=max_expansions, reopen=reopen,
+            domain,
+            p,
+            h,
+            direction=direction,
+            weight=weight,
+            max_expansions=max_expansions,
+            reopen=reopen,
             engine=engine,
         )
         out["cost"][i], out["status"][i], out["paths"][i] = r.cost, r.status, r.path

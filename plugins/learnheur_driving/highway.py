@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 
 from learnheur.domain import Domain, DomainSpecs, Problem
-
 from learnheur_driving.traffic import occupancy, random_traffic
 
 __all__ = ["GOAL", "Highway", "min_steps"]
@@ -115,7 +114,9 @@ class Highway(Domain):
                 raise ValueError(f"{name} must be an int >= {lo}, got {v!r}")
         lo, hi = (int(x) for x in traffic_speed)
         if not 0 <= lo <= hi:
-            raise ValueError(f"traffic_speed must be (low, high) with 0 <= low <= high, got {traffic_speed!r}")
+            raise ValueError(
+                f"traffic_speed must be (low, high) with 0 <= low <= high, got {traffic_speed!r}"
+            )
         if not (math.isfinite(density) and density >= 0):
             raise ValueError(f"density must be a number >= 0, got {density!r}")
         if not (math.isfinite(comfort) and comfort >= 0):
@@ -130,11 +131,19 @@ class Highway(Domain):
         #: Cells of traffic tracked: the ego's sweep never reaches past the region's start + max_speed.
         self.road = self.goal_distance + self.max_speed + 1
         self._actions = [
-            (a, dl) for a in range(-self.max_brake, self.max_accel + 1) for dl in (0, -1, 1) if self.lanes > 1 or dl == 0
+            (a, dl)
+            for a in range(-self.max_brake, self.max_accel + 1)
+            for dl in (0, -1, 1)
+            if self.lanes > 1 or dl == 0
         ]
         self._steps = np.array(
-            [[min_steps(self.goal_distance - s, v, self.max_speed, self.max_accel) for v in range(self.max_speed + 1)]
-             for s in range(self.goal_distance)],
+            [
+                [
+                    min_steps(self.goal_distance - s, v, self.max_speed, self.max_accel)
+                    for v in range(self.max_speed + 1)
+                ]
+                for s in range(self.goal_distance)
+            ],
             dtype=np.float64,
         )  # (s, v) -> h to the region
 
@@ -161,12 +170,16 @@ class Highway(Domain):
         safety margin included) and the ego's start ``(t, s, lane, v)``; the goal is the region."""
         occ = np.asarray(occupancy_grid)
         if occ.ndim != 3 or occ.dtype != bool:
-            raise ValueError(f"the traffic grid must be a 3-D bool array occ[t, lane, s], got {occ.dtype} {occ.shape}")
+            raise ValueError(
+                f"the traffic grid must be a 3-D bool array occ[t, lane, s], got {occ.dtype} {occ.shape}"
+            )
         if occ.shape[0] != self.horizon or occ.shape[1] != self.lanes or occ.shape[2] < self.road:
             raise ValueError(
                 f"the traffic grid is {occ.shape}; this domain needs ({self.horizon}, {self.lanes}, >= {self.road})"
             )
-        p = Problem(tuple(int(x) for x in start), GOAL, {"occupancy": np.ascontiguousarray(occ[:, :, : self.road])})
+        p = Problem(
+            tuple(int(x) for x in start), GOAL, {"occupancy": np.ascontiguousarray(occ[:, :, : self.road])}
+        )
         self.validate_state(p, p.start, role="start")
         return p
 
@@ -186,8 +199,15 @@ class Highway(Domain):
                 slowdown=self.slowdown,
                 lane_change=self.lane_change,
             )
-            occ = occupancy(vehicles, lanes=self.lanes, road=self.road, horizon=self.horizon, margin=self.margin)
-            start = (0, int(rng.integers(0, 10)), int(rng.integers(self.lanes)), int(rng.integers(0, self.max_speed + 1)))
+            occ = occupancy(
+                vehicles, lanes=self.lanes, road=self.road, horizon=self.horizon, margin=self.margin
+            )
+            start = (
+                0,
+                int(rng.integers(0, 10)),
+                int(rng.integers(self.lanes)),
+                int(rng.integers(0, self.max_speed + 1)),
+            )
             p = Problem(start, GOAL, {"occupancy": occ})
             if not self._footprint_free(p, start):
                 continue
@@ -201,10 +221,19 @@ class Highway(Domain):
     def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
         if state == GOAL:
             return
-        if not (isinstance(state, tuple) and len(state) == 4 and all(isinstance(x, (int, np.integer)) for x in state)):
+        if not (
+            isinstance(state, tuple)
+            and len(state) == 4
+            and all(isinstance(x, (int, np.integer)) for x in state)
+        ):
             raise ValueError(f"{role} must be a (t, s, lane, v) tuple of ints, got {state!r}")
         t, s, lane, v = state
-        if not (0 <= t < self.horizon and 0 <= s < self.goal_distance and 0 <= lane < self.lanes and 0 <= v <= self.max_speed):
+        if not (
+            0 <= t < self.horizon
+            and 0 <= s < self.goal_distance
+            and 0 <= lane < self.lanes
+            and 0 <= v <= self.max_speed
+        ):
             raise ValueError(
                 f"{role} {state} is outside the lattice (t < {self.horizon}, s < {self.goal_distance}, "
                 f"lane < {self.lanes}, v <= {self.max_speed})"
@@ -321,7 +350,10 @@ class Highway(Domain):
         T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
         pre = self._prefix(problem).astype(np.int64)
         R = self.road
-        tt, ss, ll, vv = (x.ravel() for x in np.meshgrid(np.arange(T), np.arange(G), np.arange(L), np.arange(V), indexing="ij"))
+        tt, ss, ll, vv = (
+            x.ravel()
+            for x in np.meshgrid(np.arange(T), np.arange(G), np.arange(L), np.arange(V), indexing="ij")
+        )
 
         def free(t, lane, a, b):
             a, b = np.maximum(a, 0), np.minimum(b, R - 1)
@@ -346,9 +378,7 @@ class Highway(Domain):
             if dl:
                 good &= free(t, l2c, rear, s2c) & free(tc, l2c, rear, s2c)
             into_goal = s2 >= G
-            target = np.where(
-                into_goal, goal, ids[tc, np.minimum(s2c, G - 1), l2c, np.clip(v2, 0, V - 1)]
-            )
+            target = np.where(into_goal, goal, ids[tc, np.minimum(s2c, G - 1), l2c, np.clip(v2, 0, V - 1)])
             fwd_valid.append(good)
             fwd_target.append(np.where(good, target, -1))
             fwd_cost.append(np.full(n, 1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl))))
@@ -386,7 +416,9 @@ class Highway(Domain):
         def state_of(i: int) -> State:
             return tuple(rows[i])  # type: ignore[return-value]
 
-        graph = ArrayGraph(indptr, indices.astype(np.int64), costs.astype(np.float64), coords, node_of, state_of)
+        graph = ArrayGraph(
+            indptr, indices.astype(np.int64), costs.astype(np.float64), coords, node_of, state_of
+        )
         problem.cache[key] = graph
         return graph
 

@@ -478,7 +478,14 @@ class GridWorld(Domain):
 
         coords = np.ascontiguousarray(cells, dtype=np.float64)
         graph = ArrayGraph(
-            indptr, indices, costs, coords, node_of, state_of, lattice=self._lattice(padded, ids), states_of=states_of,
+            indptr,
+            indices,
+            costs,
+            coords,
+            node_of,
+            state_of,
+            lattice=self._lattice(padded, ids),
+            states_of=states_of,
             nodes_of=nodes_of,
         )
         problem.cache["gridworld.graph"] = graph
