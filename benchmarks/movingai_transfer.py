@@ -81,12 +81,13 @@ def main(argv=None):
     )
     ap.add_argument("--queries", type=int, default=64)
     ap.add_argument("--eps", type=float, default=2.0)
+    ap.add_argument("--target-cost", type=float, default=1.01, help="the safeguard's mean-cost budget")
     ap.add_argument("--maps", help="comma-separated subset (paths under movingai/)")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     grid = learnheur.make("GridWorld-v0")
     learned = load(args.checkpoint)
-    guard = Safeguarded(learned, args.eps)
+    guard = Safeguarded(learned, args.eps, target_cost=args.target_cost)
     bounded = learned.bounded(args.eps)
     rows = []
     for m in args.maps.split(",") if args.maps else MAPS:
@@ -125,7 +126,13 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/movingai_transfer.py " + " ".join(argv if argv is not None else sys.argv[1:])
     tag = Path(args.checkpoint.split(":", 1)[-1]).name
-    meta = {"command": cmd, "eps": args.eps, "checkpoint": args.checkpoint, "inflation": learned.inflation}
+    meta = {
+        "command": cmd,
+        "eps": args.eps,
+        "checkpoint": args.checkpoint,
+        "inflation": learned.inflation,
+        "safeguard": guard.settings(),
+    }
     (out / f"movingai_transfer-{tag}.json").write_text(
         json.dumps({"meta": meta, "rows": rows, "geomean": summary}, indent=2) + "\n"
     )

@@ -132,7 +132,8 @@ class Safeguarded(Heuristic):
         self._bounded: dict[float, BoundedHeuristic] = {}
 
     # ------------------------------------------------------------------ the decision
-    def _trial_key(self) -> dict[str, Any]:
+    def settings(self) -> dict[str, Any]:
+        """The trial's settings with the model's SHA-256: what a stored decision must match to be reused."""
         model = getattr(self.inner, "checkpoint", None)
         if model is not None and os.path.isdir(model):
             model = os.path.join(model, "model.pt")
@@ -177,7 +178,7 @@ class Safeguarded(Heuristic):
                 f"{self.store} is not a safeguard store ({exc}): delete it to start afresh"
             ) from None
         made = record.get("maps", {}).get(digest) if isinstance(record, dict) else None
-        if made is not None and made.get("trial") == self._trial_key():
+        if made is not None and made.get("trial") == self.settings():
             return made
         return None
 
@@ -220,7 +221,7 @@ class Safeguarded(Heuristic):
             "queries": len(queries),
             "expansion_ratio": 1.0,
             "mean_cost": 1.0,
-            "trial": self._trial_key(),
+            "trial": self.settings(),
             "tried": {},
         }
         if not queries:
