@@ -99,7 +99,6 @@ class Workspace:
         self.keys = np.empty(cap, np.int64)
         self.order = np.empty(cap, np.int32)
         self.hp = np.empty((cap, 4))
-        self.pend = np.empty((cap, 4))  # the banded heap's entries of later bands: f, g, push id, node
 
     def grow(self) -> None:
         self._entries(self.cap * 4)
@@ -243,9 +242,7 @@ if _NUMBA:
         That pops exactly the lazy heap's sequence, whose stale entries are never expanded, with a
         smaller heap. ``g``, ``parent``, ``last_close`` and ``pos`` come in reset (inf, -1, -1, -1)
         and go out reset; ``closed`` is ``last_close >= 0``, and a re-opened node's ``last_close``
-        goes back to -1. ``banded``: entries of later f bands (width 1) wait in lists and the heap
-        holds the current band only; a key below the band (an inconsistent heuristic) hands over.
-        Arguments are packed in tuples (see ``_pack``): one tuple costs the dispatcher far less than
+        goes back to -1. Arguments are packed in tuples (see ``_pack``): one tuple costs the dispatcher far less than
         its members one by one."""
         free, dr, dc, costs, _icosts, guard, node_of_cell = lat
         (
@@ -263,10 +260,9 @@ if _NUMBA:
             hp,
             _order,
             _count,
-            pend,
             pos,
         ) = ws
-        width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, full, banded = par
+        width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, full = par
         cap = len(close)
         nm = len(dr)
         n_pushed = 1
@@ -285,29 +281,7 @@ if _NUMBA:
         closed_at_target = -1
         stop_at = np.inf
         status = UNREACHABLE
-        nb = len(head)
-        band = np.int64(f0) if banded else 0
-        band0 = band
-        band_hi = band
-        pending = 0
-        if banded and band >= nb:
-            status = HAND_OVER
-            size = 0
-        while size > 0 or pending > 0:
-            if size == 0:  # the band is done: its successor's live entries become the heap
-                band += 1
-                while head[band] < 0:
-                    band += 1
-                e = head[band]
-                head[band] = -1
-                while e >= 0:
-                    pending -= 1
-                    v = np.int64(pend[e, 3])
-                    if last_close[v] < 0 and pos[v] < 0 and pend[e, 1] == g[v]:  # else superseded
-                        _up(hp, pos, size, pend[e, 0], pend[e, 1], pend[e, 2], v)
-                        size += 1
-                    e = nxt[e]
-                continue
+        while size > 0:
             k = np.int64(hp[0, 3])
             gtop = hp[0, 1]
             pos[k] = -1
@@ -365,22 +339,6 @@ if _NUMBA:
                 f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + dr[m], cc + dc[m], v)
                 new = n_pushed
                 n_pushed += 1
-                if banded:
-                    b = np.int64(f)
-                    if b != band:
-                        if b < band or b >= nb:  # f fell below the band (inconsistent h): the plain heap runs
-                            status = HAND_OVER
-                            break
-                        if pos[v] >= 0:
-                            status = HAND_OVER  # an open key moved up a band: cannot happen for consistent h
-                            break
-                        _put(pend, new, f, g2, new, v)
-                        nxt[new] = head[b]
-                        head[b] = new
-                        pending += 1
-                        if b > band_hi:
-                            band_hi = b
-                        continue
                 pv = pos[v]
                 if pv >= 0:  # open: its key changes in place, up (or, on an equal f, down)
                     if _up(hp, pos, pv, f, g2, float(new), v) == pv:
@@ -392,9 +350,6 @@ if _NUMBA:
                 break
         if closed_at_target >= 0 and status < OUT_OF_ROOM:
             status = FOUND
-        if banded:
-            for b in range(band0, min(band_hi, nb - 1) + 1):
-                head[b] = -1
         n_out = n_reached if full else 0
         gvals = np.empty(n_out)
         for i in range(n_out):
@@ -492,8 +447,8 @@ if _NUMBA:
         """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, weight 1),
         with the workspace reset on the way out. Returns HAND_OVER where the heap loop must run."""
         free, dr, dc, _costs, icosts, guard, node_of_cell = lat
-        _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pend, _pos = ws
-        width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel, full, _banded = par
+        _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pos = ws
+        width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel, full = par
         tx = np.int64(ftx)
         ty = np.int64(fty)
         cap = len(close)
@@ -640,7 +595,7 @@ if _NUMBA:
         closed-form h towards ``targets[q]``; ``par`` as for one search (its root, target and h target
         are replaced per query). Returns per-query status, counters and cost, and the paths (node ids,
         root to target) as one CSR array. A query the bucket loop hands over is run by the heap loop."""
-        width, hkind, _root, _target, reopen, _tx, _ty, hk, weight, prolong, limit, rel, _full, banded = par
+        width, hkind, _root, _target, reopen, _tx, _ty, hk, weight, prolong, limit, rel, _full = par
         nq = len(roots)
         status = np.empty(nq, np.int8)
         counts = np.empty((nq, 3), np.int64)
@@ -663,30 +618,11 @@ if _NUMBA:
                 limit,
                 rel,
                 0,
-                banded,
             )
             st = HAND_OVER
             if use_bucket:
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p)
             if st >= OUT_OF_ROOM:
-                st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
-            if st == HAND_OVER:
-                p = (
-                    width,
-                    hkind,
-                    roots[q],
-                    goals[q],
-                    reopen,
-                    targets[q, 0],
-                    targets[q, 1],
-                    hk,
-                    weight,
-                    prolong,
-                    limit,
-                    rel,
-                    0,
-                    0,
-                )
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
             status[q] = st
             counts[q, 0] = ex
@@ -725,7 +661,6 @@ def _pack(graph, ws):
                 ws.hp,
                 ws.order,
                 ws.count,
-                ws.pend,
                 ws.pos,
             ),
             ws.cap,
@@ -772,7 +707,6 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
             float(limit),
             float(rel_tol),
             1 if full else 0,
-            1 if weight == 1.0 and kind <= OCTILE else 0,
         )
         serves = weight == 1.0 and ws.icosts is not None
         if serves and kind != ZERO:
@@ -790,9 +724,6 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
         table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
         while True:
             out = _heap(*_pack(graph, ws)[:2], par, table)
-            if out[0] == HAND_OVER:
-                par = (*par[:-1], 0)
-                continue
             if out[0] != OUT_OF_ROOM:
                 return out
             ws.grow()
@@ -830,7 +761,6 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
             float(limit),
             float(rel_tol),
             0,
-            int(weight == 1.0 and kind in (ZERO, OCTILE)),
         )
         while True:
             out = _batch(*_pack(graph, ws)[:2], par, roots, goals, targets, use_bucket)
