@@ -13,8 +13,8 @@ checking every cost against an exact breadth-first search (4-connected) or the `
 (8-connected) and every peer's cost against learnheur's. Each planner runs its queries in a loop of
 its own, the loops alternating for ``--repeat`` rounds; a query's time is its fastest round, so a
 noisy neighbour on a shared machine slows a round, not the ratio. (An earlier version interleaved the
-planners query by query, which ran nano-astar right after networkx had evicted the caches and read
-1.43x where back-to-back loops read 2.1x.) Reported per map: totals, the median time per query, and
+planners query by query, behind the Python engine and networkx, which slows every planner:
+``benchmarks/bench_interleaving.py``.) Reported per map: totals, the median time per query, and
 the fixed cost of one call (a query whose goal neighbours its start). Backward PHS throughput is
 timed on the ``.scen`` queries with both engines.
 
