@@ -111,3 +111,8 @@ def test_generate_on_dask(tmp_path):
         cwd=tmp_path,
     )
     assert "samples" in out.stdout
+
+
+def test_plan_highway(tmp_path):
+    out = run("driving/plan_highway.py", "--png", "hw.png", cwd=tmp_path)
+    assert "A*: arrival at step" in out.stdout and is_png(tmp_path / "hw.png")
