@@ -12,10 +12,10 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from learnheur_driving import GOAL
 
 import learnheur
 from learnheur.heuristics import ZeroHeuristic
-from learnheur_driving import GOAL
 
 
 def main(argv=None):
