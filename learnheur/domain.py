@@ -250,14 +250,9 @@ class Domain(ABC):
         ``(kind, k, xy)`` with ``xy`` an ``(m, 2)`` array of the points the closed form measures from,
         or ``None`` when the forms are not one closed form. The default asks
         :meth:`lower_bound_array` target by target; a domain overrides it to skip the per-target objects."""
-        from learnheur.search.compiled import OCTILE, ZERO
+        from learnheur.search.compiled import closed_form
 
-        forms = [self.lower_bound_array(problem, t, direction=direction) for t in targets]
-        if not forms or any(f is None or f.kind not in (ZERO, OCTILE) for f in forms):
-            return None
-        if len({(f.kind, f.k) for f in forms}) != 1:
-            return None
-        return forms[0].kind, float(forms[0].k), np.array([f.target for f in forms], dtype=np.float64)
+        return closed_form([self.lower_bound_array(problem, t, direction=direction) for t in targets])
 
     def encode_arrays(
         self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray

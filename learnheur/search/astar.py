@@ -8,6 +8,7 @@ heuristic differ between them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Hashable, Mapping
@@ -150,11 +151,8 @@ def best_first(
     )
 
 
-def _best_first(
-    domain, problem, heuristic, *, direction, weight, prolong, max_expansions, reopen, engine, nodes
-) -> SearchResult:
-    """:func:`best_first`; ``nodes=False``: the compiled path collects path and counters only and
-    recomputes the per-node outputs (the same search again) if they are read."""
+def check_search_arguments(direction, weight, prolong, max_expansions, engine) -> None:
+    """The argument checks of every search (:func:`best_first`, :func:`~learnheur.search.astar_many`)."""
     if direction not in ("forward", "backward"):
         raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
     if not (weight >= 1.0 and math.isfinite(weight)):
@@ -165,6 +163,14 @@ def _best_first(
         raise ValueError(f"max_expansions must be >= 0, got {max_expansions!r}")
     if engine not in ("auto", "python", "compiled"):
         raise ValueError(f"engine must be 'auto', 'python' or 'compiled', not {engine!r}")
+
+
+def _best_first(
+    domain, problem, heuristic, *, direction, weight, prolong, max_expansions, reopen, engine, nodes
+) -> SearchResult:
+    """:func:`best_first`; ``nodes=False``: the compiled path collects path and counters only and
+    recomputes the per-node outputs (the same search again) if they are read."""
+    check_search_arguments(direction, weight, prolong, max_expansions, engine)
     domain.validate_state(problem, problem.start, role="start")
     domain.validate_state(problem, problem.goal, role="goal")
 
@@ -341,8 +347,8 @@ def _compiled(
         root, target = graph.node_of(problem.start), graph.node_of(problem.goal)
     else:
         root, target = graph.node_of(problem.goal), graph.node_of(problem.start)
-    run = compiled.run
-    out = run(
+    search = functools.partial(
+        compiled.run,
         graph,
         ah,
         root,
@@ -352,25 +358,10 @@ def _compiled(
         max_expansions=max_expansions,
         reopen=reopen,
         rel_tol=_REL_TOL,
-        nodes=nodes,
     )
-    if out.reached is None:  # per-node outputs left out: the same search again when they are read
-
-        def again():
-            return run(
-                graph,
-                ah,
-                root,
-                target,
-                weight=weight,
-                prolong=prolong,
-                max_expansions=max_expansions,
-                reopen=reopen,
-                rel_tol=_REL_TOL,
-            )
-
-        return _CompiledResult(out, graph, direction, t0, t_h, again)
-    return _CompiledResult(out, graph, direction, t0, t_h)
+    out = search(nodes=nodes)
+    # per-node outputs left out: the same search again when they are read
+    return _CompiledResult(out, graph, direction, t0, t_h, search if out.reached is None else None)
 
 
 class _CompiledResult(SearchResult):

@@ -101,6 +101,17 @@ class ArrayHeuristic:
         return dx + dy + self.k * np.minimum(dx, dy)
 
 
+def closed_form(forms) -> tuple | None:
+    """``(kind, k, xy)`` when every :class:`ArrayHeuristic` of ``forms`` is one closed form (zero, or
+    one lattice metric towards per-form targets ``xy``, an ``(m, 2)`` array), else ``None``: what the
+    batch loop evaluates itself."""
+    if not forms or any(f is None or f.kind not in (ZERO, OCTILE) for f in forms):
+        return None
+    if len({(f.kind, float(f.k)) for f in forms}) != 1:
+        return None
+    return forms[0].kind, float(forms[0].k), np.array([f.target for f in forms], dtype=np.float64)
+
+
 if _NUMBA:
 
     @numba.njit(cache=True, nogil=True, inline="always")
@@ -272,16 +283,49 @@ if _NUMBA:
         )
 
     @numba.njit(cache=True, nogil=True)
-    def _bucket_sort(head, bucket, eg, nxt, keys):
-        """Order one bucket's list by g descending, then entry id descending (the heap's tie rule)."""
+    def _bucket_sort(head, bucket, eg, nxt, keys, order, count):
+        """Order one bucket's list by g descending, then entry id descending (the heap's tie rule).
+
+        The list runs latest push first, so a counting sort on g that keeps list order within equal
+        g gives exactly that order, in time linear in the entries and the g range; a bucket whose g
+        values are spread thin is sorted by comparison instead."""
         m = 0
         e = head[bucket]
+        glo = np.int32(2**31 - 1)
+        ghi = np.int32(-1)
         while e >= 0:
-            keys[m] = (np.int64(eg[e]) << 31) | e  # g and id in one key: both are < 2**31
+            order[m] = e
             m += 1
+            ge = eg[e]
+            if ge < glo:
+                glo = ge
+            if ge > ghi:
+                ghi = ge
             e = nxt[e]
         if m < 2:
             return
+        span = ghi - glo + 1
+        if span <= 4 * m + 64 and span < len(count):
+            for j in range(span):
+                count[j] = 0
+            for i in range(m):
+                count[ghi - eg[order[i]]] += 1
+            total = 0
+            for j in range(span):  # count -> first position of each g (largest g first)
+                c = count[j]
+                count[j] = total
+                total += c
+            for i in range(m):  # keys as scratch: position -> entry, stable in list order
+                j = ghi - eg[order[i]]
+                keys[count[j]] = order[i]
+                count[j] += 1
+            for i in range(m - 1):
+                nxt[keys[i]] = keys[i + 1]
+            nxt[keys[m - 1]] = -1
+            head[bucket] = np.int32(keys[0])
+            return
+        for i in range(m):
+            keys[i] = (np.int64(eg[order[i]]) << 31) | order[i]  # g and id in one key: both < 2**31
         part = keys[:m]
         part.sort()
         prev = np.int32(-1)
@@ -317,6 +361,8 @@ if _NUMBA:
         en = np.empty(cap, np.int32)
         nxt = np.empty(cap, np.int32)
         keys = np.empty(cap, np.int64)
+        order = np.empty(cap, np.int32)
+        count = np.zeros(fcap + 1, np.int32)
         head = np.full(fcap, -1, np.int32)
         closed_at_target = -1
         # f0 < fcap: the caller's _bucket_form bounds every heuristic value by 2 * span.
@@ -340,7 +386,7 @@ if _NUMBA:
             while head[cur] < 0:
                 cur += 1
             if sorted_cur != cur:
-                _bucket_sort(head, cur, eg, nxt, keys)
+                _bucket_sort(head, cur, eg, nxt, keys, order, count)
                 sorted_cur = cur
             top = head[cur]
             head[cur] = nxt[top]

@@ -16,6 +16,7 @@ same results to the bit), with three differences that are all about speed:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import threading
 
@@ -43,7 +44,7 @@ class Lattice:
 
     Cells are numbered row-major on the map padded by one blocked cell on every side, so a move
     never leaves the array: cell ``(r, c)`` is ``(r + 1) * width + c + 1``. A move ``m`` goes from
-    cell ``p`` to ``p + offsets[m]`` (``dr[m]`` rows, ``dc[m]`` columns) at cost ``costs[m]`` when
+    cell ``p`` to ``p + dr[m] * width + dc[m]`` at cost ``costs[m]`` when
     that cell is free and, where ``guard[m]``, both cells it passes diagonally are free too. Moves
     are listed in the domain's successor order. ``node_of_cell`` and ``cell_of_node`` translate to
     the CSR graph's node ids (``-1`` for a blocked cell).
@@ -58,10 +59,6 @@ class Lattice:
     node_of_cell: np.ndarray  # int32 per padded cell
     cell_of_node: np.ndarray  # int64 per node
 
-    @property
-    def offsets(self) -> np.ndarray:
-        return self.dr * self.width + self.dc
-
     def integer_costs(self):
         """The move costs as int32 when all are whole numbers (the bucket queue needs it), else None."""
         c = self.costs
@@ -73,11 +70,25 @@ class Lattice:
 class Workspace:
     """Per-cell arrays for one lattice, reused by every search on it and reset where a search wrote.
 
-    Held with the graph; a search that finds it busy (another thread) makes its own.
+    Held with the graph; a search that finds it busy (another thread) makes its own. ``lat_args`` and
+    ``args`` are the tuples the kernels take (the lattice's arrays, and these).
     """
 
-    def __init__(self, lattice: Lattice, n_nodes: int, fcap: int):
+    def __init__(self, lattice: Lattice, n_nodes: int):
         cells = len(lattice.free)
+        fcap = _fcap(lattice, n_nodes)
+        #: The move costs as int32 when the bucket queue can use them, else None.
+        self.icosts = lattice.integer_costs()
+        icosts = self.icosts if self.icosts is not None else np.zeros(len(lattice.dr), np.int32)
+        self.lat_args = (
+            lattice.free,
+            lattice.dr,
+            lattice.dc,
+            lattice.costs,
+            icosts,
+            lattice.guard,
+            lattice.node_of_cell,
+        )
         self.g = np.full(cells, np.inf)
         self.gi = np.full(cells, 2**31 - 1, np.int32)
         self.parent = np.full(cells, -1, np.int32)
@@ -99,6 +110,23 @@ class Workspace:
         self.keys = np.empty(cap, np.int64)
         self.order = np.empty(cap, np.int32)
         self.hp = np.empty((cap, 4))
+        self.args = (
+            self.g,
+            self.gi,
+            self.parent,
+            self.last_close,
+            self.reach,
+            self.close,
+            self.head,
+            self.eg,
+            self.en,
+            self.nxt,
+            self.keys,
+            self.hp,
+            self.order,
+            self.count,
+            self.pos,
+        )
 
     def grow(self) -> None:
         self._entries(self.cap * 4)
@@ -112,22 +140,29 @@ def _fcap(lattice: Lattice, n_nodes: int) -> int:
 
 
 def workspace(graph):
-    """The graph's shared workspace, or a fresh one when it is in use; call ``release`` after."""
-    lat = graph.lattice
+    """``(workspace, shared)``: the graph's shared workspace, its lock taken (release it after), or a
+    fresh one when another thread holds it."""
     ws = graph.__dict__.get("_workspace")
     if ws is None:
-        icosts = lat.integer_costs()
-        ws = Workspace(lat, len(graph.indptr) - 1, _fcap(lat, len(graph.indptr) - 1))
-        ws.icosts = icosts
-        graph.__dict__["_workspace"] = ws
+        ws = graph.__dict__["_workspace"] = Workspace(graph.lattice, len(graph.indptr) - 1)
     if ws.lock.acquire(blocking=False):
         return ws, True
-    own = Workspace(lat, len(graph.indptr) - 1, len(ws.head))
-    own.icosts = ws.icosts
-    return own, False
+    return Workspace(graph.lattice, len(graph.indptr) - 1), False
+
+
+@contextlib.contextmanager
+def _held(graph):
+    """The workspace for one call, given back on the way out."""
+    ws, shared = workspace(graph)
+    try:
+        yield ws
+    finally:
+        if shared:
+            ws.lock.release()
 
 
 if _NUMBA:
+    from learnheur.search.compiled import _before, _bucket_sort
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def _hcell(hkind, hk, tx, ty, table, node_of_cell, r, c, v):
@@ -138,17 +173,6 @@ if _NUMBA:
         dx = abs(float(r) - tx)
         dy = abs(float(c) - ty)
         return dx + dy + hk * (dx if dx < dy else dy)
-
-    @numba.njit(cache=True, nogil=True, inline="always")
-    def _before(fa, ga, ia, fb, gb, ib):
-        return fa < fb or (fa == fb and (ga > gb or (ga == gb and ia > ib)))
-
-    @numba.njit(cache=True, nogil=True, inline="always")
-    def _put(hp, i, f, g, pid, node):
-        hp[i, 0] = f
-        hp[i, 1] = g
-        hp[i, 2] = pid
-        hp[i, 3] = node
 
     @numba.njit(cache=True, nogil=True)
     def _finish(
@@ -242,7 +266,7 @@ if _NUMBA:
         That pops exactly the lazy heap's sequence, whose stale entries are never expanded, with a
         smaller heap. ``g``, ``parent``, ``last_close`` and ``pos`` come in reset (inf, -1, -1, -1)
         and go out reset; ``closed`` is ``last_close >= 0``, and a re-opened node's ``last_close``
-        goes back to -1. Arguments are packed in tuples (see ``_pack``): one tuple costs the dispatcher far less than
+        goes back to -1. Arguments are packed in tuples (``Workspace.lat_args``, ``.args``): one tuple costs the dispatcher far less than
         its members one by one."""
         free, dr, dc, costs, _icosts, guard, node_of_cell = lat
         (
@@ -388,59 +412,6 @@ if _NUMBA:
             buf,
             gvals,
         )
-
-    @numba.njit(cache=True, nogil=True)
-    def _bucket_sort(head, bucket, eg, nxt, keys, order, count):
-        """Order one bucket's list by g descending, then entry id descending (the heap's tie rule).
-
-        The list runs latest push first, so a counting sort on g that keeps list order within equal
-        g gives exactly that order, in time linear in the entries and the g range; a bucket whose g
-        values are spread thin is sorted by comparison instead."""
-        m = 0
-        e = head[bucket]
-        glo = np.int32(2**31 - 1)
-        ghi = np.int32(-1)
-        while e >= 0:
-            order[m] = e
-            m += 1
-            ge = eg[e]
-            if ge < glo:
-                glo = ge
-            if ge > ghi:
-                ghi = ge
-            e = nxt[e]
-        if m < 2:
-            return
-        span = ghi - glo + 1
-        if span <= 4 * m + 64 and span < len(count):
-            for j in range(span):
-                count[j] = 0
-            for i in range(m):
-                count[ghi - eg[order[i]]] += 1
-            total = 0
-            for j in range(span):  # count -> first position of each g (largest g first)
-                c = count[j]
-                count[j] = total
-                total += c
-            for i in range(m):  # keys as scratch: position -> entry, stable in list order
-                j = ghi - eg[order[i]]
-                keys[count[j]] = order[i]
-                count[j] += 1
-            for i in range(m - 1):
-                nxt[keys[i]] = keys[i + 1]
-            nxt[keys[m - 1]] = -1
-            head[bucket] = np.int32(keys[0])
-            return
-        for i in range(m):
-            keys[i] = (np.int64(eg[order[i]]) << 31) | order[i]  # g and id in one key: both < 2**31
-        part = keys[:m]
-        part.sort()
-        prev = np.int32(-1)
-        for i in range(m):  # ascending keys, linked so the largest ends up at the head
-            e = np.int32(part[i] & 0x7FFFFFFF)
-            nxt[e] = prev
-            prev = e
-        head[bucket] = prev
 
     @numba.njit(cache=True, nogil=True)
     def _bucket(lat, ws, par):
@@ -638,46 +609,12 @@ if _NUMBA:
         return status, counts, cost, path_ptr, nodes
 
 
-def _pack(graph, ws):
-    """The kernels' lattice and workspace tuples, made once per workspace."""
-    packed = ws.__dict__.get("packed")
-    if packed is None or packed[2] != ws.cap:
-        lat = graph.lattice
-        icosts = ws.icosts if ws.icosts is not None else np.zeros(len(lat.dr), np.int32)
-        packed = (
-            (lat.free, lat.dr, lat.dc, lat.costs, icosts, lat.guard, lat.node_of_cell),
-            (
-                ws.g,
-                ws.gi,
-                ws.parent,
-                ws.last_close,
-                ws.reach,
-                ws.close,
-                ws.head,
-                ws.eg,
-                ws.en,
-                ws.nxt,
-                ws.keys,
-                ws.hp,
-                ws.order,
-                ws.count,
-                ws.pos,
-            ),
-            ws.cap,
-        )
-        ws.packed = packed
-    return packed
-
-
-def _bucket_serves(ws, weight, kind, k, targets) -> bool:
-    """Whether the bucket queue runs these searches: whole-number costs, zero or Manhattan towards
-    whole-number targets (an ``(m, 2)`` array), weight 1."""
+def _bucket_serves(ws, weight, kind, k, whole_targets: bool) -> bool:
+    """Whether the bucket queue runs these searches: whole-number costs, weight 1, and zero or
+    Manhattan towards whole-number targets."""
     if weight != 1.0 or ws.icosts is None:
         return False
-    if kind == ZERO:
-        return True
-    t = np.asarray(targets)
-    return bool(kind == OCTILE and k == 0.0 and np.all(t == np.round(t)) and np.all(np.abs(t) < 2**28))
+    return kind == ZERO or (kind == OCTILE and k == 0.0 and whole_targets)
 
 
 def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reopen, rel_tol, full=True):
@@ -686,50 +623,38 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
     ``buf`` packs ``reached | closed flags | final closing order | path`` (node ids), ``g`` is aligned
     with ``reached``; ``full=False``: the path alone (``n_reached = n_closed_order = 0``)."""
     lat = graph.lattice
-    ws, shared = workspace(graph)
-    try:
-        kind = heuristic.kind
-        tx, ty = (float(heuristic.target[0]), float(heuristic.target[1])) if kind != ZERO else (0.0, 0.0)
-        k = float(heuristic.k)
-        weight = float(weight)
-        cells = lat.cell_of_node
-        par = (
-            lat.width,
-            kind,
-            cells[root],
-            cells[target],
-            1 if reopen else 0,
-            tx,
-            ty,
-            k,
-            weight,
-            float(prolong),
-            float(limit),
-            float(rel_tol),
-            1 if full else 0,
-        )
-        serves = weight == 1.0 and ws.icosts is not None
-        if serves and kind != ZERO:
-            serves = (
-                kind == OCTILE
-                and k == 0.0
-                and tx.is_integer()
-                and ty.is_integer()
-                and max(abs(tx), abs(ty)) < 2**28
-            )
-        if serves:
-            out = _bucket(*_pack(graph, ws)[:2], par)
+    kind = heuristic.kind
+    tx, ty = (float(heuristic.target[0]), float(heuristic.target[1])) if kind != ZERO else (0.0, 0.0)
+    k = float(heuristic.k)
+    weight = float(weight)
+    cells = lat.cell_of_node
+    par = (
+        lat.width,
+        kind,
+        cells[root],
+        cells[target],
+        1 if reopen else 0,
+        tx,
+        ty,
+        k,
+        weight,
+        float(prolong),
+        float(limit),
+        float(rel_tol),
+        1 if full else 0,
+    )
+    whole = tx.is_integer() and ty.is_integer() and max(abs(tx), abs(ty)) < 2**28
+    with _held(graph) as ws:
+        if _bucket_serves(ws, weight, kind, k, whole):
+            out = _bucket(ws.lat_args, ws.args, par)
             if out[0] < OUT_OF_ROOM:
                 return out
         table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
         while True:
-            out = _heap(*_pack(graph, ws)[:2], par, table)
+            out = _heap(ws.lat_args, ws.args, par, table)
             if out[0] != OUT_OF_ROOM:
                 return out
             ws.grow()
-    finally:
-        if shared:
-            ws.lock.release()
 
 
 _NO_TABLE = np.zeros(1)
@@ -741,32 +666,29 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
     ``(status int8[m], counts int64[m, 3] (expanded, generated, reopened), cost float64[m], path_ptr,
     path_nodes)``."""
     lat = graph.lattice
-    ws, shared = workspace(graph)
-    try:
-        targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
-        roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
-        goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
-        use_bucket = _bucket_serves(ws, weight, kind, k, targets)
-        par = (
-            int(lat.width),
-            int(kind),
-            0,
-            0,
-            int(bool(reopen)),
-            0.0,
-            0.0,
-            float(k),
-            float(weight),
-            1.0,
-            float(limit),
-            float(rel_tol),
-            0,
-        )
+    targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
+    roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
+    goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
+    whole = bool(np.all(targets == np.round(targets)) and np.all(np.abs(targets) < 2**28))
+    par = (
+        int(lat.width),
+        int(kind),
+        0,
+        0,
+        int(bool(reopen)),
+        0.0,
+        0.0,
+        float(k),
+        float(weight),
+        1.0,
+        float(limit),
+        float(rel_tol),
+        0,
+    )
+    with _held(graph) as ws:
+        use_bucket = _bucket_serves(ws, weight, kind, k, whole)
         while True:
-            out = _batch(*_pack(graph, ws)[:2], par, roots, goals, targets, use_bucket)
+            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, use_bucket)
             if not np.any(out[0] == OUT_OF_ROOM):
                 return out
             ws.grow()
-    finally:
-        if shared:
-            ws.lock.release()

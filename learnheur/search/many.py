@@ -19,7 +19,7 @@ import numpy as np
 
 from learnheur.domain import Domain, Problem, State
 from learnheur.heuristics.base import AdmissibleHeuristic, ZeroHeuristic, as_heuristic
-from learnheur.search.astar import _REL_TOL, _bounded, _engine, best_first
+from learnheur.search.astar import _REL_TOL, _bounded, _engine, best_first, check_search_arguments
 
 __all__ = ["BatchResult", "QueryResult", "astar_many"]
 
@@ -142,7 +142,7 @@ def astar_many(
     """
     t0 = time.perf_counter()
     problems = list(problems)
-    _check_arguments(direction, weight, max_expansions, engine)
+    check_search_arguments(direction, weight, 1.0, max_expansions, engine)
     h = as_heuristic(_bounded(heuristic, eps))
     m = len(problems)
     out = {
@@ -166,22 +166,19 @@ def astar_many(
                 rest.extend(idx)
         rest.sort()
     for i in rest:
-        p = problems[i]
-        try:
-            domain.validate_state(p, p.start, role="start")
-            domain.validate_state(p, p.goal, role="goal")
+        try:  # best_first checks the query's start and goal; its error is named after the query
+            r = best_first(
+                domain,
+                problems[i],
+                h,
+                direction=direction,
+                weight=weight,
+                max_expansions=max_expansions,
+                reopen=reopen,
+                engine=engine,
+            )
         except ValueError as err:
             raise ValueError(f"query {i}: {err}") from None
-        r = best_first(
-            domain,
-            p,
-            h,
-            direction=direction,
-            weight=weight,
-            max_expansions=max_expansions,
-            reopen=reopen,
-            engine=engine,
-        )
         out["cost"][i], out["status"][i], out["paths"][i] = r.cost, r.status, r.path
         out["counts"][i] = (r.expanded, r.generated, r.reopened)
         engines.add(r.engine)
@@ -199,18 +196,6 @@ def astar_many(
     )
 
 
-def _check_arguments(direction, weight, max_expansions, engine) -> None:
-    """The checks :func:`best_first` makes, once for the whole batch."""
-    if direction not in ("forward", "backward"):
-        raise ValueError(f"direction must be 'forward' or 'backward', not {direction!r}")
-    if not (weight >= 1.0 and math.isfinite(weight)):
-        raise ValueError(f"weight must be a finite number >= 1, got {weight!r}")
-    if max_expansions is not None and max_expansions < 0:
-        raise ValueError(f"max_expansions must be >= 0, got {max_expansions!r}")
-    if engine not in ("auto", "python", "compiled"):
-        raise ValueError(f"engine must be 'auto', 'python' or 'compiled', not {engine!r}")
-
-
 def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, out) -> bool:
     """Run the queries ``idx`` (one map) in one compiled batch call; ``False`` when this group cannot
     (no lattice graph, no closed-form heuristic, no vectorised state check), leaving them untouched."""
@@ -226,7 +211,7 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
         return False  # states that are not rows of integers: the per-query path checks them
     start_nodes, goal_nodes = graph.nodes_of(starts), graph.nodes_of(goals)
     bad = np.flatnonzero((start_nodes < 0) | (goal_nodes < 0))
-    if len(bad):  # say exactly what is wrong with the first bad query
+    if len(bad):  # say now what is wrong with the first bad query, before any search runs
         i = idx[int(bad[0])]
         p = problems[i]
         try:
@@ -285,9 +270,4 @@ def _closed_form(domain, h, group, graph, targets, direction):
         return domain.lower_bound_batch(group[0], targets, direction=direction)
     if isinstance(h, ZeroHeuristic) and cls.array_form is ZeroHeuristic.array_form:
         return compiled.ZERO, 0.0, None
-    forms = [h.array_form(domain, p, graph, direction=direction) for p in group]
-    if any(f is None or f.kind not in (compiled.ZERO, compiled.OCTILE) for f in forms):
-        return None
-    if len({(f.kind, float(f.k)) for f in forms}) != 1:
-        return None
-    return forms[0].kind, float(forms[0].k), np.array([f.target for f in forms], dtype=np.float64)
+    return compiled.closed_form([h.array_form(domain, p, graph, direction=direction) for p in group])
