@@ -347,6 +347,52 @@ class Highway(Domain):
             return graph
         from learnheur.search.compiled import ArrayGraph
 
+        ids, coords, valid, target, cost = self._edges(problem)
+        n = len(coords) - 1
+        goal = n
+        T, G, L, V = ids.shape
+        if direction == "forward":
+            counts = np.concatenate([valid.sum(axis=1), [0]])
+            indices, costs = target[valid], cost[valid]
+        else:
+            src = np.broadcast_to(np.arange(n)[:, None], valid.shape)[valid]  # forward edges, source-major
+            dst, c = target[valid], cost[valid]
+            act = np.broadcast_to(np.arange(len(self._actions))[None, :], valid.shape)[valid]
+            # predecessors(x): for x != GOAL in action order (one source per action); for GOAL in
+            # (t, s, lane, v, action) order, the forward edges' own (source-major) order
+            sec = np.where(dst == goal, src * len(self._actions) + act, act)
+            edges = np.lexsort((sec, dst))
+            counts = np.bincount(dst, minlength=n + 1)
+            indices, costs = src[edges], c[edges]
+        indptr = np.zeros(n + 2, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+
+        def node_of(state) -> int:
+            if state == GOAL:
+                return goal
+            a, b, c, d = state
+            if not (0 <= a < T and 0 <= b < G and 0 <= c < L and 0 <= d < V):
+                return -1
+            return int(ids[a, b, c, d])
+
+        rows = coords.astype(np.int64).tolist()
+
+        def state_of(i: int) -> State:
+            return tuple(rows[i])  # type: ignore[return-value]
+
+        graph = ArrayGraph(
+            indptr, indices.astype(np.int64), costs.astype(np.float64), coords, node_of, state_of
+        )
+        problem.cache[key] = graph
+        return graph
+
+    def _edges(self, problem: Problem):
+        """Node ids over ``(t, s, lane, v)``, node coordinates (``GOAL`` last), and every node's
+        move per action: valid mask, target node and cost (``(n, actions)``); once per problem, for
+        both directions."""
+        made = problem.cache.get("highway.edges")
+        if made is not None:
+            return made
         T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
         pre = self._prefix(problem).astype(np.int64)
         R = self.road
@@ -386,50 +432,21 @@ class Highway(Domain):
         target = np.stack(fwd_target, axis=1)
         cost = np.stack(fwd_cost, axis=1)
         coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
-        if direction == "forward":
-            counts = np.concatenate([valid.sum(axis=1), [0]])
-            indices, costs = target[valid], cost[valid]
-        else:
-            src = np.broadcast_to(np.arange(n)[:, None], valid.shape)[valid]  # forward edges, source-major
-            dst, c = target[valid], cost[valid]
-            act = np.broadcast_to(np.arange(len(self._actions))[None, :], valid.shape)[valid]
-            # predecessors(x): for x != GOAL in action order (one source per action); for GOAL in
-            # (t, s, lane, v, action) order, the forward edges' own (source-major) order
-            nact = len(self._actions)
-            sec = np.where(dst == goal, src * nact + act, act)
-            edges = np.lexsort((sec, dst))
-            counts = np.bincount(dst, minlength=n + 1)
-            indices, costs = src[edges], c[edges]
-        indptr = np.zeros(n + 2, dtype=np.int64)
-        np.cumsum(counts, out=indptr[1:])
-
-        def node_of(state) -> int:
-            if state == GOAL:
-                return goal
-            a, b, c, d = state
-            if not (0 <= a < T and 0 <= b < G and 0 <= c < L and 0 <= d < V):
-                return -1
-            return int(ids[a, b, c, d])
-
-        rows = coords.astype(np.int64).tolist()
-
-        def state_of(i: int) -> State:
-            return tuple(rows[i])  # type: ignore[return-value]
-
-        graph = ArrayGraph(
-            indptr, indices.astype(np.int64), costs.astype(np.float64), coords, node_of, state_of
-        )
-        problem.cache[key] = graph
-        return graph
+        made = (ids, coords, valid, target, cost)
+        problem.cache["highway.edges"] = made
+        return made
 
     def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
         """``lower_bound`` as a table over the graph's nodes (to ``GOAL`` forward, from the start backward)."""
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
-        graph = self.array_graph(problem, direction=direction)
-        c = graph.coords[:-1].astype(np.int64)
-        if target == GOAL:
-            table = np.concatenate([self._steps[c[:, 1], c[:, 3]], [0.0]])
+        c = self._edges(problem)[1][:-1].astype(np.int64)
+        if target == GOAL:  # the same for every search of the problem: made once
+            table = problem.cache.get("highway.h_goal")
+            if table is None:
+                table = problem.cache["highway.h_goal"] = np.concatenate(
+                    [self._steps[c[:, 1], c[:, 3]], [0.0]]
+                )
         else:  # backward: from the source (the start) to each node
             src = target
             table = np.concatenate(
