@@ -37,19 +37,10 @@ from learnheur.heuristics import LearnedHeuristic, Safeguarded
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_search import DATA, bfs, scen_of  # noqa: E402
+from bench_search import MAPS as SEARCH_MAPS  # noqa: E402
 
-MAPS = [
-    "mapf/empty-32-32.map",
-    "mapf/random-32-32-20.map",
-    "mapf/maze-32-32-2.map",
-    "mapf/room-32-32-4.map",
-    "dao/den312d.map",
-    "da2/ht_chantry.map",
-    "dao/arena2.map",
-    "cities/Berlin_0_256.map",
-    "random/random512-25-0.map",
-    "mazes/maze512-8-0.map",
-]
+#: Every shared map: the empty one (where Manhattan is exact), then bench_search's, smallest first.
+MAPS = ["mapf/empty-32-32.map", *SEARCH_MAPS]
 
 
 def load(spec: str) -> LearnedHeuristic:

@@ -130,15 +130,18 @@ class Safeguarded(Heuristic):
         self._lock = threading.Lock()
         self._lower = AdmissibleHeuristic()
         self._bounded: dict[float, BoundedHeuristic] = {}
+        self._model_sha256: str | None = None
 
     # ------------------------------------------------------------------ the decision
     def settings(self) -> dict[str, Any]:
         """The trial's settings with the model's SHA-256: what a stored decision must match to be reused."""
-        model = getattr(self.inner, "checkpoint", None)
-        if model is not None and os.path.isdir(model):
-            model = os.path.join(model, "model.pt")
+        if self._model_sha256 is None:  # hashed once: the model file is read the first time only
+            model = getattr(self.inner, "checkpoint", None)
+            if model is not None and os.path.isdir(model):
+                model = os.path.join(model, "model.pt")
+            self._model_sha256 = file_sha256(model) if model and os.path.isfile(model) else repr(self.inner)
         return {
-            "model_sha256": file_sha256(model) if model and os.path.isfile(model) else repr(self.inner),
+            "model_sha256": self._model_sha256,
             "symmetrize": bool(getattr(self.inner, "symmetrize", False)),
             "eps": self.eps,
             "goals": self.goals,
@@ -209,7 +212,7 @@ class Safeguarded(Heuristic):
         return out
 
     def _trial(self, domain: Domain, problem: Problem, digest: str) -> dict[str, Any]:
-        from learnheur.search.many import astar_many
+        from learnheur.search import astar, astar_many
 
         queries = self._queries(domain, problem, digest)
         base = astar_many(domain, queries)
@@ -236,17 +239,16 @@ class Safeguarded(Heuristic):
         draws = np.random.default_rng([self.seed, 1, int(digest[:15], 16)]).integers(
             0, goal_ids.max() + 1, size=(1000, goal_ids.max() + 1)
         )
+        boot_base = np.maximum(np.bincount(goal_ids, weights=h_adm_exp)[draws].sum(axis=1), 1)
         best = None
         for f in self.factors:
             h = self._clipped(f)
-            res = [_astar(domain, q, h) for q in queries]
+            res = [astar(domain, q, h) for q in queries]
             exp = np.array([r.expanded for r in res], dtype=np.float64)
             ratio = float(exp.sum() / max(h_adm_total, 1))
             upper = ratio
             if self.confidence is not None:
-                per_goal_l = np.bincount(goal_ids, weights=exp)
-                per_goal_b = np.bincount(goal_ids, weights=h_adm_exp)
-                boot = per_goal_l[draws].sum(axis=1) / np.maximum(per_goal_b[draws].sum(axis=1), 1)
+                boot = np.bincount(goal_ids, weights=exp)[draws].sum(axis=1) / boot_base
                 upper = float(np.quantile(boot, self.confidence))
             mean_cost = float(np.mean([r.cost / c for r, c in zip(res, optimal)]))
             made["tried"][f"{f:g}"] = {
@@ -283,9 +285,3 @@ class Safeguarded(Heuristic):
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
         return self._chosen(domain, problem).array_form(domain, problem, graph, direction=direction)
-
-
-def _astar(domain, problem, heuristic):
-    from learnheur.search.astar import astar
-
-    return astar(domain, problem, heuristic)

@@ -114,8 +114,6 @@ class TrainConfig:
         """This configuration with every ``None`` replaced by the preset's choice for ``domain``."""
         self.validate()
         model = self.model
-        if model is None and self.init is not None:
-            model = _init_metadata(self.init)["model"]["name"]
         if model is None:
             model = "paper-cnn"
             if self.preset == "auto" and _has_field_encoder(domain):
@@ -397,6 +395,11 @@ def train(
             raise ValueError(f"{data_test} holds data of another domain than {data}")
     else:
         train_data, test_data = _split(full, config.test_fraction, config.seed)
+    init_ckpt = None
+    if config.init is not None:  # fine-tuning: the init's model unless one is named
+        init_ckpt = load_checkpoint(_init_path(config.init), map_location="cpu")
+        if config.model is None:
+            config = dataclasses.replace(config, model=init_ckpt["metadata"]["model"]["name"])
     config = config.resolved(domain)
     config.validate()
     if config.model not in MODEL_KINDS:
@@ -442,7 +445,7 @@ def train(
     ckpt = load_checkpoint(ckpt_path) if ckpt_path.exists() else None
     init_state = None
     if config.init is not None:
-        init_meta, init_state = _init_weights(config.init, config.model, domain, kind)
+        init_meta, init_state = _init_weights(init_ckpt, config.model, domain, kind)
         model_params = saved_model_params(init_meta)  # the init's architecture, scale included
         metadata["model"]["params"] = model_params
         metadata["init"] = {"from": config.init, "model_sha256": init_meta["_sha256"]}
@@ -662,16 +665,10 @@ def _init_path(init: str) -> Path:
     return Path(init)
 
 
-def _init_metadata(init: str) -> dict[str, Any]:
-    return load_checkpoint(_init_path(init), map_location="cpu")["metadata"]
-
-
-def _init_weights(init: str, model: str, domain: Domain, kind: str):
-    """``(metadata, weights)`` of the run fine-tuning starts from, checked against this run."""
+def _init_weights(ckpt: dict[str, Any], model: str, domain: Domain, kind: str):
+    """``(metadata, weights)`` of the loaded checkpoint fine-tuning starts from, checked against this run."""
     from learnheur._io import file_sha256
 
-    path = _init_path(init)
-    ckpt = load_checkpoint(path, map_location="cpu")
     meta = ckpt["metadata"]
     where = ckpt["path"]
     if meta["model"]["name"] != model:
