@@ -318,7 +318,11 @@ class Domain(ABC):
         return self.encode_fields(context, goal), self.base_fields(context, goal)
 
     def field_index(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(slot, row, col)`` of each row of a state array in a ``(V, H, W)`` field."""
+        """``(slot, row, col)`` of each row of a state array in a ``(V, H, W)`` field.
+
+        ``slot = -1`` marks a state the field does not hold: an absorbing goal-region state such as
+        ``Highway-v0``'s ``GOAL``, whose cost-to-go is 0. Training skips such labels and learned
+        heuristics give them 0 (admissible for any state)."""
         raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")
 
     def __repr__(self) -> str:

@@ -256,6 +256,20 @@ def _check_fields(
     except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
         fail("field encoder", f"problem {n}: the field hooks failed: {type(exc).__name__}: {exc}")
         return
+    inside = np.asarray(slot) >= 0  # slot -1: a state the field does not hold (cost-to-go 0)
+    for i in np.flatnonzero(~inside):
+        if domain.lower_bound(p, states[i], p.goal) != 0:
+            fail(
+                "field encoder",
+                f"problem {n}: field_index puts {states[i]!r} outside the field (slot -1), but its "
+                "lower bound to the goal is not 0",
+            )
+            return
+    states = [s for s, keep in zip(states, inside) if keep]
+    if exact:
+        held = np.asarray(domain.field_index(domain.states_to_array([e[0] for e in exact]))[0]) >= 0
+        exact = [e for e, keep in zip(exact, held) if keep]
+    slot, r, c = slot[inside], r[inside], c[inside]
     if x.ndim != 4 or x.shape[:2] != (1, len(info["channels"])) or not np.all(np.isfinite(x)):
         fail(
             "field encoder",

@@ -235,7 +235,11 @@ class LearnedHeuristic(Heuristic):
     def _lookup(self, domain: Domain, problem: Problem, arrays: np.ndarray, state_of) -> np.ndarray:
         """A map-shaped model's inflated values at the states ``arrays`` (the domain's state rows)."""
         slot, r, c = domain.field_index(arrays)
-        return self._finite(self.field(domain, problem)[slot, r, c] * self.inflation, state_of)
+        values = self.field(domain, problem)[slot, r, c] * self.inflation
+        outside = slot < 0  # states the field does not hold (an absorbing goal region): cost-to-go 0
+        if outside.any():
+            values[outside] = 0.0
+        return self._finite(values, state_of)
 
     def _finite(self, values: np.ndarray, state_of) -> np.ndarray:
         """``values``, or :class:`NonFiniteHeuristicError` naming the first state (``state_of(i)``) with none."""

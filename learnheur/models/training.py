@@ -281,6 +281,8 @@ class _FieldTask:
         mask = np.zeros(self.base.shape, dtype=bool)
         rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))
         slot, r, c = domain.field_index(data.state[rows])
+        inside = slot >= 0  # labels of states outside the field (an absorbing goal region) are not learned
+        rows, slot, r, c = rows[inside], slot[inside], r[inside], c[inside]
         p = data.sample_problem[rows]
         y[p, slot, r, c] = data.cost_to_go[rows]
         mask[p, slot, r, c] = True

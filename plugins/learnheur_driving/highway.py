@@ -30,6 +30,9 @@ from learnheur_driving.traffic import occupancy, random_traffic
 
 __all__ = ["GOAL", "Highway", "min_steps"]
 
+#: The map-shaped encoder: its name, version and the divisor of its step counts.
+FIELD_ENCODER_NAME, FIELD_ENCODER_VERSION, FIELD_SCALE = "highway-space-time", 1, 32.0
+
 #: The absorbing goal state: the region ``s >= goal_distance``.
 GOAL = (-1, -1, -1, -1)
 
@@ -453,6 +456,66 @@ class Highway(Domain):
                 [np.maximum(0, c[:, 0] - src[0]).astype(np.float64), [float(self._steps[src[1], src[3]])]]
             )
         return ArrayHeuristic(TABLE, table=table)
+
+    # ------------------------------------------------------------------ map-shaped models
+    def field_encoder_info(self) -> dict[str, Any]:
+        """The space-time image a map-shaped model sees: rows are time steps, columns cells along the
+        road (``(horizon, goal_distance)``), one value per (lane, speed) slot of each cell."""
+        return {
+            "name": FIELD_ENCODER_NAME,
+            "version": FIELD_ENCODER_VERSION,
+            "channels": [f"lane {i} taken" for i in range(self.lanes)]
+            + [f"steps left before the horizon / {FIELD_SCALE:g}", f"h_adm at rest / {FIELD_SCALE:g}"],
+            "values_per_cell": self.lanes * (self.max_speed + 1),
+            "base": "h_adm",
+            "lanes": self.lanes,
+            "max_speed": self.max_speed,
+            "max_accel": self.max_accel,
+            "max_brake": self.max_brake,
+            "ego_length": self.ego_length,
+        }
+
+    def encode_fields(self, context, goal) -> np.ndarray:
+        """``(n, lanes + 2, horizon, goal_distance)`` float32: the traffic grid per lane (the safety
+        margin included), the steps left before the horizon and ``h_adm`` at rest, both / 32.
+
+        The traffic is what ``h_adm`` cannot see: a convolution over (time, position) reads which
+        gaps open and close ahead of the ego, in every lane at once."""
+        occ = self._context_occupancy(context)
+        n = len(occ)
+        T, G, L = self.horizon, self.goal_distance, self.lanes
+        x = np.empty((n, L + 2, T, G), dtype=np.float32)
+        x[:, :L] = occ[:, :, :, :G].transpose(0, 2, 1, 3)
+        x[:, L] = ((T - 1 - np.arange(T, dtype=np.float32)) / FIELD_SCALE)[None, :, None]
+        x[:, L + 1] = (self._steps[:, 0].astype(np.float32) / FIELD_SCALE)[None, None, :]
+        return x
+
+    def lower_bound_fields(self, context, goal) -> np.ndarray:
+        """``h_adm`` (:func:`min_steps` to the region) for every (lane, speed) slot of every
+        (time, position) cell: ``(n, lanes * (max_speed + 1), horizon, goal_distance)``."""
+        n = len(self._context_occupancy(context))
+        T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
+        per_speed = self._steps.T.astype(np.float32)  # (V, G)
+        out = np.broadcast_to(per_speed[None, None, :, None, :], (n, L, V, T, G))
+        return np.ascontiguousarray(out).reshape(n, L * V, T, G)
+
+    def field_index(self, states: np.ndarray):
+        """Slot ``lane * (max_speed + 1) + v``, row ``t``, column ``s``; ``GOAL`` is outside the field
+        (slot -1, cost-to-go 0)."""
+        st = np.asarray(states, dtype=np.int64).reshape(-1, 4)
+        goal = st[:, 0] < 0
+        slot = np.where(goal, -1, st[:, 2] * (self.max_speed + 1) + st[:, 3])
+        return slot, np.where(goal, 0, st[:, 0]), np.where(goal, 0, st[:, 1])
+
+    def _context_occupancy(self, context) -> np.ndarray:
+        occ = np.asarray(context["occupancy"])
+        want = (self.horizon, self.lanes)
+        if occ.ndim != 4 or occ.shape[1:3] != want or occ.shape[3] < self.goal_distance:
+            raise ValueError(
+                f"the traffic grids are {occ.shape}; this domain needs (n, {want[0]}, {want[1]}, "
+                f">= {self.goal_distance})"
+            )
+        return occ
 
     def states_to_array(self, states: Sequence[State]) -> np.ndarray:
         return np.asarray(states, dtype=np.int32).reshape(len(states), 4)
