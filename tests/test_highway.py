@@ -141,3 +141,67 @@ def test_compiled_engine_equals_python_on_the_lattice(seed, lanes, direction, we
         b.reopened,
     )
     assert list(a.closed) == list(b.closed) and [a.g[k] for k in a.closed] == [b.g[k] for k in b.closed]
+
+
+def _region_problem(hw, seed: int):
+    """A sampled problem's traffic with a random goal region: a stretch of some lanes, an arrival
+    window in time and in speed (as a CommonRoad planning problem gives)."""
+    rng = np.random.default_rng(seed)
+    base = hw.sample_problem(rng)
+    cells = np.zeros((hw.lanes, hw.road), dtype=bool)
+    lo = int(rng.integers(hw.goal_distance // 2, hw.road - 2))
+    hi = int(rng.integers(lo, hw.road))
+    lanes = rng.random(hw.lanes) < 0.6
+    lanes[rng.integers(hw.lanes)] = True
+    cells[np.ix_(lanes, np.arange(lo, hi + 1))] = True
+    t_lo = int(rng.integers(1, hw.horizon))
+    t_hi = int(rng.integers(t_lo, hw.horizon))
+    v_lo = int(rng.integers(0, hw.max_speed + 1))
+    v_hi = int(rng.integers(v_lo, hw.max_speed + 1))
+    window = np.array([t_lo, t_hi, v_lo, v_hi])
+    return hw.problem(base.context["occupancy"], base.start, goal_cells=cells, goal_window=window)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31), lanes=st.integers(1, 3), engine=st.sampled_from(["python", "compiled"]))
+def test_a_goal_region_with_windows_keeps_the_bound_admissible_and_consistent(seed, lanes, engine):
+    """Against exact backward Dijkstra from the region; every arrival lies in the region's cells,
+    time window and speed window; A* finds the exact optimum or proves there is none."""
+    hw = learnheur.make("Highway-v0", goal_distance=25, horizon=12, max_speed=5, lanes=lanes, density=1.0)
+    p = _region_problem(hw, seed)
+    exact = best_first(hw, p, ZeroHeuristic(), direction="backward", prolong=math.inf, engine=engine).g
+    cells = p.context["goal_cells"]
+    t_lo, t_hi, v_lo, v_hi = p.context["goal_window"]
+    for s in list(exact)[:3000]:
+        h = hw.lower_bound(p, s, GOAL)
+        assert h <= exact[s] + 1e-9, (s, h, exact[s])
+        for s2, c in hw.successors(p, s):
+            assert h <= c + hw.lower_bound(p, s2, GOAL) + 1e-9
+    a = learnheur.astar(hw, p, engine=engine)
+    assert a.found == (p.start in exact)
+    if a.found:
+        assert a.cost == pytest.approx(exact[p.start])
+        assert t_lo <= a.cost <= t_hi  # the cost is the arrival time step
+        (t, s, lane, v) = a.path[-2]
+        arrivals = [
+            (t + 1, s + v + acc, lane + dl, v + acc)
+            for acc in range(-hw.max_brake, hw.max_accel + 1)
+            for dl in (-1, 0, 1)
+            if 0 <= v + acc <= hw.max_speed and 0 <= lane + dl < lanes
+        ]
+        assert any(
+            cells[l2, s2] and t_lo <= t2 <= t_hi and v_lo <= v2 <= v_hi for t2, s2, l2, v2 in arrivals
+        )
+
+
+def test_bad_goal_regions_name_the_problem():
+    hw = learnheur.make("Highway-v0", **SMALL)
+    occ = np.zeros((12, 2, 36), bool)
+    with pytest.raises(ValueError, match="goal_cells must be a bool array"):
+        hw.problem(occ, (0, 0, 0, 0), goal_cells=np.ones((3, 36), bool))
+    with pytest.raises(ValueError, match="the goal region is empty"):
+        hw.problem(occ, (0, 0, 0, 0), goal_cells=np.zeros((2, 36), bool))
+    with pytest.raises(ValueError, match="goal_window .* is empty"):
+        hw.problem(occ, (0, 0, 0, 0), goal_window=[5, 3, 0, 1])
+    with pytest.raises(ValueError, match="four ints"):
+        hw.problem(occ, (0, 0, 0, 0), goal_window=[1.5, 3])

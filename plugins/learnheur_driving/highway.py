@@ -7,11 +7,15 @@ lane move in ``{-1, 0, +1}`` (a lane change needs speed >= 1): ``v' = v + a`` (i
 to its front at ``s'``, are free of traffic in every lane it uses, both at ``t`` and at ``t + 1``
 (the traffic grid already carries the safety margin), and ``t + 1 < horizon``.
 
-**Goal region.** The goal is the region "front at or past ``goal_distance``", in any lane, at any
-speed and time. The lattice has one absorbing state for it, :data:`GOAL`: a valid move whose ``s'``
-reaches the region leads to ``GOAL`` instead of to a state in the region. So backward search starts
-from the region (every move into it is a predecessor of ``GOAL``) without any special case in the
-engine, and a path's cost is its arrival time.
+**Goal region.** Each problem carries its goal region in its context: ``goal_cells[lane, s]``
+(where the ego's front may arrive, over the road's ``road`` cells, so past the lattice's last cell
+too) and ``goal_window = (t_lo, t_hi, v_lo, v_hi)`` (arrival time step and speed, inclusive). The
+procedural default is "front at or past ``goal_distance``, any lane, speed and time"; a CommonRoad
+planning problem gives a stretch of lanes, a time window and a speed interval
+(:mod:`learnheur_driving.commonroad`). The lattice has one absorbing state for the region,
+:data:`GOAL`: a valid move whose end ``(t', s', lane', v')`` lies in the region leads to ``GOAL``
+instead. So backward search starts from the region (every move into it is a predecessor of ``GOAL``)
+without any special case in the engine, and a path's cost is its arrival time.
 
 **Cost.** ``1 + comfort * (|a| / max_accel + |lane move|)`` per step: time, plus an optional comfort
 term (default 0).
@@ -54,6 +58,15 @@ def min_steps(distance: int, speed: int, max_speed: int, max_accel: int) -> int:
     return n
 
 
+def region_ahead(goal_cells: np.ndarray, length: int, road: int) -> np.ndarray:
+    """Per lattice cell ``s < length``, the distance to the nearest cell at or after ``s`` that is in
+    the region in some lane (``road`` where there is none)."""
+    any_lane = np.asarray(goal_cells)[:, :road].any(axis=0)
+    cell = np.arange(road)
+    nearest = np.minimum.accumulate(np.where(any_lane, cell, road)[::-1])[::-1]
+    return np.where(nearest < road, nearest - cell, road)[:length]
+
+
 class Highway(Domain):
     """A straight road of ``lanes`` lanes, traffic with known trajectories, the ego from ``(0, s0,
     lane0, v0)`` to the region ``s >= goal_distance``.
@@ -74,12 +87,17 @@ class Highway(Domain):
 
     Heuristic
     ---------
-    ``lower_bound(p, s, GOAL)`` is :func:`min_steps` from ``s`` to the region: the exact cost-to-go of
-    the relaxed problem without traffic, lanes, horizon or comfort term. Every real move is a move of
-    the relaxed problem and costs at least 1, so the bound never exceeds the true cost (admissible),
-    and ``h(s) <= 1 + h(s')`` for every move ``s -> s'`` (an exact cost-to-go of a relaxation is
-    consistent); a move into the region has ``h(s) = 1``. To any other target ``x`` the bound is
-    ``t_x - t_s`` (each step costs at least 1 and advances time by 1), exact in time and consistent.
+    ``lower_bound(p, x, GOAL)`` for ``x = (t, s, lane, v)`` is ``max(1, min_steps(ahead(s), v), t_lo -
+    t)``, where ``ahead(s)`` is the distance from ``s`` to the nearest region cell at or after it in any
+    lane: the exact cost-to-go of a relaxation (no traffic, lanes, speed window or comfort term)
+    that keeps the region's nearest cells and the window's opening. Every real move is a move of the
+    relaxation and costs at least 1, so the bound never exceeds the true cost (admissible); each of
+    the three terms satisfies ``h(x) <= 1 + h(x')`` on every move (the exact cost-to-go of a
+    relaxation, a constant, and a count of steps that falls by one a step), so their maximum does
+    too (consistent). A state from which the relaxation cannot arrive by ``t_hi`` (``t + h > t_hi``,
+    or no region cell ahead) gets ``horizon``: it cannot reach the region at all, and its successors
+    cannot either, so the constant keeps both properties. To any other target ``x'`` the bound is
+    ``t' - t`` (each step costs at least 1 and advances time by 1), exact in time and consistent.
     Both are checked against exact backward Dijkstra by :func:`learnheur.testing.check_domain` and a
     hypothesis test.
     """
@@ -139,16 +157,15 @@ class Highway(Domain):
             for dl in (0, -1, 1)
             if self.lanes > 1 or dl == 0
         ]
-        self._steps = np.array(
+        # min_steps for every distance the lattice holds (the last row: no region cell ahead)
+        self._min_steps = np.array(
             [
-                [
-                    min_steps(self.goal_distance - s, v, self.max_speed, self.max_accel)
-                    for v in range(self.max_speed + 1)
-                ]
-                for s in range(self.goal_distance)
+                [min_steps(d, v, self.max_speed, self.max_accel) for v in range(self.max_speed + 1)]
+                for d in range(self.road + 1)
             ],
             dtype=np.float64,
-        )  # (s, v) -> h to the region
+        )
+        self._min_steps[-1] = math.inf  # the row of "no region cell ahead"
 
     def params(self) -> dict[str, Any]:
         return {
@@ -168,9 +185,20 @@ class Highway(Domain):
         }
 
     # ------------------------------------------------------------------ problems
-    def problem(self, occupancy_grid: Any, start: Sequence[int]) -> Problem:
+    def problem(
+        self,
+        occupancy_grid: Any,
+        start: Sequence[int],
+        *,
+        goal_cells: Any = None,
+        goal_window: Sequence[int] | None = None,
+    ) -> Problem:
         """A problem from a traffic grid ``occ[t, lane, s]`` (``(horizon, lanes, >= road)`` bool, the
-        safety margin included) and the ego's start ``(t, s, lane, v)``; the goal is the region."""
+        safety margin included) and the ego's start ``(t, s, lane, v)``.
+
+        The goal region: ``goal_cells`` ``(lanes, >= road)`` bool, where the front may arrive (default:
+        every cell from ``goal_distance`` on), and ``goal_window`` ``(t_lo, t_hi, v_lo, v_hi)``, the
+        arrival time step and speed, inclusive (default: any)."""
         occ = np.asarray(occupancy_grid)
         if occ.ndim != 3 or occ.dtype != bool:
             raise ValueError(
@@ -180,11 +208,44 @@ class Highway(Domain):
             raise ValueError(
                 f"the traffic grid is {occ.shape}; this domain needs ({self.horizon}, {self.lanes}, >= {self.road})"
             )
+        cells = self.default_goal_cells() if goal_cells is None else np.asarray(goal_cells)
+        if cells.ndim != 2 or cells.dtype != bool or cells.shape[0] != self.lanes or cells.shape[1] < self.road:
+            raise ValueError(
+                f"goal_cells must be a bool array (lanes, >= road) = ({self.lanes}, >= {self.road}), "
+                f"got {cells.dtype} {cells.shape}"
+            )
+        window = self.default_goal_window() if goal_window is None else np.asarray(goal_window)
+        if window.shape != (4,) or not np.issubdtype(window.dtype, np.integer):
+            raise ValueError(f"goal_window must be four ints (t_lo, t_hi, v_lo, v_hi), got {goal_window!r}")
+        t_lo, t_hi, v_lo, v_hi = (int(x) for x in window)
+        if not (1 <= t_lo <= t_hi < self.horizon and 0 <= v_lo <= v_hi <= self.max_speed):
+            raise ValueError(
+                f"goal_window {tuple(window.tolist())} is empty or outside the lattice "
+                f"(1 <= t_lo <= t_hi < {self.horizon}, 0 <= v_lo <= v_hi <= {self.max_speed})"
+            )
+        if not cells[:, : self.road].any():
+            raise ValueError("goal_cells marks no cell of the road: the goal region is empty")
         p = Problem(
-            tuple(int(x) for x in start), GOAL, {"occupancy": np.ascontiguousarray(occ[:, :, : self.road])}
+            tuple(int(x) for x in start),
+            GOAL,
+            {
+                "occupancy": np.ascontiguousarray(occ[:, :, : self.road]),
+                "goal_cells": np.ascontiguousarray(cells[:, : self.road]),
+                "goal_window": window.astype(np.int64),
+            },
         )
         self.validate_state(p, p.start, role="start")
         return p
+
+    def default_goal_cells(self) -> np.ndarray:
+        """The procedural region: every cell from ``goal_distance`` on, in every lane."""
+        cells = np.zeros((self.lanes, self.road), dtype=bool)
+        cells[:, self.goal_distance :] = True
+        return cells
+
+    def default_goal_window(self) -> np.ndarray:
+        """Any arrival time step and speed."""
+        return np.array([1, self.horizon - 1, 0, self.max_speed], dtype=np.int64)
 
     def sample_problem(self, rng: np.random.Generator) -> Problem:
         """Random traffic and a free start in the first 10 cells, resampled until the region is
@@ -211,7 +272,15 @@ class Highway(Domain):
                 int(rng.integers(self.lanes)),
                 int(rng.integers(0, self.max_speed + 1)),
             )
-            p = Problem(start, GOAL, {"occupancy": occ})
+            p = Problem(
+                start,
+                GOAL,
+                {
+                    "occupancy": occ,
+                    "goal_cells": self.default_goal_cells(),
+                    "goal_window": self.default_goal_window(),
+                },
+            )
             if not self._footprint_free(p, start):
                 continue
             if astar(self, p).found:
@@ -264,7 +333,7 @@ class Highway(Domain):
         t, s, lane, _ = state
         return self._free(self._prefix(problem), t, lane, s - self.ego_length + 1, s)
 
-    def _move(self, pre: np.ndarray, t: int, s: int, lane: int, v: int, a: int, dl: int):
+    def _move(self, problem: Problem, pre: np.ndarray, t: int, s: int, lane: int, v: int, a: int, dl: int):
         """The state (or ``GOAL``) one move reaches, with its cost, or ``None`` if the move is invalid."""
         v2, lane2, t2 = v + a, lane + dl, t + 1
         if not (0 <= v2 <= self.max_speed and 0 <= lane2 < self.lanes and t2 < self.horizon):
@@ -277,7 +346,13 @@ class Highway(Domain):
             if not (self._free(pre, t, ln, rear, s2) and self._free(pre, t2, ln, rear, s2)):
                 return None
         cost = 1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl))
-        return (GOAL if s2 >= self.goal_distance else (t2, s2, lane2, v2)), cost
+        cells = problem.context["goal_cells"]
+        t_lo, t_hi, v_lo, v_hi = problem.context["goal_window"]
+        if cells[lane2, s2] and t_lo <= t2 <= t_hi and v_lo <= v2 <= v_hi:
+            return GOAL, cost
+        if s2 >= self.goal_distance:
+            return None  # past the lattice's last cell outside the region: off the road
+        return (t2, s2, lane2, v2), cost
 
     def successors(self, problem: Problem, state: State) -> Iterable[tuple[State, float]]:
         if state == GOAL:
@@ -286,7 +361,7 @@ class Highway(Domain):
         t, s, lane, v = state
         out = []
         for a, dl in self._actions:
-            m = self._move(pre, t, s, lane, v, a, dl)
+            m = self._move(problem, pre, t, s, lane, v, a, dl)
             if m is not None:
                 out.append(m)
         return out
@@ -298,14 +373,15 @@ class Highway(Domain):
             made = problem.cache.get("highway.into_goal")
             if made is not None:
                 return made
+            near = np.flatnonzero(self._ahead(problem) <= self.max_speed)
             for t in range(self.horizon - 1):
-                for s in range(max(0, self.goal_distance - self.max_speed), self.goal_distance):
+                for s in near.tolist():
                     for lane in range(self.lanes):
                         for v in range(self.max_speed + 1):
                             if not self._footprint_free(problem, (t, s, lane, v)):
                                 continue
                             for a, dl in self._actions:
-                                m = self._move(pre, t, s, lane, v, a, dl)
+                                m = self._move(problem, pre, t, s, lane, v, a, dl)
                                 if m is not None and m[0] == GOAL:
                                     out.append(((t, s, lane, v), m[1]))
             problem.cache["highway.into_goal"] = out
@@ -318,7 +394,7 @@ class Highway(Domain):
             prev = (t, s, lane, v)
             if not self._footprint_free(problem, prev):
                 continue
-            m = self._move(pre, t, s, lane, v, a, dl)
+            m = self._move(problem, pre, t, s, lane, v, a, dl)
             if m is not None and m[0] == state:
                 out.append((prev, m[1]))
         return out
@@ -327,18 +403,48 @@ class Highway(Domain):
         if state == GOAL:
             return 0.0
         if target == GOAL:
-            return float(self._steps[state[1], state[3]])
+            return float(self._bound(problem)[state[0], state[1], state[3]])
         return float(max(0, target[0] - state[0]))
 
     def lower_bound_to(self, problem: Problem, target: State):
         if target == GOAL:
-            steps = self._steps
+            table = self._bound(problem)
 
             def to_goal(s: State) -> float:
-                return 0.0 if s == GOAL else float(steps[s[1], s[3]])
+                return 0.0 if s == GOAL else float(table[s[0], s[1], s[3]])
 
             return to_goal
         return super().lower_bound_to(problem, target)
+
+    def _ahead(self, problem: Problem) -> np.ndarray:
+        """Per cell ``s`` of the lattice, the distance to the nearest region cell at or after it in
+        any lane (``road``: none)."""
+        made = problem.cache.get("highway.ahead")
+        if made is None:
+            made = problem.cache["highway.ahead"] = region_ahead(
+                problem.context["goal_cells"], self.goal_distance, self.road
+            )
+        return made
+
+    def _bound(self, problem: Problem) -> np.ndarray:
+        """``h_adm`` to the region over ``(t, s, v)`` (the class docstring's bound), once per problem."""
+        made = problem.cache.get("highway.bound")
+        if made is None:
+            made = problem.cache["highway.bound"] = self.bound_table(
+                problem.context["goal_cells"], problem.context["goal_window"]
+            )
+        return made
+
+    def bound_table(self, goal_cells: np.ndarray, goal_window: Sequence[int]) -> np.ndarray:
+        """``h_adm`` to a goal region from every ``(t, s, v)`` slot, ``(horizon, goal_distance, V)``
+        float64: ``max(1, min_steps(ahead(s), v), t_lo - t)``, or ``horizon`` where the relaxation
+        cannot arrive by ``t_hi``."""
+        t_lo, t_hi = int(goal_window[0]), int(goal_window[1])
+        ahead = region_ahead(np.asarray(goal_cells), self.goal_distance, self.road)
+        steps = self._min_steps[ahead]  # (S, V); the row of "none ahead" is inf
+        t = np.arange(self.horizon, dtype=np.float64)[:, None, None]
+        h = np.maximum(np.maximum(steps[None], 1.0), t_lo - t)
+        return np.where(np.isfinite(h) & (t + h <= t_hi), h, float(self.horizon))
 
     # ------------------------------------------------------------------ arrays (the compiled engine)
     def array_graph(self, problem: Problem, *, direction: str = "forward"):
@@ -399,6 +505,8 @@ class Highway(Domain):
         T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
         pre = self._prefix(problem).astype(np.int64)
         R = self.road
+        cells = problem.context["goal_cells"]
+        t_lo, t_hi, v_lo, v_hi = (int(x) for x in problem.context["goal_window"])
         tt, ss, ll, vv = (
             x.ravel()
             for x in np.meshgrid(np.arange(T), np.arange(G), np.arange(L), np.arange(V), indexing="ij")
@@ -426,7 +534,10 @@ class Highway(Domain):
             good &= free(t, lane, rear, s2c) & free(tc, lane, rear, s2c)
             if dl:
                 good &= free(t, l2c, rear, s2c) & free(tc, l2c, rear, s2c)
-            into_goal = s2 >= G
+            into_goal = (
+                cells[l2c, np.minimum(s2c, R - 1)] & (t2 >= t_lo) & (t2 <= t_hi) & (v2 >= v_lo) & (v2 <= v_hi)
+            )
+            good &= into_goal | (s2 < G)  # past the lattice's last cell only into the region
             target = np.where(into_goal, goal, ids[tc, np.minimum(s2c, G - 1), l2c, np.clip(v2, 0, V - 1)])
             fwd_valid.append(good)
             fwd_target.append(np.where(good, target, -1))
@@ -448,12 +559,12 @@ class Highway(Domain):
             table = problem.cache.get("highway.h_goal")
             if table is None:
                 table = problem.cache["highway.h_goal"] = np.concatenate(
-                    [self._steps[c[:, 1], c[:, 3]], [0.0]]
+                    [self._bound(problem)[c[:, 0], c[:, 1], c[:, 3]], [0.0]]
                 )
         else:  # backward: from the source (the start) to each node
             src = target
             table = np.concatenate(
-                [np.maximum(0, c[:, 0] - src[0]).astype(np.float64), [float(self._steps[src[1], src[3]])]]
+                [np.maximum(0, c[:, 0] - src[0]).astype(np.float64), [self.lower_bound(problem, src, GOAL)]]
             )
         return ArrayHeuristic(TABLE, table=table)
 
@@ -465,7 +576,12 @@ class Highway(Domain):
             "name": FIELD_ENCODER_NAME,
             "version": FIELD_ENCODER_VERSION,
             "channels": [f"lane {i} taken" for i in range(self.lanes)]
-            + [f"steps left before the horizon / {FIELD_SCALE:g}", f"h_adm at rest / {FIELD_SCALE:g}"],
+            + [f"lane {i} in the goal region" for i in range(self.lanes)]
+            + [
+                f"steps left before the window closes / {FIELD_SCALE:g}",
+                f"steps before the window opens / {FIELD_SCALE:g}",
+                f"h_adm at rest / {FIELD_SCALE:g}",
+            ],
             "values_per_cell": self.lanes * (self.max_speed + 1),
             "base": "h_adm",
             "lanes": self.lanes,
@@ -476,28 +592,51 @@ class Highway(Domain):
         }
 
     def encode_fields(self, context, goal) -> np.ndarray:
-        """``(n, lanes + 2, horizon, goal_distance)`` float32: the traffic grid per lane (the safety
-        margin included), the steps left before the horizon and ``h_adm`` at rest, both / 32.
+        """``(n, 2 lanes + 3, horizon, goal_distance)`` float32: per lane the traffic grid (the safety
+        margin included) and the goal region's cells; the steps left before the arrival window
+        closes and before it opens, and ``h_adm`` at rest, each / 32.
 
         The traffic is what ``h_adm`` cannot see: a convolution over (time, position) reads which
         gaps open and close ahead of the ego, in every lane at once."""
-        occ = self._context_occupancy(context)
+        occ, cells, window = self._context_arrays(context)
         n = len(occ)
         T, G, L = self.horizon, self.goal_distance, self.lanes
-        x = np.empty((n, L + 2, T, G), dtype=np.float32)
+        t = np.arange(T, dtype=np.float32)
+        x = np.empty((n, 2 * L + 3, T, G), dtype=np.float32)
         x[:, :L] = occ[:, :, :, :G].transpose(0, 2, 1, 3)
-        x[:, L] = ((T - 1 - np.arange(T, dtype=np.float32)) / FIELD_SCALE)[None, :, None]
-        x[:, L + 1] = (self._steps[:, 0].astype(np.float32) / FIELD_SCALE)[None, None, :]
+        x[:, L : 2 * L] = cells[:, None, :, :G].transpose(0, 2, 1, 3)
+        for i in range(n):
+            x[i, 2 * L] = (np.maximum(window[i, 1] - t, 0) / FIELD_SCALE)[:, None]
+            x[i, 2 * L + 1] = (np.maximum(window[i, 0] - t, 0) / FIELD_SCALE)[:, None]
+            x[i, 2 * L + 2] = self.bound_table(cells[i], window[i])[:, :, 0] / FIELD_SCALE
         return x
 
     def lower_bound_fields(self, context, goal) -> np.ndarray:
-        """``h_adm`` (:func:`min_steps` to the region) for every (lane, speed) slot of every
-        (time, position) cell: ``(n, lanes * (max_speed + 1), horizon, goal_distance)``."""
-        n = len(self._context_occupancy(context))
+        """``h_adm`` (:meth:`bound_table`) for every (lane, speed) slot of every (time, position)
+        cell: ``(n, lanes * (max_speed + 1), horizon, goal_distance)``."""
+        _, cells, window = self._context_arrays(context)
+        n = len(cells)
         T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
-        per_speed = self._steps.T.astype(np.float32)  # (V, G)
-        out = np.broadcast_to(per_speed[None, None, :, None, :], (n, L, V, T, G))
-        return np.ascontiguousarray(out).reshape(n, L * V, T, G)
+        out = np.empty((n, L, V, T, G), dtype=np.float32)
+        for i in range(n):
+            out[i] = self.bound_table(cells[i], window[i]).transpose(2, 0, 1)[None]
+        return out.reshape(n, L * V, T, G)
+
+    def _context_arrays(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The batched context (``n`` problems): traffic grids, goal cells and goal windows, checked."""
+        occ = np.asarray(context["occupancy"])
+        want = (self.horizon, self.lanes)
+        if occ.ndim != 4 or occ.shape[1:3] != want or occ.shape[3] < self.goal_distance:
+            raise ValueError(
+                f"the traffic grids are {occ.shape}; this domain needs (n, {want[0]}, {want[1]}, "
+                f">= {self.goal_distance})"
+            )
+        if "goal_cells" not in context or "goal_window" not in context:
+            raise ValueError(
+                "the context has no goal region (goal_cells, goal_window): data made before the region "
+                "was part of a problem; generate it again"
+            )
+        return occ, np.asarray(context["goal_cells"]), np.asarray(context["goal_window"])
 
     def field_index(self, states: np.ndarray):
         """Slot ``lane * (max_speed + 1) + v``, row ``t``, column ``s``; ``GOAL`` is outside the field
@@ -506,16 +645,6 @@ class Highway(Domain):
         goal = st[:, 0] < 0
         slot = np.where(goal, -1, st[:, 2] * (self.max_speed + 1) + st[:, 3])
         return slot, np.where(goal, 0, st[:, 0]), np.where(goal, 0, st[:, 1])
-
-    def _context_occupancy(self, context) -> np.ndarray:
-        occ = np.asarray(context["occupancy"])
-        want = (self.horizon, self.lanes)
-        if occ.ndim != 4 or occ.shape[1:3] != want or occ.shape[3] < self.goal_distance:
-            raise ValueError(
-                f"the traffic grids are {occ.shape}; this domain needs (n, {want[0]}, {want[1]}, "
-                f">= {self.goal_distance})"
-            )
-        return occ
 
     def states_to_array(self, states: Sequence[State]) -> np.ndarray:
         return np.asarray(states, dtype=np.int32).reshape(len(states), 4)
