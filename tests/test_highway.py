@@ -189,9 +189,7 @@ def test_a_goal_region_with_windows_keeps_the_bound_admissible_and_consistent(se
             for dl in (-1, 0, 1)
             if 0 <= v + acc <= hw.max_speed and 0 <= lane + dl < lanes
         ]
-        assert any(
-            cells[l2, s2] and t_lo <= t2 <= t_hi and v_lo <= v2 <= v_hi for t2, s2, l2, v2 in arrivals
-        )
+        assert any(cells[l2, s2] and t_lo <= t2 <= t_hi and v_lo <= v2 <= v_hi for t2, s2, l2, v2 in arrivals)
 
 
 def test_bad_goal_regions_name_the_problem():

@@ -2,10 +2,13 @@
 
 A state is ``(t, s, lane, v)``: time step, the cell of the ego's front along the road, its lane and
 its speed (cells per step). An action picks an acceleration ``a`` in ``[-max_brake, max_accel]`` and a
-lane move in ``{-1, 0, +1}`` (a lane change needs speed >= 1): ``v' = v + a`` (in ``[0, max_speed]``),
+lane move in ``{-1, 0, +1}`` (a lane change ends at speed >= ``min_lane_change_speed``, 1 by default): ``v' = v + a`` (in ``[0, max_speed]``),
 ``s' = s + v'``, ``t' = t + 1``. A move is valid when the cells the ego sweeps, from its rear at ``s``
 to its front at ``s'``, are free of traffic in every lane it uses, both at ``t`` and at ``t + 1``
-(the traffic grid already carries the safety margin), and ``t + 1 < horizon``.
+(the traffic grid already carries the safety margin), and ``t + 1 < horizon``. With ``substeps =
+k`` (CommonRoad scenarios, whose own time step is finer than the lattice's), the problem also holds
+the traffic at ``k + 1`` instants of every step, and a move is valid when the ego's footprint, moving
+linearly from ``s`` to ``s'``, is free at each of them.
 
 **Goal region.** Each problem carries its goal region in its context: ``goal_cells[lane, s]``
 (where the ego's front may arrive, over the road's ``road`` cells, so past the lattice's last cell
@@ -30,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from learnheur.domain import Domain, DomainSpecs, Problem
-from learnheur_driving.traffic import occupancy, random_traffic
+from learnheur_driving.traffic import occupancy as traffic_occupancy
+from learnheur_driving.traffic import random_traffic, substep_occupancy
 
 __all__ = ["GOAL", "Highway", "min_steps"]
 
@@ -56,6 +60,14 @@ def min_steps(distance: int, speed: int, max_speed: int, max_accel: int) -> int:
         covered += v
         n += 1
     return n
+
+
+def _footprint(s, v2, j: int, k: int, length: int):
+    """The cells the ego covers at instant ``j / k`` of a move from front ``s`` at speed ``v2``: its
+    front at ``s + v2 * j / k``, rounded outwards (works on ints and on arrays)."""
+    lo = (s * k + v2 * j) // k  # floor of the front
+    hi = -((-(s * k + v2 * j)) // k)  # ceil of the front
+    return lo - length + 1, hi
 
 
 def region_ahead(goal_cells: np.ndarray, length: int, road: int) -> np.ndarray:
@@ -84,6 +96,16 @@ class Highway(Domain):
         per lane, their base speed range, and how often they brake and change lanes.
     comfort
         Weight of the comfort term in the cost (0: time alone).
+    min_lane_change_speed
+        The least speed (cells per step) a lane change ends at: a lane change takes one step, and at
+        low speed it would turn the car across the road.
+    substeps
+        ``None`` (procedural traffic): a move from ``t`` is valid when the ego's whole sweep is free
+        at ``t`` and at ``t + 1``. ``k`` (CommonRoad scenarios, :mod:`learnheur_driving.commonroad`):
+        each problem holds ``substep_occupancy[t, j, lane, s]``, the traffic at instant ``j / k`` of
+        step ``t`` (``(horizon - 1, k + 1, lanes, >= road)``), and a move is valid when the cells of
+        the ego's footprint at each instant, its front at ``s + v' j / k`` (rounded outwards), are
+        free in every lane it uses.
 
     Heuristic
     ---------
@@ -120,6 +142,8 @@ class Highway(Domain):
         lane_change: float = 0.3,
         comfort: float = 0.0,
         max_resample: int = 1000,
+        substeps: int | None = None,
+        min_lane_change_speed: int = 1,
     ):
         for name, v, lo in (
             ("lanes", lanes, 1),
@@ -130,6 +154,7 @@ class Highway(Domain):
             ("max_brake", max_brake, 0),
             ("ego_length", ego_length, 1),
             ("margin", margin, 0),
+            ("min_lane_change_speed", min_lane_change_speed, 1),
         ):
             if not (isinstance(v, (int, np.integer)) and v >= lo):
                 raise ValueError(f"{name} must be an int >= {lo}, got {v!r}")
@@ -148,6 +173,10 @@ class Highway(Domain):
         self.density, self.traffic_speed = float(density), (lo, hi)
         self.slowdown, self.lane_change = float(slowdown), float(lane_change)
         self.comfort = float(comfort)
+        if substeps is not None and not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+            raise ValueError(f"substeps must be None or an int >= 1, got {substeps!r}")
+        self.substeps = None if substeps is None else int(substeps)
+        self.min_lane_change_speed = int(min_lane_change_speed)
         self.max_resample = int(max_resample)
         #: Cells of traffic tracked: the ego's sweep never reaches past the region's start + max_speed.
         self.road = self.goal_distance + self.max_speed + 1
@@ -182,6 +211,8 @@ class Highway(Domain):
             "slowdown": self.slowdown,
             "lane_change": self.lane_change,
             "comfort": self.comfort,
+            "substeps": self.substeps,
+            "min_lane_change_speed": self.min_lane_change_speed,
         }
 
     # ------------------------------------------------------------------ problems
@@ -192,13 +223,15 @@ class Highway(Domain):
         *,
         goal_cells: Any = None,
         goal_window: Sequence[int] | None = None,
+        substep_occupancy: Any = None,
     ) -> Problem:
         """A problem from a traffic grid ``occ[t, lane, s]`` (``(horizon, lanes, >= road)`` bool, the
         safety margin included) and the ego's start ``(t, s, lane, v)``.
 
         The goal region: ``goal_cells`` ``(lanes, >= road)`` bool, where the front may arrive (default:
         every cell from ``goal_distance`` on), and ``goal_window`` ``(t_lo, t_hi, v_lo, v_hi)``, the
-        arrival time step and speed, inclusive (default: any)."""
+        arrival time step and speed, inclusive (default: any). A domain with ``substeps = k`` also
+        needs ``substep_occupancy`` ``(horizon - 1, k + 1, lanes, >= road)`` bool."""
         occ = np.asarray(occupancy_grid)
         if occ.ndim != 3 or occ.dtype != bool:
             raise ValueError(
@@ -209,7 +242,12 @@ class Highway(Domain):
                 f"the traffic grid is {occ.shape}; this domain needs ({self.horizon}, {self.lanes}, >= {self.road})"
             )
         cells = self.default_goal_cells() if goal_cells is None else np.asarray(goal_cells)
-        if cells.ndim != 2 or cells.dtype != bool or cells.shape[0] != self.lanes or cells.shape[1] < self.road:
+        if (
+            cells.ndim != 2
+            or cells.dtype != bool
+            or cells.shape[0] != self.lanes
+            or cells.shape[1] < self.road
+        ):
             raise ValueError(
                 f"goal_cells must be a bool array (lanes, >= road) = ({self.lanes}, >= {self.road}), "
                 f"got {cells.dtype} {cells.shape}"
@@ -225,15 +263,29 @@ class Highway(Domain):
             )
         if not cells[:, : self.road].any():
             raise ValueError("goal_cells marks no cell of the road: the goal region is empty")
-        p = Problem(
-            tuple(int(x) for x in start),
-            GOAL,
-            {
-                "occupancy": np.ascontiguousarray(occ[:, :, : self.road]),
-                "goal_cells": np.ascontiguousarray(cells[:, : self.road]),
-                "goal_window": window.astype(np.int64),
-            },
-        )
+        context = {
+            "occupancy": np.ascontiguousarray(occ[:, :, : self.road]),
+            "goal_cells": np.ascontiguousarray(cells[:, : self.road]),
+            "goal_window": window.astype(np.int64),
+        }
+        if self.substeps is not None:
+            sub = None if substep_occupancy is None else np.asarray(substep_occupancy)
+            want = (self.horizon - 1, self.substeps + 1, self.lanes)
+            if (
+                sub is None
+                or sub.ndim != 4
+                or sub.dtype != bool
+                or sub.shape[:3] != want
+                or sub.shape[3] < self.road
+            ):
+                raise ValueError(
+                    f"substeps={self.substeps} needs substep_occupancy, a bool array {want + ('>= ' + str(self.road),)}, "
+                    f"got {None if sub is None else (sub.dtype, sub.shape)}"
+                )
+            context["substep_occupancy"] = np.ascontiguousarray(sub[..., : self.road])
+        elif substep_occupancy is not None:
+            raise ValueError("substep_occupancy is given, but the domain has substeps=None")
+        p = Problem(tuple(int(x) for x in start), GOAL, context)
         self.validate_state(p, p.start, role="start")
         return p
 
@@ -263,7 +315,7 @@ class Highway(Domain):
                 slowdown=self.slowdown,
                 lane_change=self.lane_change,
             )
-            occ = occupancy(
+            occ = traffic_occupancy(
                 vehicles, lanes=self.lanes, road=self.road, horizon=self.horizon, margin=self.margin
             )
             start = (
@@ -272,15 +324,21 @@ class Highway(Domain):
                 int(rng.integers(self.lanes)),
                 int(rng.integers(0, self.max_speed + 1)),
             )
-            p = Problem(
-                start,
-                GOAL,
-                {
-                    "occupancy": occ,
-                    "goal_cells": self.default_goal_cells(),
-                    "goal_window": self.default_goal_window(),
-                },
-            )
+            context = {
+                "occupancy": occ,
+                "goal_cells": self.default_goal_cells(),
+                "goal_window": self.default_goal_window(),
+            }
+            if self.substeps is not None:
+                context["substep_occupancy"] = substep_occupancy(
+                    vehicles,
+                    lanes=self.lanes,
+                    road=self.road,
+                    horizon=self.horizon,
+                    margin=self.margin,
+                    substeps=self.substeps,
+                )
+            p = Problem(start, GOAL, context)
             if not self._footprint_free(p, start):
                 continue
             if astar(self, p).found:
@@ -329,6 +387,16 @@ class Highway(Domain):
         a, b = max(a, 0), min(b, self.road - 1)
         return a > b or pre[t, lane, b + 1] == pre[t, lane, a]
 
+    def _substep_prefix(self, problem: Problem) -> np.ndarray:
+        """Prefix sums of the sub-step traffic along s: ``(horizon - 1, k + 1, lanes, road + 1)``."""
+        pre = problem.cache.get("highway.substep_prefix")
+        if pre is None:
+            occ = problem.context["substep_occupancy"]
+            pre = np.zeros(occ.shape[:3] + (occ.shape[3] + 1,), dtype=np.int32)
+            np.cumsum(occ, axis=3, out=pre[..., 1:])
+            problem.cache["highway.substep_prefix"] = pre
+        return pre
+
     def _footprint_free(self, problem: Problem, state: State) -> bool:
         t, s, lane, _ = state
         return self._free(self._prefix(problem), t, lane, s - self.ego_length + 1, s)
@@ -338,13 +406,22 @@ class Highway(Domain):
         v2, lane2, t2 = v + a, lane + dl, t + 1
         if not (0 <= v2 <= self.max_speed and 0 <= lane2 < self.lanes and t2 < self.horizon):
             return None
-        if dl and v2 < 1:
+        if dl and v2 < self.min_lane_change_speed:
             return None
         s2 = s + v2
         rear = s - self.ego_length + 1
-        for ln in (lane, lane2) if dl else (lane,):
-            if not (self._free(pre, t, ln, rear, s2) and self._free(pre, t2, ln, rear, s2)):
-                return None
+        used = (lane, lane2) if dl else (lane,)
+        if self.substeps is None:
+            for ln in used:
+                if not (self._free(pre, t, ln, rear, s2) and self._free(pre, t2, ln, rear, s2)):
+                    return None
+        else:
+            sub, k = self._substep_prefix(problem), self.substeps
+            for j in range(k + 1):
+                lo, hi = _footprint(s, v2, j, k, self.ego_length)
+                for ln in used:
+                    if not self._free(sub[t], j, ln, lo, hi):
+                        return None
         cost = 1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl))
         cells = problem.context["goal_cells"]
         t_lo, t_hi, v_lo, v_hi = problem.context["goal_window"]
@@ -365,6 +442,20 @@ class Highway(Domain):
             if m is not None:
                 out.append(m)
         return out
+
+    def arrival(self, problem: Problem, state: State) -> State:
+        """Where the cheapest valid move from ``state`` into the goal region ends, ``(t', s', lane',
+        v')``: the state a path's last move reaches (the path itself ends in :data:`GOAL`)."""
+        pre = self._prefix(problem)
+        t, s, lane, v = state
+        best = None
+        for a, dl in self._actions:
+            m = self._move(problem, pre, t, s, lane, v, a, dl)
+            if m is not None and m[0] == GOAL and (best is None or m[1] < best[1]):
+                best = ((t + 1, s + v + a, lane + dl, v + a), m[1])
+        if best is None:
+            raise ValueError(f"no valid move from {state} reaches the goal region")
+        return best[0]
 
     def predecessors(self, problem: Problem, state: State) -> Iterable[tuple[State, float]]:
         pre = self._prefix(problem)
@@ -516,6 +607,13 @@ class Highway(Domain):
             a, b = np.maximum(a, 0), np.minimum(b, R - 1)
             return pre[t, lane, b + 1] == pre[t, lane, a]
 
+        if self.substeps is not None:
+            sub = self._substep_prefix(problem).astype(np.int64)
+
+            def sub_free(t, j, lane, a, b):
+                a, b = np.maximum(a, 0), np.minimum(b, R - 1)
+                return sub[t, j, lane, b + 1] == sub[t, j, lane, a]
+
         ok = free(tt, ll, ss - self.ego_length + 1, ss)
         ids = np.full((T, G, L, V), -1, dtype=np.int64)
         n = int(ok.sum())
@@ -527,13 +625,22 @@ class Highway(Domain):
             v2, l2, t2 = v + a, lane + dl, t + 1
             good = (v2 >= 0) & (v2 <= self.max_speed) & (l2 >= 0) & (l2 < L) & (t2 < T)
             if dl:
-                good &= v2 >= 1
+                good &= v2 >= self.min_lane_change_speed
             s2 = s + v2
             rear = s - self.ego_length + 1
             tc, l2c, s2c = np.minimum(t2, T - 1), np.clip(l2, 0, L - 1), np.clip(s2, 0, None)
-            good &= free(t, lane, rear, s2c) & free(tc, lane, rear, s2c)
-            if dl:
-                good &= free(t, l2c, rear, s2c) & free(tc, l2c, rear, s2c)
+            if self.substeps is None:  # the whole sweep at t and at t + 1
+                good &= free(t, lane, rear, s2c) & free(tc, lane, rear, s2c)
+                if dl:
+                    good &= free(t, l2c, rear, s2c) & free(tc, l2c, rear, s2c)
+            else:  # the footprint at each instant of the step
+                k = self.substeps
+                tm = np.minimum(t, T - 2)
+                for j in range(k + 1):
+                    lo, hi = _footprint(s, np.clip(v2, 0, None), j, k, self.ego_length)
+                    good &= sub_free(tm, j, lane, lo, hi)
+                    if dl:
+                        good &= sub_free(tm, j, l2c, lo, hi)
             into_goal = (
                 cells[l2c, np.minimum(s2c, R - 1)] & (t2 >= t_lo) & (t2 <= t_hi) & (v2 >= v_lo) & (v2 <= v_hi)
             )

@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["Vehicle", "occupancy", "random_traffic"]
+__all__ = ["Vehicle", "occupancy", "random_traffic", "substep_occupancy"]
 
 
 @dataclasses.dataclass
@@ -24,6 +24,7 @@ class Vehicle:
     lane: np.ndarray  # int, (T,)
     lane_to: np.ndarray  # int, (T,)
     length: int
+    position: np.ndarray | None = None  # float, (T,): the front's exact position (front = its floor)
 
 
 def random_traffic(
@@ -67,7 +68,7 @@ def random_traffic(
                 to[t0 : t0 + 2] = new
                 lanes_t[t0 + 2 :] = new
                 to[t0 + 2 :] = new
-            out.append(Vehicle(front, lanes_t, to, length))
+            out.append(Vehicle(front, lanes_t, to, length, pos))
             x += length + 1 + rng.exponential(10.0 / max(density, 1e-9))
     return out
 
@@ -86,4 +87,27 @@ def occupancy(vehicles: list[Vehicle], *, lanes: int, road: int, horizon: int, m
             a, b = max(a, 0), min(b, road - 1)
             occ[t, veh.lane[t], a : b + 1] = True
             occ[t, veh.lane_to[t], a : b + 1] = True
+    return occ
+
+
+def substep_occupancy(
+    vehicles: list[Vehicle], *, lanes: int, road: int, horizon: int, margin: int, substeps: int
+) -> np.ndarray:
+    """``occ[t, j, lane, s]`` (bool, ``(horizon - 1, substeps + 1, lanes, road)``): the traffic at
+    instant ``j / substeps`` of step ``t``, each vehicle's front moving linearly between its positions
+    at ``t`` and ``t + 1`` (in its lanes of step ``t``, and of ``t + 1`` at the step's end)."""
+    k = int(substeps)
+    occ = np.zeros((horizon - 1, k + 1, lanes, road), dtype=bool)
+    for veh in vehicles:
+        pos = veh.front.astype(np.float64) if veh.position is None else veh.position
+        for t in range(horizon - 1):
+            for j in range(k + 1):
+                f = int(np.floor(pos[t] + (pos[t + 1] - pos[t]) * j / k))
+                a, b = f - veh.length + 1 - margin, f + margin
+                if b < 0 or a >= road:
+                    continue
+                a, b = max(a, 0), min(b, road - 1)
+                u = t if j < k else t + 1
+                occ[t, j, veh.lane[u], a : b + 1] = True
+                occ[t, j, veh.lane_to[u], a : b + 1] = True
     return occ
