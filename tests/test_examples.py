@@ -116,3 +116,12 @@ def test_generate_on_dask(tmp_path):
 def test_plan_highway(tmp_path):
     out = run("driving/plan_highway.py", "--png", "hw.png", cwd=tmp_path)
     assert "A*: arrival at step" in out.stdout and is_png(tmp_path / "hw.png")
+
+
+def test_plan_commonroad(tmp_path):
+    """The ZAM tutorial scenario (9 steps), with its animation and its solution file."""
+    scenario = ROOM.parents[2] / "commonroad" / "ZAM_Tutorial-1_2_T-1.xml"
+    out = run("driving/plan_commonroad.py", str(scenario), "--png", "cr.png", "--gif", "cr.gif", cwd=tmp_path)
+    assert "collision_free=True, on_road=True, goal_reached=True" in out.stdout
+    assert is_png(tmp_path / "cr.png") and (tmp_path / "cr.gif").read_bytes()[:3] == b"GIF"
+    assert list(tmp_path.glob("solution_*.xml"))  # named by the scenario id the file holds

@@ -1,4 +1,4 @@
-"""Plan an ego car through procedural traffic on Highway-v0 and draw it (CommonRoad scenarios: not yet).
+"""Plan an ego car through procedural traffic on Highway-v0 and draw it (CommonRoad: plan_commonroad.py).
 
 Plans with ``h_adm`` (the traffic-blind minimum-time bound), checks the trajectory against exact
 Dijkstra, compares with weighted A* at eps 2, and draws the road at a few time steps: traffic (grey,

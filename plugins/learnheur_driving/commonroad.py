@@ -226,7 +226,7 @@ def _route(network, start_id: int, goal_shape) -> list[int]:
     else:
         route = [start_id]
     total = sum(float(network.find_lanelet_by_id(i).distance[-1]) for i in route)
-    while len(route) < 50 and total < 600.0:
+    while len(route) < 50 and total < 2000.0:
         cur = network.find_lanelet_by_id(route[-1])
         if not cur.successor:
             break
