@@ -1,16 +1,20 @@
 """Highway-v0 baselines: what a learned heuristic has to beat on procedural traffic.
 
 On ``--problems`` fresh scenarios (seed ``--seed``), A* in the compiled engine with ``h_adm`` (the
-traffic-blind minimum time), weighted A* at eps 2, Dijkstra (zero heuristic) and the clipped oracle
-(exhaustive backward search from the goal region, whose time is reported): total expansions against
-``h_adm``'s, mean and worst cost over the optimum, and wall-clock including each heuristic's set-up.
-Every cost is checked against Dijkstra's.
+traffic-blind minimum time), weighted A* at eps 2, Dijkstra (zero heuristic), the clipped oracle
+(exhaustive backward search from the goal region, whose time is reported) and, per
+``--checkpoint``, the learned field clipped to ``[h_adm, eps * h_adm]``, raw (x1) and with the
+factor its run chose on validation problems (``calibration.json``): total expansions against
+``h_adm``'s, mean and worst cost over the optimum, and wall-clock including each heuristic's set-up
+(the field's forward pass, the oracle's search). Every cost is checked against Dijkstra's. The
+lattice's transition arrays, the same for every heuristic, are built before timing.
 
 Usage::
 
-    python benchmarks/highway_benchmark.py [--problems 100] [--seed 5000] [--density 1.5]
+    python benchmarks/highway_benchmark.py [--problems 100] [--seed 5000] [--density 1.5] \
+        [--checkpoint runs/highway] [--goal-distance 100 --horizon 30]
 
-Writes ``highway.json`` and ``highway.md`` to ``--out``.
+Writes ``highway.json`` and ``highway.md`` (``--out-name``) to ``--out``.
 """
 
 from __future__ import annotations
@@ -25,9 +29,20 @@ import numpy as np
 
 import learnheur
 from learnheur.data.generation import scenario_rng
-from learnheur.heuristics import BoundedHeuristic, OracleHeuristic, ZeroHeuristic
+from learnheur.heuristics import BoundedHeuristic, LearnedHeuristic, OracleHeuristic, ZeroHeuristic
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+_LEARNED: dict = {}
+
+
+def _learned(ck: str, factor: float) -> LearnedHeuristic:
+    """One heuristic per run and factor: its fields are cached per problem, each made once and timed."""
+    key = (ck, factor)
+    if key not in _LEARNED:
+        _LEARNED[key] = LearnedHeuristic(ck, inflation=factor)
+    return _LEARNED[key]
 
 
 def main(argv=None):
@@ -36,9 +51,15 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=5000)
     ap.add_argument("--density", type=float, default=1.0)
     ap.add_argument("--eps", type=float, default=2.0)
+    ap.add_argument("--goal-distance", type=int, default=100)
+    ap.add_argument("--horizon", type=int, default=30)
+    ap.add_argument("--checkpoint", action="append", default=[])
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
+    ap.add_argument("--out-name", default="highway", help="file stem of the results")
     args = ap.parse_args(argv)
-    hw = learnheur.make("Highway-v0", density=args.density)
+    hw = learnheur.make(
+        "Highway-v0", density=args.density, goal_distance=args.goal_distance, horizon=args.horizon
+    )
     problems = [hw.sample_problem(scenario_rng(args.seed, i)) for i in range(args.problems)]
     for p in problems:  # graphs built before timing (sampling built the forward one)
         hw.array_graph(p, direction="backward")
@@ -51,6 +72,20 @@ def main(argv=None):
             hw, p, BoundedHeuristic(OracleHeuristic(), args.eps)
         ),
     }
+    for ck in args.checkpoint:
+        name = Path(ck).name
+        runs[f"learned {name} x1"] = lambda p, ck=ck: learnheur.astar(
+            hw, p, BoundedHeuristic(_learned(ck, 1.0), args.eps)
+        )
+        cal = Path(ck) / "calibration.json"
+        if cal.is_file():
+            factor = float(json.loads(cal.read_text())["factor"])
+            runs[f"learned {name} x{factor:g} (chosen on validation)"] = lambda p, ck=ck, f=factor: (
+                learnheur.astar(hw, p, BoundedHeuristic(_learned(ck, f), args.eps))
+            )
+    warm = hw.sample_problem(scenario_rng(args.seed + 1_000_000, 0))  # torch and numba warm up here
+    for fn in runs.values():
+        fn(warm)
     out = {}
     for name, fn in runs.items():
         t0 = time.perf_counter()
@@ -80,11 +115,13 @@ def main(argv=None):
     ).strip()
     path = Path(args.out)
     path.mkdir(parents=True, exist_ok=True)
-    (path / "highway.json").write_text(
+    stem = args.out_name
+    (path / f"{stem}.json").write_text(
         json.dumps({"command": cmd, "params": hw.params(), "rows": rows}, indent=2) + "\n"
     )
     lines = [
-        f"# Highway-v0 baselines: {args.problems} procedural scenarios (seed {args.seed}), eps {args.eps:g}",
+        f"# Highway-v0: {args.problems} procedural scenarios (seed {args.seed}), eps {args.eps:g}, "
+        f"road {args.goal_distance} cells, horizon {args.horizon}, density {args.density:g}",
         "",
         f"`{cmd}`",
         "",
@@ -96,7 +133,7 @@ def main(argv=None):
             f"| {r['heuristic']} | {r['expanded_total']:,} | {r['expanded_vs_h_adm']:.3f} | {r['cost_mean']:.4f} | "
             f"{r['cost_max']:.3f} | {r['optimal_pct']:.0f} | {r['seconds']:.3f} | {r['seconds'] / t_h:.2f} |"
         )
-    (path / "highway.md").write_text("\n".join(lines) + "\n")
+    (path / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
