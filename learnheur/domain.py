@@ -59,7 +59,10 @@ class DomainSpecs:
         :meth:`Domain.lower_bound_fields` and cost-to-go field (every field slot keeps its meaning). A
         4- or 8-connected grid is; a lattice whose slots are velocities is not (a rotation permutes
         them). Map-shaped training may then augment with these transforms (``TrainConfig.augment``);
-        :func:`learnheur.testing.check_domain` checks the encoders' part of the claim. ``None``: no claim.
+        :func:`learnheur.testing.check_domain` checks the encoders' part of the claim. ``"mirror"``:
+        one involution the domain defines in :meth:`Domain.mirror_fields` and
+        :meth:`Domain.mirror_context` commutes with it (``Highway-v0``: the order of the lanes), and
+        training may augment with it. ``None``: no claim.
     """
 
     reversible: bool = False
@@ -76,7 +79,7 @@ class DomainSpecs:
 
 
 #: The symmetry groups a domain may claim in :attr:`DomainSpecs.field_symmetry`.
-FIELD_SYMMETRIES = (None, "d4")
+FIELD_SYMMETRIES = (None, "d4", "mirror")
 
 
 def require_d4(domain: Domain, what: str) -> None:
@@ -316,6 +319,17 @@ class Domain(ABC):
         hooks' (:func:`~learnheur.testing.check_domain` checks it).
         """
         return self.encode_fields(context, goal), self.base_fields(context, goal)
+
+    def mirror_context(self, context: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``specs.field_symmetry == "mirror"``: the batched context (``(n, ...)`` arrays) of the
+        mirrored problems."""
+        raise NotImplementedError(f"{type(self).__name__} claims no mirror symmetry")
+
+    def mirror_fields(self, images, kind: str):
+        """``specs.field_symmetry == "mirror"``: images ``(n, C, H, W)`` (numpy or torch) of
+        :meth:`encode_fields` (``kind="input"``) or of a field (``kind="field"``: bounds, labels,
+        masks) turned into those of the mirrored problems. Its own inverse."""
+        raise NotImplementedError(f"{type(self).__name__} claims no mirror symmetry")
 
     def field_index(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(slot, row, col)`` of each row of a state array in a ``(V, H, W)`` field.

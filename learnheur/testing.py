@@ -293,6 +293,31 @@ def _check_fields(
     _check_base(domain, ctx, goal, lb, n, tol, fail, exact or [])
     if domain.specs.field_symmetry == "d4":
         _check_d4(domain, ctx, goal, x, lb, n, fail)
+    elif domain.specs.field_symmetry == "mirror":
+        _check_mirror(domain, ctx, goal, x, lb, n, fail)
+
+
+def _check_mirror(domain: Domain, ctx: dict, goal: np.ndarray, x, lb, n: int, fail) -> None:
+    """``field_symmetry="mirror"``: the encoders of the mirrored context are the mirrored encodings."""
+    try:
+        mctx = domain.mirror_context(ctx)
+        mx, mlb = (
+            np.asarray(domain.encode_fields(mctx, goal)),
+            np.asarray(domain.lower_bound_fields(mctx, goal)),
+        )
+        want_x, want_lb = (
+            np.asarray(domain.mirror_fields(x, "input")),
+            np.asarray(domain.mirror_fields(lb, "field")),
+        )
+    except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
+        fail("field symmetry", f"problem {n}: the mirror hooks failed: {type(exc).__name__}: {exc}")
+        return
+    if not (np.allclose(mx, want_x, atol=1e-6) and np.allclose(mlb, want_lb, atol=1e-5)):
+        fail(
+            "field symmetry",
+            f"problem {n}: specs.field_symmetry='mirror', but encode_fields or lower_bound_fields of the "
+            "mirrored context is not the mirrored field",
+        )
 
 
 def _check_d4(

@@ -25,6 +25,10 @@ def _blocks(page: Path) -> list[str]:
 def test_page_snippets_run(page, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    # snippets find the shared data as a user's script does, through LEARNHEUR_SHARED_DATA
+    monkeypatch.setenv(
+        "LEARNHEUR_SHARED_DATA", os.environ.get("LEARNHEUR_SHARED_DATA", str(REPO.parent / "shared" / "data"))
+    )
     namespace: dict = {"__name__": "__snippet__"}
     for i, code in enumerate(_blocks(page)):
         try:

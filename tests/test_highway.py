@@ -203,3 +203,43 @@ def test_bad_goal_regions_name_the_problem():
         hw.problem(occ, (0, 0, 0, 0), goal_window=[5, 3, 0, 1])
     with pytest.raises(ValueError, match="four ints"):
         hw.problem(occ, (0, 0, 0, 0), goal_window=[1.5, 3])
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31), lanes=st.integers(2, 3))
+def test_the_mirror_symmetry_holds_for_the_exact_cost_to_go(seed, lanes):
+    """Reversing the lanes of a problem mirrors its exact cost-to-go field, and mirror_fields maps
+    the field of labels (and the bound) of one onto the other's: what mirror augmentation trains on."""
+    hw = learnheur.make("Highway-v0", goal_distance=25, horizon=10, max_speed=5, lanes=lanes)
+    p = _region_problem(hw, seed)
+    ctx = {k: np.asarray(v)[None] for k, v in p.context.items()}
+    m = {k: v[0] for k, v in hw.mirror_context(ctx).items()}
+    t, s, lane, v = p.start
+    q = hw.problem(
+        m["occupancy"], (t, s, lanes - 1 - lane, v), goal_cells=m["goal_cells"], goal_window=m["goal_window"]
+    )
+
+    def field(problem):
+        g = best_first(hw, problem, ZeroHeuristic(), direction="backward", prolong=math.inf).g
+        out = np.full((1, lanes * (hw.max_speed + 1), hw.horizon, hw.goal_distance), -1.0)
+        states = [x for x in g if x != GOAL]
+        if states:
+            slot, r, c = hw.field_index(hw.states_to_array(states))
+            out[0, slot, r, c] = [g[x] for x in states]
+        return out
+
+    assert np.array_equal(field(q), hw.mirror_fields(field(p), "field"))
+    x = hw.encode_fields(ctx, hw.states_to_array([GOAL]))
+    assert np.array_equal(hw.mirror_fields(hw.mirror_fields(x, "input"), "input"), x)
+
+
+def test_check_domain_catches_a_false_mirror_claim():
+    from learnheur.testing import DomainCheckError
+    from learnheur_driving.highway import Highway
+
+    class Broken(Highway):
+        def mirror_fields(self, images, kind):
+            return images  # claims the symmetry, maps nothing
+
+    with pytest.raises(DomainCheckError, match="mirror"):
+        check_domain(Broken(goal_distance=25, horizon=10, max_speed=5, lanes=3, density=1.5), problems=2)

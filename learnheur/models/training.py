@@ -29,7 +29,7 @@ import torch
 from learnheur._io import atomic_write, read_json, write_json_atomic
 from learnheur._progress import Progress
 from learnheur.data.dataset import Dataset, load_dataset
-from learnheur.domain import D4, Domain, d4_transform, require_d4
+from learnheur.domain import D4, Domain, d4_transform
 from learnheur.heuristics.calibration import HEURISTIC_FILE
 from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
 from learnheur.models.losses import asymmetric_loss
@@ -89,7 +89,9 @@ class TrainConfig:
     model_params: dict | None = None
     #: Map-shaped models on a domain whose ``specs.field_symmetry`` is ``"d4"``: each batch is turned
     #: by one of the 8 rotations and reflections of the map (inputs, ``h_adm``, labels and their mask
-    #: alike), drawn from the step's generator. ``None``: on wherever the domain declares it (``"auto"``).
+    #: alike), drawn from the step's generator; ``"mirror"``: half the batches are mirrored
+    #: (:meth:`~learnheur.domain.Domain.mirror_fields`). ``None``: on wherever the domain declares a
+    #: symmetry (``"auto"``).
     augment: bool | None = None
     #: ``"auto"`` (what the measurements chose) or ``"paper"`` (the paper's configuration).
     preset: str = "auto"
@@ -121,6 +123,7 @@ class TrainConfig:
         kind = MODEL_KINDS.get(model, "state")
         table = _KIND_DEFAULTS[kind]
         d4 = domain.specs.field_symmetry == "d4" and kind == "field"
+        symmetric = domain.specs.field_symmetry is not None and kind == "field"
         auto = self.preset == "auto"
         params = {} if self.model_params is None else self.model_params
         pick = lambda value, default: default if value is None else value  # noqa: E731
@@ -131,7 +134,7 @@ class TrainConfig:
             batch_size=pick(self.batch_size, table["batch_size"]),
             lr_schedule=pick(self.lr_schedule, table["lr_schedule"]),
             model_params=dict(params),
-            augment=pick(self.augment, auto and d4),
+            augment=pick(self.augment, auto and symmetric),
             calibrate=pick(self.calibrate, auto and kind == "field"),
             symmetrize=pick(self.symmetrize, auto and d4),
         )
@@ -309,13 +312,17 @@ class _FieldTask:
         The element is drawn after the problems, so a run with augmentation sees the same problems
         as one without."""
         idx = rng.integers(0, self.problems, batch_size)
-        return idx, (int(rng.integers(0, len(D4))) if self.augment else 0)
+        group = len(D4) if self.domain.specs.field_symmetry == "d4" else 2
+        return idx, (int(rng.integers(0, group)) if self.augment else 0)
 
     def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
         idx, element = batch
         t = torch.from_numpy(idx)
         x, base, target, mask = (v[t] for v in (self.x, self.base, self.target, self.mask))
-        if element:
+        if element and self.domain.specs.field_symmetry == "mirror":
+            x = self.domain.mirror_fields(x, "input")
+            base, target, mask = (self.domain.mirror_fields(v, "field") for v in (base, target, mask))
+        elif element:
             x, base, target, mask = (d4_transform(v, element) for v in (x, base, target, mask))
         pred = model(x.to(dev, memory_format=memory_format), base.to(dev))
         m = mask.to(dev)
@@ -416,7 +423,11 @@ def train(
     if config.augment:
         if kind != "field":
             raise ValueError(f"augment applies to map-shaped models; {config.model} is a per-state model")
-        require_d4(domain, "augment")
+        if domain.specs.field_symmetry is None:
+            raise ValueError(
+                f"augment needs a domain that claims a field symmetry (specs.field_symmetry 'd4' or "
+                f"'mirror'); {domain.id} claims none"
+            )
     if kind == "field":
         tr = _FieldTask(domain, train_data, config.exact_only, augment=config.augment)
     else:

@@ -124,7 +124,7 @@ class Highway(Domain):
     hypothesis test.
     """
 
-    specs = DomainSpecs(reversible=False, consistent_lower_bound=True, state_dim=4)
+    specs = DomainSpecs(reversible=False, consistent_lower_bound=True, state_dim=4, field_symmetry="mirror")
 
     def __init__(
         self,
@@ -744,6 +744,29 @@ class Highway(Domain):
                 "was part of a problem; generate it again"
             )
         return occ, np.asarray(context["goal_cells"]), np.asarray(context["goal_window"])
+
+    def mirror_context(self, context) -> dict[str, np.ndarray]:
+        """The problems with the lanes in reverse order (lane ``i`` becomes ``lanes - 1 - i``): the
+        moves are symmetric (a change left mirrors a change right), so the cost-to-go of a state is
+        that of its mirror image."""
+        out = dict(context)
+        out["occupancy"] = np.ascontiguousarray(np.asarray(context["occupancy"])[:, :, ::-1])
+        out["goal_cells"] = np.ascontiguousarray(np.asarray(context["goal_cells"])[:, ::-1])
+        if "substep_occupancy" in context:
+            out["substep_occupancy"] = np.ascontiguousarray(
+                np.asarray(context["substep_occupancy"])[:, :, :, ::-1]
+            )
+        return out
+
+    def mirror_fields(self, images, kind: str):
+        L, V = self.lanes, self.max_speed + 1
+        if kind == "input":  # lane channels and goal-lane channels reversed, the planes kept
+            perm = [*range(L - 1, -1, -1), *range(2 * L - 1, L - 1, -1), *range(2 * L, 2 * L + 3)]
+        elif kind == "field":  # slot lane * V + v -> (L - 1 - lane) * V + v
+            perm = [(L - 1 - lane) * V + v for lane in range(L) for v in range(V)]
+        else:
+            raise ValueError(f"kind must be 'input' or 'field', got {kind!r}")
+        return images[:, perm]
 
     def field_index(self, states: np.ndarray):
         """Slot ``lane * (max_speed + 1) + v``, row ``t``, column ``s``; ``GOAL`` is outside the field
