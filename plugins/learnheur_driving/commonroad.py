@@ -52,6 +52,7 @@ __all__ = [
     "LatticeScenario",
     "check_trajectory",
     "load_scenario",
+    "procedural_twin",
     "to_trajectory",
     "write_solution",
 ]
@@ -533,6 +534,34 @@ def load_scenario(
     except ValueError as exc:
         raise CommonRoadError(f"{name}: {exc}") from exc
     return LatticeScenario(hw, problem, frame, scenario, pp, k, cell, origin, width, offsets, name)
+
+
+def procedural_twin(ls: LatticeScenario, *, density: float | None = None, gap: float = 25.0) -> Highway:
+    """A ``Highway-v0`` with the scenario's lattice (lanes, cells, speeds, steps, car length, comfort)
+    and procedural traffic sized like it, for training a heuristic on procedural data only.
+
+    Vehicles are 4-5 m long, drive at 30-80 % of the lattice's speed limit, one every ``gap`` metres
+    per lane on average (``density`` in vehicles per 10 cells overrides it), with the 0.5 m margin;
+    goal regions are drawn like planning problems' (``goals="random"``). Its field encoder equals
+    the scenario domain's, so a model trained on it serves the scenario."""
+    hw = ls.domain
+    cell = ls.cell
+    return Highway(
+        lanes=hw.lanes,
+        goal_distance=hw.goal_distance,
+        horizon=hw.horizon,
+        max_speed=hw.max_speed,
+        max_accel=hw.max_accel,
+        max_brake=hw.max_brake,
+        ego_length=hw.ego_length,
+        margin=max(1, int(math.ceil(0.5 / cell))),
+        density=10 * cell / gap if density is None else density,
+        traffic_speed=(max(1, int(round(0.3 * hw.max_speed))), max(1, int(round(0.8 * hw.max_speed)))),
+        comfort=hw.comfort,
+        min_lane_change_speed=hw.min_lane_change_speed,
+        goals="random",
+        vehicle_length=(int(math.ceil(4.0 / cell)), int(math.ceil(5.0 / cell))),
+    )
 
 
 # ---------------------------------------------------------------------------------------- back

@@ -91,14 +91,19 @@ class Highway(Domain):
         Speed limit (cells per step) and acceleration bounds (cells per step per step).
     ego_length, margin
         The ego's length and the safety margin around every other vehicle (cells).
-    density, traffic_speed, slowdown, lane_change
+    density, traffic_speed, slowdown, lane_change, vehicle_length
         Procedural traffic (:func:`learnheur_driving.traffic.random_traffic`): vehicles per 10 cells
-        per lane, their base speed range, and how often they brake and change lanes.
+        per lane, their base speed range, how often they brake and change lanes, and their lengths
+        (cells).
     comfort
         Weight of the comfort term in the cost (0: time alone).
     min_lane_change_speed
         The least speed (cells per step) a lane change ends at: a lane change takes one step, and at
         low speed it would turn the car across the road.
+    goals
+        The region :meth:`sample_problem` draws: ``"end"`` (every cell from ``goal_distance`` on, any
+        time and speed) or ``"random"`` (a stretch of some lanes, an arrival window in time and one in
+        speed, as CommonRoad planning problems give them).
     substeps
         ``None`` (procedural traffic): a move from ``t`` is valid when the ego's whole sweep is free
         at ``t`` and at ``t + 1``. ``k`` (CommonRoad scenarios, :mod:`learnheur_driving.commonroad`):
@@ -144,6 +149,8 @@ class Highway(Domain):
         max_resample: int = 1000,
         substeps: int | None = None,
         min_lane_change_speed: int = 1,
+        goals: str = "end",
+        vehicle_length: Sequence[int] = (2, 3),
     ):
         for name, v, lo in (
             ("lanes", lanes, 1),
@@ -177,6 +184,15 @@ class Highway(Domain):
             raise ValueError(f"substeps must be None or an int >= 1, got {substeps!r}")
         self.substeps = None if substeps is None else int(substeps)
         self.min_lane_change_speed = int(min_lane_change_speed)
+        if goals not in ("end", "random"):
+            raise ValueError(f"goals must be 'end' or 'random', got {goals!r}")
+        self.goals = goals
+        vl = tuple(int(x) for x in vehicle_length)
+        if len(vl) != 2 or not 1 <= vl[0] <= vl[1]:
+            raise ValueError(
+                f"vehicle_length must be (low, high) cells with 1 <= low <= high, got {vehicle_length!r}"
+            )
+        self.vehicle_length = vl
         self.max_resample = int(max_resample)
         #: Cells of traffic tracked: the ego's sweep never reaches past the region's start + max_speed.
         self.road = self.goal_distance + self.max_speed + 1
@@ -213,6 +229,8 @@ class Highway(Domain):
             "comfort": self.comfort,
             "substeps": self.substeps,
             "min_lane_change_speed": self.min_lane_change_speed,
+            "goals": self.goals,
+            "vehicle_length": list(self.vehicle_length),
         }
 
     # ------------------------------------------------------------------ problems
@@ -314,6 +332,7 @@ class Highway(Domain):
                 speed=self.traffic_speed,
                 slowdown=self.slowdown,
                 lane_change=self.lane_change,
+                length=self.vehicle_length,
             )
             occ = traffic_occupancy(
                 vehicles, lanes=self.lanes, road=self.road, horizon=self.horizon, margin=self.margin
@@ -324,11 +343,12 @@ class Highway(Domain):
                 int(rng.integers(self.lanes)),
                 int(rng.integers(0, self.max_speed + 1)),
             )
-            context = {
-                "occupancy": occ,
-                "goal_cells": self.default_goal_cells(),
-                "goal_window": self.default_goal_window(),
-            }
+            cells, window = (
+                (self.default_goal_cells(), self.default_goal_window())
+                if self.goals == "end"
+                else self._random_region(rng)
+            )
+            context = {"occupancy": occ, "goal_cells": cells, "goal_window": window}
             if self.substeps is not None:
                 context["substep_occupancy"] = substep_occupancy(
                     vehicles,
@@ -347,6 +367,22 @@ class Highway(Domain):
             f"could not sample a problem with a reachable goal region in {self.max_resample} tries: "
             "the traffic is too dense for the horizon"
         )
+
+    def _random_region(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """A goal region like a CommonRoad planning problem's: a stretch of at least one lane beyond a
+        third of the road, an arrival window in the second half of the horizon or later, a speed
+        interval."""
+        cells = np.zeros((self.lanes, self.road), dtype=bool)
+        lo = int(rng.integers(self.goal_distance // 3, self.road - 1))
+        hi = int(rng.integers(lo + 1, self.road + 1))
+        lanes = rng.random(self.lanes) < 0.5
+        lanes[rng.integers(self.lanes)] = True
+        cells[np.ix_(lanes, np.arange(lo, hi))] = True
+        t_lo = int(rng.integers(max(1, self.horizon // 3), self.horizon))
+        t_hi = int(rng.integers(t_lo, self.horizon))
+        v_lo = int(rng.integers(0, self.max_speed // 2 + 1))
+        v_hi = int(rng.integers(v_lo, self.max_speed + 1))
+        return cells, np.array([t_lo, t_hi, v_lo, v_hi], dtype=np.int64)
 
     def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
         if state == GOAL:

@@ -37,6 +37,7 @@ def random_traffic(
     speed: tuple[int, int],
     slowdown: float = 0.3,
     lane_change: float = 0.3,
+    length: tuple[int, int] = (2, 3),
 ) -> list[Vehicle]:
     """Vehicles on ``lanes`` lanes of a road ``road`` cells long, over ``horizon`` steps.
 
@@ -45,14 +46,15 @@ def random_traffic(
     that traffic also enters from behind. A vehicle drives at a base speed drawn from ``speed``
     (cells per step, inclusive); with probability ``slowdown`` it brakes once to about a third of it
     for 3-8 steps; with probability ``lane_change`` it moves to a neighbouring lane at a random step,
-    taking both lanes for 2 steps.
+    taking both lanes for 2 steps. Vehicle lengths are drawn from ``length`` (cells, inclusive).
     """
     out: list[Vehicle] = []
     lo, hi = speed
+    length_lo, length_hi = length
     for lane in range(lanes):
         x = -road / 4 + rng.exponential(10.0 / max(density, 1e-9))
         while x < road:
-            length = int(rng.integers(2, 4))
+            length = int(rng.integers(length_lo, length_hi + 1))
             base = float(rng.uniform(lo, hi))
             v = np.full(horizon, base)
             if rng.random() < slowdown:
