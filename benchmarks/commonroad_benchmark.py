@@ -77,10 +77,10 @@ def main(argv=None):
         hw.array_graph(p, direction="backward")
         graph_s = time.perf_counter() - t0
         runs = {
-            "h_adm": lambda: learnheur.astar(hw, p),
-            f"weighted A* (w = {args.eps:g})": lambda: learnheur.astar(hw, p, weight=args.eps),
-            "dijkstra": lambda: learnheur.astar(hw, p, ZeroHeuristic()),
-            "oracle (clipped, backward search included)": lambda: learnheur.astar(
+            "h_adm": lambda hw, p: learnheur.astar(hw, p),
+            f"weighted A* (w = {args.eps:g})": lambda hw, p: learnheur.astar(hw, p, weight=args.eps),
+            "dijkstra": lambda hw, p: learnheur.astar(hw, p, ZeroHeuristic()),
+            "oracle (clipped, backward search included)": lambda hw, p: learnheur.astar(
                 hw, p, BoundedHeuristic(OracleHeuristic(), args.eps)
             ),
         }
@@ -91,15 +91,15 @@ def main(argv=None):
             except Exception as exc:  # noqa: BLE001 - a run for another lattice is skipped, with the reason
                 print(f"{name}: {Path(ck).name} does not fit this lattice ({type(exc).__name__})")
                 continue
-            runs[f"learned {Path(ck).name} x{learned.inflation:g}"] = lambda h=learned: learnheur.astar(
-                hw, p, BoundedHeuristic(h, args.eps)
+            runs[f"learned {Path(ck).name} x{learned.inflation:g}"] = lambda hw, p, h=learned: (
+                learnheur.astar(hw, p, BoundedHeuristic(h, args.eps))
             )
         summary = ls.summary()
         out = {"scenario": name, "lattice": summary, "load_s": load_s, "graph_s": graph_s, "runs": []}
         opt = None
         for label, fn in runs.items():
             t0 = time.perf_counter()
-            r = fn()
+            r = fn(hw, p)
             s = time.perf_counter() - t0
             verdict = None
             if r.found:
