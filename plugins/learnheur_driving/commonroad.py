@@ -376,8 +376,7 @@ def load_scenario(
     if not start_ids:
         raise CommonRoadError(f"{name}: the initial position {init.position} lies on no lanelet")
 
-    # the start lanelet: the one whose direction best matches the initial orientation
-    def misalign(i: int) -> float:
+    def misalign(i: int) -> float:  # a lanelet's direction at the start against the initial orientation
         c = net.find_lanelet_by_id(i).center_vertices
         j = int(np.argmin(np.linalg.norm(c - init.position, axis=1)))
         j = min(j, len(c) - 2)
@@ -409,7 +408,7 @@ def load_scenario(
 
     # time: k scenario steps a lattice step, the goal window on the lattice
     t_win = getattr(goal, "time_step", None)
-    sc_lo, sc_hi = (int(t_win.start), int(t_win.end)) if t_win is not None else (1, 100)
+    sc_lo, sc_hi = (int(t_win.start), int(t_win.end)) if t_win is not None else (1, 100)  # none: 100 steps
     sc_lo -= int(init.time_step)
     sc_hi -= int(init.time_step)
     if sc_hi < 1:
