@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+import learnheur
 from learnheur.domain import Problem
 from learnheur_driving.highway import GOAL, Highway
 
@@ -446,7 +447,8 @@ def load_scenario(
     n_right = _neighbours(net, start_id, "adj_right")
     n_left = _neighbours(net, start_id, "adj_left")
     lanes = n_right + 1 + n_left
-    hw = Highway(
+    hw = learnheur.make(
+        "Highway-v0",
         lanes=lanes,
         goal_distance=cells,
         horizon=horizon,
@@ -545,7 +547,8 @@ def procedural_twin(ls: LatticeScenario, *, density: float | None = None, gap: f
     the scenario domain's, so a model trained on it serves the scenario."""
     hw = ls.domain
     cell = ls.cell
-    return Highway(
+    return learnheur.make(
+        "Highway-v0",
         lanes=hw.lanes,
         goal_distance=hw.goal_distance,
         horizon=hw.horizon,
