@@ -611,10 +611,10 @@ class Highway(Domain):
                 return -1
             return int(ids[a, b, c, d])
 
-        rows = coords.astype(np.int64).tolist()
+        as_int = coords.astype(np.int64)  # one row per call: a list of every row cost 0.2 s a problem
 
         def state_of(i: int) -> State:
-            return tuple(rows[i])  # type: ignore[return-value]
+            return tuple(as_int[i].tolist())  # type: ignore[return-value]
 
         graph = ArrayGraph(
             indptr, indices.astype(np.int64), costs.astype(np.float64), coords, node_of, state_of
