@@ -45,6 +45,14 @@ SCENARIOS = [
 ]
 
 
+def _fits(run: Path, domain) -> bool:
+    try:
+        LearnedHeuristic(str(run)).check(domain)
+        return True
+    except Exception:  # noqa: BLE001 - a run for another lattice
+        return False
+
+
 def main(argv=None):
     from learnheur_driving import commonroad as cr
 
@@ -53,6 +61,12 @@ def main(argv=None):
     ap.add_argument("--lateral-margin", type=float, default=0.2)
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--checkpoint", action="append", default=[], help="a run; used where its lattice matches")
+    ap.add_argument(
+        "--twins",
+        action="append",
+        default=[],
+        help="folders of benchmarks/commonroad_twins.py: each scenario's own run (else one that fits)",
+    )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     rows = []
@@ -84,15 +98,19 @@ def main(argv=None):
                 hw, p, BoundedHeuristic(OracleHeuristic(), args.eps)
             ),
         }
-        for ck in args.checkpoint:
+        own = [Path(d) / name / "run" for d in args.twins if (Path(d) / name / "run" / "model.pt").is_file()]
+        others = [r for d in args.twins for r in sorted(Path(d).glob("*/run")) if (r / "model.pt").is_file()]
+        twins = own[:1] or [r for r in others if _fits(r, hw)][:1]
+        for ck in [*args.checkpoint, *map(str, twins)]:
             try:
                 learned = LearnedHeuristic(ck)
                 learned.check(hw)
             except Exception as exc:  # noqa: BLE001 - a run for another lattice is skipped, with the reason
                 print(f"{name}: {Path(ck).name} does not fit this lattice ({type(exc).__name__})")
                 continue
-            runs[f"learned {Path(ck).name} x{learned.inflation:g}"] = lambda hw, p, h=learned: (
-                learnheur.astar(hw, p, BoundedHeuristic(h, args.eps))
+            label = Path(ck).parent.name if Path(ck).name == "run" else Path(ck).name
+            runs[f"learned {label} x{learned.inflation:g}"] = lambda hw, p, h=learned: learnheur.astar(
+                hw, p, BoundedHeuristic(h, args.eps)
             )
         summary = ls.summary()
         out = {"scenario": name, "lattice": summary, "load_s": load_s, "graph_s": graph_s, "runs": []}

@@ -54,6 +54,9 @@ def main(argv=None):
     ap.add_argument("--goal-distance", type=int, default=100)
     ap.add_argument("--horizon", type=int, default=30)
     ap.add_argument("--checkpoint", action="append", default=[])
+    ap.add_argument(
+        "--long", type=int, default=0, help="also report the problems where h_adm expands this many"
+    )
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--out-name", default="highway", help="file stem of the results")
     args = ap.parse_args(argv)
@@ -88,9 +91,12 @@ def main(argv=None):
         fn(warm)
     out = {}
     for name, fn in runs.items():
-        t0 = time.perf_counter()
-        res = [fn(p) for p in problems]
-        out[name] = {"s": time.perf_counter() - t0, "res": res}
+        res, secs = [], []
+        for p in problems:
+            t0 = time.perf_counter()
+            res.append(fn(p))
+            secs.append(time.perf_counter() - t0)
+        out[name] = {"s": float(sum(secs)), "res": res, "per": secs}
     opt = np.array([r.cost for r in out["dijkstra"]["res"]])
     base = sum(r.expanded for r in out["h_adm"]["res"])
     rows = []
@@ -107,6 +113,7 @@ def main(argv=None):
                 "cost_max": float(ratio.max()),
                 "optimal_pct": float(100 * np.mean(ratio <= 1 + 1e-9)),
                 "seconds": o["s"],
+                "per_problem": {"expanded": [r.expanded for r in o["res"]], "seconds": o["per"]},
             }
         )
     t_h = next(r["seconds"] for r in rows if r["heuristic"] == "h_adm")
@@ -133,6 +140,23 @@ def main(argv=None):
             f"| {r['heuristic']} | {r['expanded_total']:,} | {r['expanded_vs_h_adm']:.3f} | {r['cost_mean']:.4f} | "
             f"{r['cost_max']:.3f} | {r['optimal_pct']:.0f} | {r['seconds']:.3f} | {r['seconds'] / t_h:.2f} |"
         )
+    if args.long:  # the problems where h_adm's search is long: where the field's one pass may pay
+        h_row = next(r for r in rows if r["heuristic"] == "h_adm")["per_problem"]
+        long = np.array(h_row["expanded"]) >= args.long
+        lines += [
+            "",
+            f"Problems where h_adm expands {args.long:,} states or more: {int(long.sum())} of {len(problems)}",
+            "",
+            "| heuristic | expansions x h_adm | wall-clock s | x h_adm |",
+            "|---|---|---|---|",
+        ]
+        if long.any():
+            h_e = np.array(h_row["expanded"])[long].sum()
+            h_s = np.array(h_row["seconds"])[long].sum()
+            for r in rows:
+                e = np.array(r["per_problem"]["expanded"])[long].sum()
+                sec = np.array(r["per_problem"]["seconds"])[long].sum()
+                lines.append(f"| {r['heuristic']} | {e / h_e:.3f} | {sec:.3f} | {sec / h_s:.2f} |")
     (path / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
