@@ -159,34 +159,36 @@ def main(argv=None):
         "",
         f"`{cmd}`",
         "",
-        "| scenario | lanes x cells x speeds x steps (dt) | h_adm | weighted A* | Dijkstra | oracle | "
-        "arrival (steps) | checker | h_adm s |",
+        "| scenario | lattice: lanes x cells x speeds x steps (step, cell) | h_adm | weighted A* | learned "
+        "(its twin, factor) | Dijkstra | oracle | arrival: h_adm / learned (steps) | checker, every trajectory |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lat = r["lattice"]
         by = {x["heuristic"].split(" (")[0].split(" x")[0]: x for x in r["runs"]}
         h = by["h_adm"]
+        learned = [x for x in r["runs"] if x["heuristic"].startswith("learned")]
         size = (
             f"{lat['lanes']} x {lat['cells']} x {lat['max_speed_cells'] + 1} x {lat['horizon']} "
             f"({lat['lattice_dt_s']:g} s, {lat['cell_m']:.2f} m)"
         )
-        if h["found"]:
-            c = h["checker"]
-            verdict = "accepted" if all(c.values()) else f"rejected {c}"
-            arrival = f"{h['cost']:.2f}"
+        found = [x for x in r["runs"] if x["found"]]
+        if not found:
+            verdict = "no trajectory (lattice exhausted)"
+        elif all(all(x["checker"].values()) for x in found):
+            verdict = f"all {len(found)} accepted"
         else:
-            verdict, arrival = "no trajectory (lattice exhausted)", "-"
-        cells = [by[k]["expanded"] for k in ("h_adm", "weighted A*", "dijkstra", "oracle")]
+            verdict = "rejected: " + ", ".join(
+                x["heuristic"] for x in found if not all(x["checker"].values())
+            )
+        lc = ", ".join(f"{x['expanded']:,} ({x['heuristic'].split(' ', 1)[1]})" for x in learned) or "-"
+        arrival = f"{h['cost']:.2f}" if h["found"] else "-"
+        if learned and learned[0]["found"]:
+            arrival += f" / {learned[0]['cost']:.2f}"
         lines.append(
-            f"| {r['scenario']} | {size} | {cells[0]:,} | {cells[1]:,} | {cells[2]:,} | {cells[3]:,} | "
-            f"{arrival} | {verdict} | {h['seconds']:.3f} |"
+            f"| {r['scenario']} | {size} | {h['expanded']:,} | {by['weighted A*']['expanded']:,} | {lc} | "
+            f"{by['dijkstra']['expanded']:,} | {by['oracle']['expanded']:,} | {arrival} | {verdict} |"
         )
-        for x in r["runs"]:
-            if x["heuristic"].startswith("learned"):
-                lines.append(
-                    f"|  {x['heuristic']} | | {x['expanded']:,} | | | | {x['cost']} | {x['checker']} | {x['seconds']:.3f} |"
-                )
     (path / "commonroad.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return rows
