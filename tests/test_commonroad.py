@@ -99,12 +99,19 @@ def test_the_tight_left_turn_opens_without_margins():
     assert cr.check_trajectory(ls, cr.to_trajectory(ls, r.path)).accepted
 
 
+@pytest.mark.parametrize("margins", ["default", "none"])
 @pytest.mark.parametrize("name", WITH_PROBLEM)
-def test_the_checker_accepts_every_random_lattice_trajectory(loaded, name):
+def test_the_checker_accepts_every_random_lattice_trajectory(loaded, name, margins):
     """The lattice never accepts what the checker rejects: random walks over valid moves, from the
-    start until no move is left, are collision-free and on the road for the drivability checker."""
-    ls = loaded[name]
-    rng = np.random.default_rng(0)
+    start until no move is left, are collision-free and on the road for the drivability checker,
+    with the default safety margins and without any."""
+    if margins == "default":
+        ls = loaded[name]
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ls = cr.load_scenario(DATA / f"{name}.xml", margin=0.0, lateral_margin=0.0)
+    rng = np.random.default_rng(0 if margins == "default" else 1)
     for _ in range(4):
         path = [ls.problem.start]
         while True:
