@@ -165,3 +165,17 @@ def test_bad_files_name_the_problem(tmp_path):
         cr.load_scenario(broken)
     with pytest.raises(cr.CommonRoadError, match="no such file"):
         cr.load_scenario(tmp_path / "missing.xml")
+
+
+def test_a_procedural_twin_has_the_scenarios_lattice_and_encoder(loaded):
+    ls = loaded["USA_US101-4_1_T-1"]
+    twin = cr.procedural_twin(ls)
+    assert twin.id == ls.domain.id == "Highway-v0"
+    assert twin.field_encoder_info() == ls.domain.field_encoder_info()
+    assert (twin.lanes, twin.goal_distance, twin.horizon) == (
+        ls.domain.lanes,
+        ls.domain.goal_distance,
+        ls.domain.horizon,
+    )
+    p = twin.sample_problem(np.random.default_rng(0))
+    assert learnheur.astar(twin, p).found and "substep_occupancy" not in p.context

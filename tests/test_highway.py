@@ -234,8 +234,9 @@ def test_the_mirror_symmetry_holds_for_the_exact_cost_to_go(seed, lanes):
 
 
 def test_check_domain_catches_a_false_mirror_claim():
-    from learnheur.testing import DomainCheckError
     from learnheur_driving.highway import Highway
+
+    from learnheur.testing import DomainCheckError
 
     class Broken(Highway):
         def mirror_fields(self, images, kind):
@@ -243,3 +244,38 @@ def test_check_domain_catches_a_false_mirror_claim():
 
     with pytest.raises(DomainCheckError, match="mirror"):
         check_domain(Broken(goal_distance=25, horizon=10, max_speed=5, lanes=3, density=1.5), problems=2)
+
+
+def test_random_goal_regions_meet_the_domain_contracts():
+    hw = learnheur.make("Highway-v0", goal_distance=30, horizon=12, max_speed=5, lanes=2, goals="random")
+    check_domain(hw, problems=3, max_states=20000)
+    windows = {tuple(hw.sample_problem(np.random.default_rng(s)).context["goal_window"]) for s in range(6)}
+    assert len(windows) > 1  # drawn, not fixed
+    with pytest.raises(ValueError, match="goals must be"):
+        learnheur.make("Highway-v0", goals="somewhere")
+    with pytest.raises(ValueError, match="vehicle_length"):
+        learnheur.make("Highway-v0", vehicle_length=(3, 2))
+
+
+def test_a_learned_field_trains_and_stays_within_eps(tmp_path):
+    """The whole pipeline on the lattice: PHS data (with the absorbing GOAL outside the field), the
+    default map-shaped model with mirror augmentation, and the clipped heuristic's eps bound."""
+    pytest.importorskip("torch")
+    from learnheur.data.generation import generate
+    from learnheur.explore import BackwardPHS
+    from learnheur.heuristics import BoundedHeuristic, LearnedHeuristic
+    from learnheur.models.training import TrainConfig, train
+
+    hw = learnheur.make("Highway-v0", goal_distance=30, horizon=12, max_speed=5, lanes=2, density=1.5)
+    generate(hw, BackwardPHS(4.25), scenarios=12, seed=1, out=tmp_path / "d", workers=1, progress=False)
+    summary = train(
+        tmp_path / "d", tmp_path / "r", TrainConfig(steps=4, batch_size=4, calibrate=False), progress=False
+    )
+    assert summary["model"] == "field-unet"
+    assert summary["config"]["augment"] is True  # the mirror, by default
+    h = BoundedHeuristic(LearnedHeuristic(str(tmp_path / "r")), 2.0)
+    for seed in range(5):
+        p = hw.sample_problem(np.random.default_rng(100 + seed))
+        opt = learnheur.astar(hw, p).cost
+        got = learnheur.astar(hw, p, h)
+        assert opt <= got.cost <= 2.0 * opt + 1e-9
