@@ -1,7 +1,8 @@
 """Highway-v0 baselines: what a learned heuristic has to beat on procedural traffic.
 
 On ``--problems`` fresh scenarios (seed ``--seed``), A* in the compiled engine with ``h_adm`` (the
-traffic-blind minimum time), weighted A* at eps 2, Dijkstra (zero heuristic), the clipped oracle
+traffic-blind minimum time), weighted A* at eps 2, the traffic-aware any-lane bound
+(:class:`learnheur_driving.bounds.AnyLaneBound`) and its weighted form, Dijkstra, the clipped oracle
 (exhaustive backward search from the goal region, whose time is reported) and, per
 ``--checkpoint``, the learned field clipped to ``[h_adm, eps * h_adm]``, raw (x1) and with the
 factor its run chose on validation problems (``calibration.json``): total expansions against
@@ -29,10 +30,16 @@ import numpy as np
 
 import learnheur
 from learnheur.data.generation import scenario_rng
-from learnheur.heuristics import BoundedHeuristic, LearnedHeuristic, OracleHeuristic, ZeroHeuristic
+from learnheur.heuristics import (
+    BoundedHeuristic,
+    LearnedHeuristic,
+    OracleHeuristic,
+    WeightedHeuristic,
+    ZeroHeuristic,
+)
 
 REPO = Path(__file__).resolve().parents[1]
-
+from learnheur_driving.bounds import AnyLaneBound  # noqa: E402
 
 _LEARNED: dict = {}
 
@@ -71,6 +78,10 @@ def main(argv=None):
         "dijkstra": lambda p: learnheur.astar(hw, p, ZeroHeuristic()),
         "h_adm": lambda p: learnheur.astar(hw, p),
         f"weighted A* (w = {args.eps:g})": lambda p: learnheur.astar(hw, p, weight=args.eps),
+        "any-lane bound (traffic-aware, admissible)": lambda p: learnheur.astar(hw, p, AnyLaneBound()),
+        f"weighted any-lane bound (w = {args.eps:g})": lambda p: learnheur.astar(
+            hw, p, WeightedHeuristic(args.eps, AnyLaneBound())
+        ),
         "oracle (clipped, backward search included)": lambda p: learnheur.astar(
             hw, p, BoundedHeuristic(OracleHeuristic(), args.eps)
         ),

@@ -279,3 +279,37 @@ def test_a_learned_field_trains_and_stays_within_eps(tmp_path):
         opt = learnheur.astar(hw, p).cost
         got = learnheur.astar(hw, p, h)
         assert opt <= got.cost <= 2.0 * opt + 1e-9
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    lanes=st.integers(1, 3),
+    substeps=st.sampled_from([None, 2]),
+    goals=st.sampled_from(["end", "random"]),
+)
+def test_the_any_lane_bound_is_admissible_and_consistent(seed, lanes, substeps, goals):
+    """Against exact backward Dijkstra; never below h_adm; both engines agree with it."""
+    from learnheur_driving.bounds import AnyLaneBound
+
+    hw = learnheur.make(
+        "Highway-v0",
+        goal_distance=25,
+        horizon=12,
+        max_speed=5,
+        lanes=lanes,
+        density=1.5,
+        substeps=substeps,
+        goals=goals,
+    )
+    p = hw.sample_problem(np.random.default_rng(seed))
+    exact = best_first(hw, p, ZeroHeuristic(), direction="backward", prolong=math.inf).g
+    bound = AnyLaneBound().bind(hw, p)
+    for s in list(exact)[:2000]:
+        h = bound([s])[0]
+        assert hw.lower_bound(p, s, GOAL) - 1e-9 <= h <= exact[s] + 1e-9, (s, h, exact[s])
+        for s2, c in hw.successors(p, s):
+            assert h <= c + bound([s2])[0] + 1e-9
+    a = learnheur.astar(hw, p, AnyLaneBound(), engine="python")
+    b = learnheur.astar(hw, p, AnyLaneBound(), engine="compiled")
+    assert (a.cost, a.expanded) == (b.cost, b.expanded) and a.cost == pytest.approx(exact[p.start])
