@@ -264,6 +264,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
     p.add_argument(
+        "--domain-param",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change a parameter of the dataset's domain that leaves its labels as they are, "
+        'e.g. field_base="any-lane" for Highway-v0 (repeatable; VALUE parsed as JSON)',
+    )
+    p.add_argument(
         "--model-param",
         type=_param,
         action="append",
@@ -433,6 +442,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         checkpoint_every=args.checkpoint_every,
         exact_only=args.exact_only,
         model_params=dict(args.model_param) if args.model_param else None,
+        domain_params=dict(args.domain_param) if args.domain_param else None,
         augment=args.augment,
         calibrate=args.calibrate,
         calibration_scenarios=args.calibration_scenarios,

@@ -87,6 +87,10 @@ class TrainConfig:
     #: recorded in the checkpoint so that it loads with the same architecture. ``None``: the
     #: constructor's defaults.
     model_params: dict | None = None
+    #: Parameters of the dataset's domain to change for this run, ones that leave its labels as they
+    #: are (``{"field_base": "any-lane"}`` for ``Highway-v0``: what the field's factor multiplies);
+    #: recorded in the checkpoint with the rest of the domain. ``None``: the dataset's domain.
+    domain_params: dict | None = None
     #: Map-shaped models on a domain whose ``specs.field_symmetry`` is ``"d4"``: each batch is turned
     #: by one of the 8 rotations and reflections of the map (inputs, ``h_adm``, labels and their mask
     #: alike), drawn from the step's generator; ``"mirror"``: half the batches are mirrored
@@ -397,7 +401,9 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
 
     full = load_dataset(data)
-    domain = make(full.manifest["domain"]["id"], **full.manifest["domain"]["params"])
+    domain = make(
+        full.manifest["domain"]["id"], **{**full.manifest["domain"]["params"], **(config.domain_params or {})}
+    )
     if data_test is not None:
         train_data, test_data = full, load_dataset(data_test)
         if test_data.manifest["domain"] != full.manifest["domain"]:

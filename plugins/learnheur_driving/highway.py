@@ -100,6 +100,10 @@ class Highway(Domain):
     min_lane_change_speed
         The least speed (cells per step) a lane change ends at: a lane change takes one step, and at
         low speed it would turn the car across the road.
+    field_base
+        The admissible bound a map-shaped model's factor multiplies (:meth:`base_fields`): ``"h_adm"``
+        or ``"any-lane"`` (:class:`learnheur_driving.bounds.AnyLaneBound`, traffic-aware; one backward
+        pass over ``(t, s, v)`` per problem).
     goals
         The region :meth:`sample_problem` draws: ``"end"`` (every cell from ``goal_distance`` on, any
         time and speed) or ``"random"`` (a stretch of some lanes, an arrival window in time and one in
@@ -151,6 +155,7 @@ class Highway(Domain):
         min_lane_change_speed: int = 1,
         goals: str = "end",
         vehicle_length: Sequence[int] = (2, 3),
+        field_base: str = "h_adm",
     ):
         for name, v, lo in (
             ("lanes", lanes, 1),
@@ -193,6 +198,9 @@ class Highway(Domain):
                 f"vehicle_length must be (low, high) cells with 1 <= low <= high, got {vehicle_length!r}"
             )
         self.vehicle_length = vl
+        if field_base not in ("h_adm", "any-lane"):
+            raise ValueError(f"field_base must be 'h_adm' or 'any-lane', got {field_base!r}")
+        self.field_base = field_base
         self.max_resample = int(max_resample)
         #: Cells of traffic tracked: the ego's sweep never reaches past the region's start + max_speed.
         self.road = self.goal_distance + self.max_speed + 1
@@ -231,6 +239,7 @@ class Highway(Domain):
             "min_lane_change_speed": self.min_lane_change_speed,
             "goals": self.goals,
             "vehicle_length": list(self.vehicle_length),
+            "field_base": self.field_base,
         }
 
     # ------------------------------------------------------------------ problems
@@ -726,7 +735,7 @@ class Highway(Domain):
                 f"h_adm at rest / {FIELD_SCALE:g}",
             ],
             "values_per_cell": self.lanes * (self.max_speed + 1),
-            "base": "h_adm",
+            "base": self.field_base,
             "lanes": self.lanes,
             "max_speed": self.max_speed,
             "max_accel": self.max_accel,
@@ -763,6 +772,22 @@ class Highway(Domain):
         out = np.empty((n, L, V, T, G), dtype=np.float32)
         for i in range(n):
             out[i] = self.bound_table(cells[i], window[i]).transpose(2, 0, 1)[None]
+        return out.reshape(n, L * V, T, G)
+
+    def base_fields(self, context, goal) -> np.ndarray:
+        """The bound the field's factor multiplies: ``h_adm`` or, with ``field_base="any-lane"``, the
+        any-lane bound (at least ``h_adm``, never above the exact cost: its module proves it)."""
+        if self.field_base == "h_adm":
+            return self.lower_bound_fields(context, goal)
+        from learnheur_driving.bounds import any_lane_table
+
+        occ, _, _ = self._context_arrays(context)
+        n = len(occ)
+        T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
+        out = np.empty((n, L, V, T, G), dtype=np.float32)
+        for i in range(n):
+            row = Problem(GOAL, GOAL, {k: np.asarray(v)[i] for k, v in context.items()})
+            out[i] = any_lane_table(self, row).transpose(2, 0, 1)[None]
         return out.reshape(n, L * V, T, G)
 
     def _context_arrays(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
