@@ -88,14 +88,17 @@ def main(argv=None):
     }
     for ck in args.checkpoint:
         name = Path(ck).name
-        runs[f"learned {name} x1"] = lambda p, ck=ck: learnheur.astar(
-            hw, p, BoundedHeuristic(_learned(ck, 1.0), args.eps)
+        # the run's field builds on the bound its encoder names: the same lattice, that field base
+        base = _learned(ck, 1.0).metadata["encoder"].get("base", "h_adm")
+        dom = learnheur.make("Highway-v0", **{**hw.params(), "field_base": base})
+        runs[f"learned {name} x1"] = lambda p, ck=ck, dom=dom: learnheur.astar(
+            dom, p, BoundedHeuristic(_learned(ck, 1.0), args.eps)
         )
         cal = Path(ck) / "calibration.json"
         if cal.is_file():
             factor = float(json.loads(cal.read_text())["factor"])
-            runs[f"learned {name} x{factor:g} (chosen on validation)"] = lambda p, ck=ck, f=factor: (
-                learnheur.astar(hw, p, BoundedHeuristic(_learned(ck, f), args.eps))
+            runs[f"learned {name} x{factor:g} (chosen on validation)"] = lambda p, ck=ck, f=factor, dom=dom: (
+                learnheur.astar(dom, p, BoundedHeuristic(_learned(ck, f), args.eps))
             )
     warm = hw.sample_problem(scenario_rng(args.seed + 1_000_000, 0))  # torch and numba warm up here
     for fn in runs.values():

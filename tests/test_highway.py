@@ -313,3 +313,28 @@ def test_the_any_lane_bound_is_admissible_and_consistent(seed, lanes, substeps, 
     a = learnheur.astar(hw, p, AnyLaneBound(), engine="python")
     b = learnheur.astar(hw, p, AnyLaneBound(), engine="compiled")
     assert (a.cost, a.expanded) == (b.cost, b.expanded) and a.cost == pytest.approx(exact[p.start])
+
+
+def test_a_field_on_the_any_lane_bound_trains_from_the_same_data(tmp_path):
+    """``domain_params`` changes what the field builds on without new data; the run then refuses a
+    domain with the other base, naming it."""
+    pytest.importorskip("torch")
+    from learnheur.data.generation import generate
+    from learnheur.explore import BackwardPHS
+    from learnheur.heuristics import BoundedHeuristic, LearnedHeuristic
+    from learnheur.models.checkpoint import CheckpointError
+    from learnheur.models.training import TrainConfig, train
+
+    kw = dict(goal_distance=30, horizon=12, max_speed=5, lanes=2, density=1.5)
+    hw = learnheur.make("Highway-v0", **kw)
+    generate(hw, BackwardPHS(4.25), scenarios=8, seed=2, out=tmp_path / "d", workers=1, progress=False)
+    config = TrainConfig(steps=3, batch_size=4, calibrate=False, domain_params={"field_base": "any-lane"})
+    train(tmp_path / "d", tmp_path / "r", config, progress=False)
+    model = LearnedHeuristic(str(tmp_path / "r"))
+    assert model.metadata["encoder"]["base"] == "any-lane"
+    p = hw.sample_problem(np.random.default_rng(5))
+    with pytest.raises(CheckpointError, match="encoder base 'any-lane' vs 'h_adm'"):
+        learnheur.astar(hw, p, BoundedHeuristic(model, 2.0))
+    on_base = learnheur.make("Highway-v0", **kw, field_base="any-lane")
+    opt = learnheur.astar(hw, p).cost
+    assert opt <= learnheur.astar(on_base, p, BoundedHeuristic(model, 2.0)).cost <= 2 * opt + 1e-9
