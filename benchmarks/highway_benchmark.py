@@ -106,6 +106,8 @@ def main(argv=None):
     out = {}
     for name, fn in runs.items():
         res, secs = [], []
+        for p in problems:  # each row pays for its own any-lane table
+            p.cache.pop("highway.any_lane", None)
         for p in problems:
             t0 = time.perf_counter()
             res.append(fn(p))
