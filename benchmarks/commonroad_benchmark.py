@@ -32,17 +32,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 from oracles import SHARED_DATA  # noqa: E402
 
-SCENARIOS = [
-    "ARG_Carcarana-4_5_T-1",
-    "DEU_A9-3_1_T-1",
-    "FRA_Anglet-1_1_T-1",
-    "USA_Lanker-1_1_T-1",
-    "USA_Peach-4_8_T-1",
-    "USA_US101-3_3_T-1",
-    "USA_US101-4_1_T-1",
-    "ZAM_Tutorial-1_1_T-1",
-    "ZAM_Tutorial-1_2_T-1",
-]
+#: Every shared file with a planning problem (the others hold a road only).
+SCENARIOS = sorted(
+    p.stem for p in (SHARED_DATA / "commonroad").glob("*.xml") if "<planningProblem" in p.read_text()
+)
 
 
 def _fits(run: Path, domain) -> bool:

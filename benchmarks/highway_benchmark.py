@@ -39,6 +39,7 @@ from learnheur.heuristics import (
 )
 
 REPO = Path(__file__).resolve().parents[1]
+from learnheur_driving.bounds import CACHE_KEY as ANY_LANE_CACHE  # noqa: E402
 from learnheur_driving.bounds import AnyLaneBound  # noqa: E402
 
 _LEARNED: dict = {}
@@ -107,7 +108,7 @@ def main(argv=None):
     for name, fn in runs.items():
         res, secs = [], []
         for p in problems:  # each row pays for its own any-lane table
-            p.cache.pop("highway.any_lane", None)
+            p.cache.pop(ANY_LANE_CACHE, None)
         for p in problems:
             t0 = time.perf_counter()
             res.append(fn(p))

@@ -266,9 +266,6 @@ def _check_fields(
             )
             return
     states = [s for s, keep in zip(states, inside) if keep]
-    if exact:
-        held = np.asarray(domain.field_index(domain.states_to_array([e[0] for e in exact]))[0]) >= 0
-        exact = [e for e, keep in zip(exact, held) if keep]
     slot, r, c = slot[inside], r[inside], c[inside]
     if x.ndim != 4 or x.shape[:2] != (1, len(info["channels"])) or not np.all(np.isfinite(x)):
         fail(
@@ -378,8 +375,11 @@ def _check_base(domain: Domain, ctx, goal, lb: np.ndarray, n: int, tol: float, f
         fail("field base", f"problem {n}: field_inputs differs from (encode_fields, base_fields)")
     if not exact:
         return
+    slot, r, c = domain.field_index(domain.states_to_array([s for s, _ in exact]))
+    inside = np.asarray(slot) >= 0  # states outside the field (slot -1) have no base to check
+    exact = [e for e, keep in zip(exact, inside) if keep]
     states = [s for s, _ in exact]
-    slot, r, c = domain.field_index(domain.states_to_array(states))
+    slot, r, c = slot[inside], r[inside], c[inside]
     lo, got = lb[0, slot, r, c], base[0, slot, r, c]
     g = np.array([v for _, v in exact], dtype=np.float64)
     slack = 1e-5 + tol  # the fields are float32

@@ -25,13 +25,16 @@ import numpy as np
 from learnheur.heuristics.base import Heuristic, with_scalar
 from learnheur_driving.highway import GOAL, _footprint
 
-__all__ = ["AnyLaneBound"]
+__all__ = ["CACHE_KEY", "AnyLaneBound", "any_lane_table"]
+
+#: Where :func:`any_lane_table` keeps its table in a problem's cache.
+CACHE_KEY = "highway.any_lane"
 
 
 def any_lane_table(domain, problem) -> np.ndarray:
     """``R(t, s, v)`` of the module docstring, ``(horizon, goal_distance, max_speed + 1)`` float64,
     ``horizon`` where the relaxation cannot arrive; cached on the problem."""
-    made = problem.cache.get("highway.any_lane")
+    made = problem.cache.get(CACHE_KEY)
     if made is not None:
         return made
     hw = domain
@@ -75,7 +78,7 @@ def any_lane_table(domain, problem) -> np.ndarray:
             best = np.minimum(best, np.where(arrive, 1.0, 1.0 + nxt))
         out[t] = best
     table = np.where(np.isfinite(out), out, float(T))
-    problem.cache["highway.any_lane"] = table
+    problem.cache[CACHE_KEY] = table
     return table
 
 

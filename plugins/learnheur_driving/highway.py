@@ -750,6 +750,35 @@ class Highway(Domain):
 
         The traffic is what ``h_adm`` cannot see: a convolution over (time, position) reads which
         gaps open and close ahead of the ego, in every lane at once."""
+        return self._encode(context, self._bound_tables(context))
+
+    def lower_bound_fields(self, context, goal) -> np.ndarray:
+        """``h_adm`` (:meth:`bound_table`) for every (lane, speed) slot of every (time, position)
+        cell: ``(n, lanes * (max_speed + 1), horizon, goal_distance)``."""
+        return self._slots(self._bound_tables(context))
+
+    def field_inputs(self, context, goal) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`encode_fields` and :meth:`base_fields` with each problem's ``h_adm`` table made once."""
+        tables = self._bound_tables(context)
+        base = self._slots(tables) if self.field_base == "h_adm" else self.base_fields(context, goal)
+        return self._encode(context, tables), base
+
+    def _bound_tables(self, context) -> list[np.ndarray]:
+        """:meth:`bound_table` of each problem of a batched context, ``(horizon, goal_distance, V)``."""
+        _, cells, window = self._context_arrays(context)
+        return [self.bound_table(c, w) for c, w in zip(cells, window)]
+
+    def _slots(self, tables: Sequence[np.ndarray]) -> np.ndarray:
+        """Per-problem ``(t, s, v)`` tables as fields ``(n, lanes * V, horizon, goal_distance)``, the
+        same for every lane."""
+        n = len(tables)
+        T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
+        out = np.empty((n, L, V, T, G), dtype=np.float32)
+        for i, table in enumerate(tables):
+            out[i] = table.transpose(2, 0, 1)[None]
+        return out.reshape(n, L * V, T, G)
+
+    def _encode(self, context, tables: Sequence[np.ndarray]) -> np.ndarray:
         occ, cells, window = self._context_arrays(context)
         n = len(occ)
         T, G, L = self.horizon, self.goal_distance, self.lanes
@@ -760,19 +789,8 @@ class Highway(Domain):
         for i in range(n):
             x[i, 2 * L] = (np.maximum(window[i, 1] - t, 0) / FIELD_SCALE)[:, None]
             x[i, 2 * L + 1] = (np.maximum(window[i, 0] - t, 0) / FIELD_SCALE)[:, None]
-            x[i, 2 * L + 2] = self.bound_table(cells[i], window[i])[:, :, 0] / FIELD_SCALE
+            x[i, 2 * L + 2] = tables[i][:, :, 0] / FIELD_SCALE
         return x
-
-    def lower_bound_fields(self, context, goal) -> np.ndarray:
-        """``h_adm`` (:meth:`bound_table`) for every (lane, speed) slot of every (time, position)
-        cell: ``(n, lanes * (max_speed + 1), horizon, goal_distance)``."""
-        _, cells, window = self._context_arrays(context)
-        n = len(cells)
-        T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
-        out = np.empty((n, L, V, T, G), dtype=np.float32)
-        for i in range(n):
-            out[i] = self.bound_table(cells[i], window[i]).transpose(2, 0, 1)[None]
-        return out.reshape(n, L * V, T, G)
 
     def base_fields(self, context, goal) -> np.ndarray:
         """The bound the field's factor multiplies: ``h_adm`` or, with ``field_base="any-lane"``, the
@@ -781,14 +799,9 @@ class Highway(Domain):
             return self.lower_bound_fields(context, goal)
         from learnheur_driving.bounds import any_lane_table
 
-        occ, _, _ = self._context_arrays(context)
-        n = len(occ)
-        T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
-        out = np.empty((n, L, V, T, G), dtype=np.float32)
-        for i in range(n):
-            row = Problem(GOAL, GOAL, {k: np.asarray(v)[i] for k, v in context.items()})
-            out[i] = any_lane_table(self, row).transpose(2, 0, 1)[None]
-        return out.reshape(n, L * V, T, G)
+        n = len(self._context_arrays(context)[0])
+        rows = (Problem(GOAL, GOAL, {k: np.asarray(v)[i] for k, v in context.items()}) for i in range(n))
+        return self._slots([any_lane_table(self, row) for row in rows])
 
     def _context_arrays(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The batched context (``n`` problems): traffic grids, goal cells and goal windows, checked."""
