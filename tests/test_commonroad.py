@@ -18,6 +18,7 @@ from learnheur_driving.highway import GOAL
 from oracles import REPO, shared_file
 
 import learnheur
+from learnheur.heuristics import ZeroHeuristic
 from learnheur.search import best_first
 
 DATA = shared_file("commonroad/USA_US101-4_1_T-1.xml").parent
@@ -85,7 +86,8 @@ def test_every_scenario_is_solved_or_proven_unsolvable_on_the_lattice(loaded, na
     assert np.allclose(states[0].position, ls.planning_problem.initial_state.position)
     report = cr.check_trajectory(ls, states)
     assert report.accepted, report
-    assert r.cost == pytest.approx(learnheur.astar(ls.domain, ls.problem, weight=1.0).cost)
+    # optimal on the lattice: the cost of an exhaustive Dijkstra search
+    assert r.cost == pytest.approx(learnheur.astar(ls.domain, ls.problem, ZeroHeuristic()).cost)
 
 
 def test_the_tight_left_turn_opens_without_margins():
