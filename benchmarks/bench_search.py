@@ -161,7 +161,8 @@ def random_queries(grid, base, n, seed):
 
 def timed_rounds(fns, problems, repeat):
     """Per planner: per-query fastest time over ``repeat`` rounds (planners alternate each round), and
-    the total of one batch call per round (``fns["batch"]`` takes the whole list)."""
+    the total of one batch call per round, after one untimed call (``fns["batch"]`` takes the whole
+    list)."""
     best = {k: np.full(len(problems), np.inf) for k in fns}
     answers = {}
     perf = time.perf_counter
@@ -170,6 +171,9 @@ def timed_rounds(fns, problems, repeat):
         for k in order:
             fn = fns[k]
             if k == "batch":
+                # one untimed call first: the single-query loops run each query right after the
+                # same planner's previous one (warm code and data), so the batch call gets the same
+                res = fn(problems)
                 t0 = perf()
                 res = fn(problems)
                 dt = perf() - t0

@@ -248,14 +248,17 @@ class Domain(ABC):
         :class:`~learnheur.search.compiled.ArrayHeuristic`, for the compiled engine; ``None`` if none."""
         return None
 
-    def lower_bound_batch(self, problem: Problem, targets: Sequence[State], *, direction: str = "forward"):
+    def lower_bound_batch(self, problem: Problem, targets: np.ndarray, *, direction: str = "forward"):
         """:meth:`lower_bound_array` for many targets on ``problem``'s map at once (the batch engine):
-        ``(kind, k, xy)`` with ``xy`` an ``(m, 2)`` array of the points the closed form measures from,
-        or ``None`` when the forms are not one closed form. The default asks
-        :meth:`lower_bound_array` target by target; a domain overrides it to skip the per-target objects."""
+        ``targets`` is an ``(m, d)`` integer array, one state per row (as ``ArrayGraph.nodes_of``
+        takes them). Returns ``(kind, k, xy)`` with ``xy`` an ``(m, 2)`` array of the points the
+        closed form measures from, or ``None`` when the forms are not one closed form. The default
+        asks :meth:`lower_bound_array` target by target (each row as a tuple of ints); a domain
+        overrides it to skip the per-target objects."""
         from learnheur.search.compiled import closed_form
 
-        return closed_form([self.lower_bound_array(problem, t, direction=direction) for t in targets])
+        rows = np.asarray(targets).tolist()
+        return closed_form([self.lower_bound_array(problem, tuple(t), direction=direction) for t in rows])
 
     def encode_arrays(
         self, context: Mapping[str, np.ndarray], goal: np.ndarray, state: np.ndarray

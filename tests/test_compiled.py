@@ -280,6 +280,24 @@ def test_lattice_reruns_with_more_room_when_reopening_overflows(grid, monkeypatc
     assert ws.cap > 8
 
 
+def test_single_query_entry_point_regrows_its_address_table(grid):
+    """``astar`` (path only) reads the workspace through an address table; a workspace that grows
+    reallocates its arrays, and the table must follow them, or the kernel would write freed memory."""
+    from learnheur.search import lattice
+
+    q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
+    ws, _ = lattice.workspace(grid.array_graph(q))
+    ws.lock.release()
+    ws._entries(8)
+    old_table = ws.table.copy()
+    for weight in (1.5, 1.0):
+        fast = learnheur.astar(grid, q, weight=weight, engine="compiled")
+        ref = learnheur.astar(grid, q, weight=weight, engine="python")
+        assert (fast.path, fast.cost, fast.expanded, fast.generated) == (ref.path, ref.cost, ref.expanded, ref.generated)
+    assert ws.cap > 8 and not np.array_equal(ws.table, old_table)
+    assert ws.table[2 * 12] == ws.close.ctypes.data  # the table names the arrays the workspace holds now
+
+
 def test_lattice_workspace_is_reset_between_searches_and_busy_ones_are_not_shared(grid):
     from learnheur.search import lattice
 

@@ -8,7 +8,6 @@ heuristic differ between them.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import time
 from collections.abc import Hashable, Mapping
@@ -319,6 +318,7 @@ def _best_first(
 
 
 _ENGINE: Any = None  # learnheur.search.compiled, imported on first use (it imports numba)
+_UNBUILT = object()  # a compiled result's path before its states are made
 
 
 def _engine():
@@ -347,8 +347,44 @@ def _compiled(
         root, target = graph.node_of(problem.start), graph.node_of(problem.goal)
     else:
         root, target = graph.node_of(problem.goal), graph.node_of(problem.start)
-    search = functools.partial(
-        compiled.run,
+
+    def again():  # the same search, collecting the per-node outputs
+        return compiled.run(
+            graph,
+            ah,
+            root,
+            target,
+            weight=weight,
+            prolong=prolong,
+            max_expansions=max_expansions,
+            reopen=reopen,
+            rel_tol=_REL_TOL,
+        )
+
+    if nodes:
+        out = again()
+        return _CompiledResult(
+            out.status,
+            out.expanded,
+            out.generated,
+            out.reopened,
+            out.closed_at_target,
+            out.path,
+            out.cost,
+            graph,
+            direction,
+            t0,
+            t_h,
+            out,
+        )
+    # the path and counters alone (what planning reads); the per-node outputs on first read
+    if graph.lattice is not None:  # straight to the lattice's single-query entry point
+        limit = math.inf if max_expansions is None else float(max_expansions)
+        st, ex, ge, ro, at, _, _, _, cost, path, _ = compiled.lattice.run(
+            graph, ah, root, target, weight=weight, prolong=prolong, limit=limit, reopen=reopen, rel_tol=_REL_TOL, full=False
+        )
+        return _CompiledResult(st, ex, ge, ro, at, path, cost, graph, direction, t0, t_h, None, again)
+    out = compiled.run(
         graph,
         ah,
         root,
@@ -358,38 +394,67 @@ def _compiled(
         max_expansions=max_expansions,
         reopen=reopen,
         rel_tol=_REL_TOL,
+        nodes=False,
     )
-    out = search(nodes=nodes)
-    # per-node outputs left out: the same search again when they are read
-    return _CompiledResult(out, graph, direction, t0, t_h, search if out.reached is None else None)
+    return _CompiledResult(
+        out.status,
+        out.expanded,
+        out.generated,
+        out.reopened,
+        out.closed_at_target,
+        out.path,
+        out.cost,
+        graph,
+        direction,
+        t0,
+        t_h,
+        out if out.reached is not None else None,
+        again,
+    )
 
 
 class _CompiledResult(SearchResult):
-    """A compiled search's :class:`SearchResult`: the per-node views (``g``, ``closed``, ``states``,
-    ``arrays``) are made on first read, from the search's outcome, or from the same search run again
-    (``again``) when the outcome left them out."""
+    """A compiled search's :class:`SearchResult`: the path's states are made on first read of
+    ``path``, and the per-node views (``g``, ``closed``, ``states``, ``arrays``) on first read, from
+    the search's outcome (``out``), or from the same search run again (``again``) when there is
+    none."""
 
-    def __init__(self, out, graph, direction: str, t0: float, t_h: float, again=None):
-        compiled = _engine()
-        if out.status == compiled.FOUND:
-            self.path = graph.states(out.path if direction == "forward" else out.path[::-1])
-            self.cost = out.cost
+    engine = "compiled"
+    _views = None
+
+    def __init__(
+        self, status, expanded, generated, reopened, at, path, cost, graph, direction, t0, t_h, out, again=None
+    ):
+        if status == _ENGINE.FOUND:  # _compiled imported the engine
+            self._path_nodes = path
+            self._path = _UNBUILT
+            self.cost = cost
             self.status = "found"
         else:
-            self.path, self.cost = None, math.inf
-            self.status = "node_limit" if out.status == compiled.NODE_LIMIT else "unreachable"
+            self._path, self.cost = None, math.inf
+            self.status = "node_limit" if status == _ENGINE.NODE_LIMIT else "unreachable"
         self.direction = direction
-        self.expanded = out.expanded
-        self.generated = out.generated
-        self.reopened = out.reopened
-        self.closed_at_target = out.closed_at_target if out.closed_at_target >= 0 else None
-        self.time_s = time.perf_counter() - t0
+        self.expanded = expanded
+        self.generated = generated
+        self.reopened = reopened
+        self.closed_at_target = at if at >= 0 else None
         self.time_heuristic_s = t_h
-        self.engine = "compiled"
         self._graph = graph
-        self._out = out if again is None else None
+        self._out = out
         self._again = again
-        self._views: dict = {}
+        self.time_s = time.perf_counter() - t0
+
+    @property  # type: ignore[override]
+    def path(self):
+        p = self._path
+        if p is _UNBUILT:
+            nodes = self._path_nodes
+            p = self._path = self._graph.states(nodes if self.direction == "forward" else nodes[::-1])
+        return p
+
+    @path.setter
+    def path(self, value) -> None:
+        self._path = value
 
     def _outcome(self):
         if self._out is None:
@@ -398,6 +463,8 @@ class _CompiledResult(SearchResult):
         return self._out
 
     def _view(self, name: str):
+        if self._views is None:
+            self._views = {}
         v = self._views.get(name)
         if v is None:
             compiled, graph, out = _engine(), self._graph, self._outcome

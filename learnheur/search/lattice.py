@@ -79,6 +79,7 @@ class Workspace:
         fcap = _fcap(lattice, n_nodes)
         #: The move costs as int32 when the bucket queue can use them, else None.
         self.icosts = lattice.integer_costs()
+        self.cell_of_node = np.ascontiguousarray(lattice.cell_of_node, dtype=np.int64)
         icosts = self.icosts if self.icosts is not None else np.zeros(len(lattice.dr), np.int32)
         self.lat_args = (
             lattice.free,
@@ -127,9 +128,33 @@ class Workspace:
             self.count,
             self.pos,
         )
+        self.table = _address_table(self.lat_args + self.args + (self.cell_of_node,))
 
     def grow(self) -> None:
         self._entries(self.cap * 4)
+
+
+#: dtype of each array in ``Workspace.lat_args + Workspace.args``, the order ``_views`` reads them in.
+_TABLE_DTYPES = (
+    (np.uint8, np.int64, np.int64, np.float64, np.int32, np.uint8, np.int32)  # lat_args
+    + (np.float64, np.int32, np.int32, np.int32, np.int32, np.int32, np.int32)  # g .. head
+    + (np.int32, np.int32, np.int32, np.int64, np.float64, np.int32, np.int32, np.int32)  # eg .. pos
+    + (np.int64,)  # cell_of_node
+)
+
+
+def _address_table(arrays) -> np.ndarray:
+    """``[address, length] * len(arrays)`` as one int64 array: what the single-query entry point
+    (``_one``) takes instead of the arrays themselves. Numba's dispatcher unboxes each array argument
+    (about 0.1 us apiece, 23 here); one table costs it one. The workspace that builds the table keeps
+    every array alive, and rebuilds the table when it reallocates them (``grow``)."""
+    out = np.empty(2 * len(arrays), np.int64)
+    for i, (a, dt) in enumerate(zip(arrays, _TABLE_DTYPES)):
+        if a.dtype != dt or not a.flags.c_contiguous:
+            raise TypeError(f"workspace array {i} is {a.dtype}, {a.flags.c_contiguous=}; the table needs {np.dtype(dt)}")
+        out[2 * i] = a.ctypes.data
+        out[2 * i + 1] = len(a)
+    return out
 
 
 def _fcap(lattice: Lattice, n_nodes: int) -> int:
@@ -159,6 +184,15 @@ def _held(graph):
     finally:
         if shared:
             ws.lock.release()
+
+
+def _workspace_now(graph):
+    """:func:`workspace` without the context manager's cost (about 1 us): the caller releases
+    ``ws.lock`` when ``shared``."""
+    ws = graph.__dict__.get("_workspace")
+    if ws is not None and ws.lock.acquire(blocking=False):
+        return ws, True
+    return workspace(graph)
 
 
 if _NUMBA:
@@ -560,8 +594,100 @@ if _NUMBA:
             head[f] = -1
         return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _bucket_serves(bucket_ok, hkind, hk, weight, tx, ty):
+        """Whether the bucket loop runs a search: whole-number move
+        costs (``bucket_ok``), weight 1, and zero or Manhattan h towards a whole-number target."""
+        if not bucket_ok or weight != 1.0:
+            return False
+        if hkind == ZERO:
+            return True
+        whole = tx == np.floor(tx) and ty == np.floor(ty) and max(abs(tx), abs(ty)) < 2**28
+        return hkind == OCTILE and hk == 0.0 and whole
+
+    from numba import types as _nt
+    from numba.core.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _pointer(typingctx, address, dtype):
+        """``address`` (an int64) as a typed pointer: ``numba.carray`` views it as an array."""
+        ptr = _nt.CPointer(dtype.dtype)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(ptr))
+
+        return ptr(address, dtype), codegen
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _view(t, i, dtype):
+        return numba.carray(_pointer(t[2 * i], dtype), t[2 * i + 1])
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _view2(t, i, dtype, cols):
+        return numba.carray(_pointer(t[2 * i], dtype), (t[2 * i + 1], cols))
+
     @numba.njit(cache=True, nogil=True)
-    def _batch(lat, ws, par, roots, goals, targets, use_bucket):
+    def _one(t, par, table, bucket_ok):
+        """One search, its arrays read from the address table ``t`` (``Workspace.table``): the
+        single-query entry point, whose dispatch costs one array instead of 23. ``par`` as for
+        ``_heap`` with ``full = 0``, except that root and target are node ids (mapped to cells here).
+        Runs the bucket loop where it serves (``bucket_ok``: whole-number move costs; weight 1; zero
+        or Manhattan h towards a whole-number target), else the heap loop. Returns ``(status,
+        expanded, generated, reopened, closed_at_target, path_length, g_target, path)``, the path
+        in node ids, root to target."""
+        u8, i32, i64, f64 = numba.uint8, numba.int32, numba.int64, numba.float64
+        lat = (
+            _view(t, 0, u8),
+            _view(t, 1, i64),
+            _view(t, 2, i64),
+            _view(t, 3, f64),
+            _view(t, 4, i32),
+            _view(t, 5, u8),
+            _view(t, 6, i32),
+        )
+        ws = (
+            _view(t, 7, f64),
+            _view(t, 8, i32),
+            _view(t, 9, i32),
+            _view(t, 10, i32),
+            _view(t, 11, i32),
+            _view(t, 12, i32),
+            _view(t, 13, i32),
+            _view(t, 14, i32),
+            _view(t, 15, i32),
+            _view(t, 16, i32),
+            _view(t, 17, i64),
+            _view2(t, 18, f64, 4),
+            _view(t, 19, i32),
+            _view(t, 20, i32),
+            _view(t, 21, i32),
+        )
+        cell_of_node = _view(t, 22, i64)
+        width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, _full = par
+        par = (
+            width,
+            hkind,
+            cell_of_node[root],
+            cell_of_node[target],
+            reopen,
+            tx,
+            ty,
+            hk,
+            weight,
+            prolong,
+            limit,
+            rel,
+            0,
+        )
+        st = HAND_OVER
+        if _bucket_serves(bucket_ok, hkind, hk, weight, tx, ty):
+            st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _bucket(lat, ws, par)
+        if st >= OUT_OF_ROOM:
+            st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _heap(lat, ws, par, table)
+        return st, ex, ge, ro, at, length, tc, buf[len(buf) - length :]
+
+    @numba.njit(cache=True, nogil=True)
+    def _batch(lat, ws, par, roots, goals, targets, bucket_ok):
         """Many queries, one call: query ``q`` searches ``roots[q] -> goals[q]`` (cells) with the
         closed-form h towards ``targets[q]``; ``par`` as for one search (its root, target and h target
         are replaced per query). Returns per-query status, counters and cost, and the paths (node ids,
@@ -591,7 +717,7 @@ if _NUMBA:
                 0,
             )
             st = HAND_OVER
-            if use_bucket:
+            if _bucket_serves(bucket_ok, hkind, hk, weight, targets[q, 0], targets[q, 1]):
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p)
             if st >= OUT_OF_ROOM:
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
@@ -609,22 +735,49 @@ if _NUMBA:
         return status, counts, cost, path_ptr, nodes
 
 
-def _bucket_serves(ws, weight, kind, k, whole_targets: bool) -> bool:
-    """Whether the bucket queue runs these searches: whole-number costs, weight 1, and zero or
-    Manhattan towards whole-number targets."""
-    if weight != 1.0 or ws.icosts is None:
-        return False
-    return kind == ZERO or (kind == OCTILE and k == 0.0 and whole_targets)
-
-
 def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reopen, rel_tol, full=True):
     """One search on ``graph.lattice`` (root and target are node ids). Returns ``(status, expanded,
     generated, reopened, closed_at_target, n_reached, n_closed_order, path_length, g_target, buf, g)``:
     ``buf`` packs ``reached | closed flags | final closing order | path`` (node ids), ``g`` is aligned
     with ``reached``; ``full=False``: the path alone (``n_reached = n_closed_order = 0``)."""
-    lat = graph.lattice
     kind = heuristic.kind
-    tx, ty = (float(heuristic.target[0]), float(heuristic.target[1])) if kind != ZERO else (0.0, 0.0)
+    if kind == ZERO:
+        tx = ty = 0.0
+    else:
+        tx, ty = heuristic.target
+    if not full:  # the path alone: the single-query entry point, one table for all the arrays
+        par = (
+            graph.lattice.width,
+            kind,
+            root,
+            target,
+            1 if reopen else 0,
+            float(tx),
+            float(ty),
+            float(heuristic.k),
+            float(weight),
+            float(prolong),
+            float(limit),
+            float(rel_tol),
+            0,
+        )
+        table = _NO_TABLE if kind != TABLE else np.asarray(heuristic.table, dtype=np.float64)
+        ws = graph.__dict__.get("_workspace")  # _workspace_now, inlined: this is the hot path
+        if ws is not None and ws.lock.acquire(blocking=False):
+            shared = True
+        else:
+            ws, shared = workspace(graph)
+        try:
+            while True:
+                st, ex, ge, ro, at, length, tc, path = _one(ws.table, par, table, ws.icosts is not None)
+                if st != OUT_OF_ROOM:
+                    return st, ex, ge, ro, at, 0, 0, length, tc, path, _NO_G
+                ws.grow()
+        finally:
+            if shared:
+                ws.lock.release()
+    lat = graph.lattice
+    tx, ty = float(tx), float(ty)
     k = float(heuristic.k)
     weight = float(weight)
     cells = lat.cell_of_node
@@ -643,9 +796,8 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
         float(rel_tol),
         1 if full else 0,
     )
-    whole = tx.is_integer() and ty.is_integer() and max(abs(tx), abs(ty)) < 2**28
     with _held(graph) as ws:
-        if _bucket_serves(ws, weight, kind, k, whole):
+        if _bucket_serves(ws.icosts is not None, kind, k, weight, tx, ty):
             out = _bucket(ws.lat_args, ws.args, par)
             if out[0] < OUT_OF_ROOM:
                 return out
@@ -658,6 +810,7 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
 
 
 _NO_TABLE = np.zeros(1)
+_NO_G = np.zeros(0)
 
 
 def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol):
@@ -669,7 +822,6 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
     targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
     roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
     goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
-    whole = bool(np.all(targets == np.round(targets)) and np.all(np.abs(targets) < 2**28))
     par = (
         int(lat.width),
         int(kind),
@@ -685,10 +837,13 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         float(rel_tol),
         0,
     )
-    with _held(graph) as ws:
-        use_bucket = _bucket_serves(ws, weight, kind, k, whole)
+    ws, shared = _workspace_now(graph)
+    try:
         while True:
-            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, use_bucket)
-            if not np.any(out[0] == OUT_OF_ROOM):
+            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None)
+            if not (out[0] == OUT_OF_ROOM).any():
                 return out
             ws.grow()
+    finally:
+        if shared:
+            ws.lock.release()

@@ -10,6 +10,7 @@ the results come back as arrays with a per-query view.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from collections.abc import Sequence
@@ -25,6 +26,7 @@ __all__ = ["BatchResult", "QueryResult", "astar_many"]
 
 #: ``BatchResult.status`` values, indexed by the compiled engine's status codes.
 STATUS_NAMES = ("found", "unreachable", "node_limit")
+_STATUS = np.array(STATUS_NAMES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,7 +75,11 @@ class BatchResult:
     reopened: np.ndarray
     time_s: float
     engine: str
-    _paths: list = dataclasses.field(repr=False)  # per query: a list of states, or (graph, node ids), or None
+    _paths: list = dataclasses.field(repr=False)  # per query: a list of states, or None
+    #: Per batch call: ``(graph, path nodes, path offsets, forward)``; ``_where[i] = (call, j)`` names
+    #: query ``i``'s path there (``-1``: ``_paths[i]`` holds it), built into states on first read.
+    _groups: list = dataclasses.field(default_factory=list, repr=False)
+    _where: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.cost)
@@ -86,9 +92,12 @@ class BatchResult:
     def path(self, i: int) -> list[State] | None:
         """The path of query ``i`` (start first), or ``None``."""
         p = self._paths[i]
-        if isinstance(p, tuple):
-            graph, nodes = p
-            p = self._paths[i] = graph.states(nodes)
+        if p is None and self._where is not None and self._where[i, 0] >= 0:
+            call, j = self._where[i].tolist()
+            graph, nodes, ptr, forward = self._groups[call]
+            seg = nodes[ptr[j] : ptr[j + 1]]
+            p = self._paths[i] = graph.states(seg if forward else seg[::-1])
+            self._where[i, 0] = -1
         return p
 
     def __getitem__(self, i: int) -> QueryResult:
@@ -150,6 +159,8 @@ def astar_many(
         "status": np.empty(m, dtype="<U11"),
         "counts": np.zeros((m, 3), dtype=np.int64),
         "paths": [None] * m,
+        "groups": [],
+        "where": np.full((m, 2), -1, dtype=np.int64),
     }
     engines: set[str] = set()
     rest = list(range(m))
@@ -193,6 +204,8 @@ def astar_many(
         time_s=time.perf_counter() - t0,
         engine=label,
         _paths=out["paths"],
+        _groups=out["groups"],
+        _where=out["where"],
     )
 
 
@@ -205,11 +218,13 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
     if graph is None or graph.lattice is None or graph.nodes_of is None:
         return False
     group = [problems[i] for i in idx]
-    starts = _as_rows([p.start for p in group])
-    goals = _as_rows([p.goal for p in group])
-    if starts is None or goals is None:
+    n = len(group)
+    rows = _as_rows([p.start for p in group] + [p.goal for p in group])
+    if rows is None:
         return False  # states that are not rows of integers: the per-query path checks them
-    start_nodes, goal_nodes = graph.nodes_of(starts), graph.nodes_of(goals)
+    starts, goals = rows[:n], rows[n:]
+    ends = graph.nodes_of(rows)
+    start_nodes, goal_nodes = ends[:n], ends[n:]
     bad = np.flatnonzero((start_nodes < 0) | (goal_nodes < 0))
     if len(bad):  # say now what is wrong with the first bad query, before any search runs
         i = idx[int(bad[0])]
@@ -221,7 +236,7 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
             raise ValueError(f"query {i}: {err}") from None
         return False
     forward = direction == "forward"
-    form = _closed_form(domain, h, group, graph, [p.goal if forward else p.start for p in group], direction)
+    form = _closed_form(domain, h, group, graph, goals if forward else starts, direction)
     if form is None:
         return False
     kind, k, xy = form
@@ -240,18 +255,26 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
     )
     where = np.asarray(idx, dtype=np.int64)
     out["cost"][where] = cst
-    out["status"][where] = np.array(STATUS_NAMES)[np.minimum(st, 2)]
+    out["status"][where] = _STATUS[np.minimum(st, 2)]
     out["counts"][where] = cnt
-    paths = out["paths"]
-    found = st == compiled.FOUND
-    for j in np.flatnonzero(found).tolist():
-        seg = nodes[ptr[j] : ptr[j + 1]]
-        paths[idx[j]] = (graph, seg if forward else seg[::-1])
+    found = np.flatnonzero(st == compiled.FOUND)
+    at = out["where"]
+    at[where[found], 0] = len(out["groups"])
+    at[where[found], 1] = found
+    out["groups"].append((graph, nodes, ptr, forward))
     return True
 
 
 def _as_rows(states):
     """States as an ``(m, d)`` integer array, or ``None`` if they are not all rows of integers."""
+    if states and type(states[0]) is tuple and len(set(map(len, states))) == 1:
+        # the common case, tuples of Python ints of one length, without numpy's type inference
+        flat = list(itertools.chain.from_iterable(states))
+        if set(map(type, flat)) == {int}:
+            try:
+                return np.array(flat, dtype=np.int64).reshape(len(states), -1)
+            except OverflowError:
+                return None
     try:
         a = np.asarray(states)
     except (ValueError, TypeError):

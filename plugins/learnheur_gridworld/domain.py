@@ -21,6 +21,7 @@ __all__ = ["GridWorld"]
 
 Cell = tuple[int, int]
 _FOUR = ((-1, 0), (1, 0), (0, -1), (0, 1))
+_ARRAY_FORM: Any = None  # (compiled.OCTILE, compiled.ArrayHeuristic), imported on first use (numba)
 _DIAG = ((-1, -1), (-1, 1), (1, -1), (1, 1))
 ENCODER_NAME = "grid-obstacle-current-goal"
 ENCODER_VERSION = 1
@@ -461,7 +462,7 @@ class GridWorld(Domain):
 
         def node_of(state) -> int:
             r, c = state
-            return int(inner_ids[r, c]) if 0 <= r < h and 0 <= c < w else -1
+            return inner_ids.item(r, c) if 0 <= r < h and 0 <= c < w else -1
 
         cell_rows, cell_cols = cells[:, 0].astype(np.int64), cells[:, 1].astype(np.int64)
 
@@ -511,9 +512,13 @@ class GridWorld(Domain):
         )
 
     def lower_bound_array(self, problem: Problem, target: Cell, *, direction: str = "forward"):
-        from learnheur.search.compiled import OCTILE, ArrayHeuristic
+        global _ARRAY_FORM
+        if _ARRAY_FORM is None:  # imported once: an import statement costs every call ~0.3 us
+            from learnheur.search.compiled import OCTILE, ArrayHeuristic
 
-        return ArrayHeuristic(OCTILE, k=self._k, target=(float(target[0]), float(target[1])))
+            _ARRAY_FORM = OCTILE, ArrayHeuristic
+        octile, make = _ARRAY_FORM
+        return make(octile, self._k, (float(target[0]), float(target[1])))
 
     def lower_bound_batch(self, problem: Problem, targets, *, direction: str = "forward"):
         from learnheur.search.compiled import OCTILE
