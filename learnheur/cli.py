@@ -311,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--inflation",
         default="auto",
-        help="auto (what each run recorded when training calibrated it, else 1), a factor >= 1 every "
+        help="auto (what each run recorded when training calibrated it, else 1), a factor > 0 every "
         "checkpoint's values are multiplied by before the clip (1: the raw model), or 'calibrated' "
         "(the factor 'learnheur calibrate' chose for each checkpoint)",
     )
@@ -331,7 +331,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--target-cost", type=float, default=1.01, help="largest mean cost / optimal allowed (default 1.01)"
     )
-    p.add_argument("--factors", help="comma-separated factors >= 1 (default 1,1.1,...,1.5,1.75,2)")
+    p.add_argument(
+        "--factors",
+        help="comma-separated factors > 0 (default 1,1.1,...,1.5,1.75,2; below 1 shrinks the field "
+        "towards h_adm)",
+    )
     p.add_argument(
         "--confidence",
         type=float,
@@ -413,14 +417,16 @@ def _add_symmetrize(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _ratio_list(text: str, option: str = "--eps") -> list[float]:
-    """Comma-separated finite numbers >= 1 (eps values, inflation factors) from option ``option``."""
+def _ratio_list(text: str, option: str = "--eps", *, positive: bool = False) -> list[float]:
+    """Comma-separated finite numbers >= 1 (eps values), or > 0 where ``positive`` (inflation
+    factors), from option ``option``."""
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise CLIError(f"{option} takes comma-separated numbers, got {text!r}") from None
-    if not values or any(not (v >= 1 and math.isfinite(v)) for v in values):
-        raise CLIError(f"every {option} value must be a finite number >= 1, got {text!r}")
+    low, what = (0.0, "> 0") if positive else (1.0, ">= 1")
+    if not values or any(not ((v > low if positive else v >= low) and math.isfinite(v)) for v in values):
+        raise CLIError(f"every {option} value must be a finite number {what}, got {text!r}")
     return values
 
 
@@ -538,9 +544,9 @@ def _inflation(text: str) -> float | str:
     try:
         value = float(text)
     except ValueError:
-        raise CLIError(f"--inflation takes auto, a number >= 1 or 'calibrated', got {text!r}") from None
-    if not (math.isfinite(value) and value >= 1):
-        raise CLIError(f"--inflation must be a finite number >= 1, got {text!r}")
+        raise CLIError(f"--inflation takes auto, a number > 0 or 'calibrated', got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise CLIError(f"--inflation must be a finite number > 0, got {text!r}")
     return value
 
 
@@ -548,7 +554,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from learnheur.experiments.calibrate import DEFAULT_FACTORS, calibrate_inflation, save_calibration
 
     domain = make_domain(args, args.checkpoint)  # calibrate_inflation checks the checkpoint against it
-    factors = DEFAULT_FACTORS if args.factors is None else _ratio_list(args.factors, "--factors")
+    factors = DEFAULT_FACTORS if args.factors is None else _ratio_list(args.factors, "--factors", positive=True)
     res = calibrate_inflation(
         domain,
         args.checkpoint,

@@ -150,7 +150,7 @@ def _one_line(res, message):
             ["calibrate", "--checkpoint", "{root}/r", "--factors", "1,x"],
             "--factors takes comma-separated numbers",
         ),
-        (["calibrate", "--checkpoint", "{root}/r", "--factors", "0.5"], "every --factors value must be"),
+        (["calibrate", "--checkpoint", "{root}/r", "--factors", "1,0"], "every --factors value must be a finite number > 0"),
         (
             ["calibrate", "--checkpoint", "{root}/r", "--domain", "DoubleIntegrator-v0"],
             "trained for another setting",

@@ -224,15 +224,17 @@ def test_inflation_scales_values_and_the_clip_keeps_the_bound(run):
     grid = learnheur.make("GridWorld-v0")
     problems = [grid.sample_problem(np.random.default_rng([77, i])) for i in range(6)]
     plain, double = LearnedHeuristic(run), LearnedHeuristic(run, inflation=2.0)
-    assert double.name.endswith("x2")
+    shrunk = LearnedHeuristic(run, inflation=0.5)  # below 1: a field that over-estimates, shrunk
+    assert double.name.endswith("x2") and shrunk.name.endswith("x0.5")
     for p in problems:
         cells = [(int(r), int(c)) for r, c in np.argwhere(~p.context["occupancy"])][:50]
         np.testing.assert_allclose(double.predict(grid, p, cells), 2 * plain.predict(grid, p, cells))
+        np.testing.assert_allclose(shrunk.predict(grid, p, cells), 0.5 * plain.predict(grid, p, cells))
         optimal = learnheur.astar(grid, p)
-        for h in (plain, double):
+        for h in (plain, double, shrunk):
             r = learnheur.astar(grid, p, heuristic=BoundedHeuristic(h, 1.5))
             assert r.cost <= 1.5 * optimal.cost + 1e-9
-    for bad in (0.5, float("nan"), float("inf"), True, "twice"):
+    for bad in (0, -0.5, float("nan"), float("inf"), True, "twice"):
         with pytest.raises(ValueError, match="inflation"):
             LearnedHeuristic(run, inflation=bad)
 
@@ -407,7 +409,7 @@ def test_cli_calibrates_and_evaluates_with_the_calibrated_factor(run, tmp_path, 
         == 0
     )
     assert (out / "results.json").is_file()
-    assert main(["evaluate", "--checkpoint", str(ck), "--inflation", "0.5", "--out", str(out)]) == 2
+    assert main(["evaluate", "--checkpoint", str(ck), "--inflation", "-0.5", "--out", str(out)]) == 2
     assert "--inflation must be" in capsys.readouterr().err
     # The Opt criterion alone: the printed table has the share of optimal paths, the file the criterion.
     args = ["calibrate", "--checkpoint", str(ck), "--scenarios", "4", "--factors", "1.5", "--quiet"]

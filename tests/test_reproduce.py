@@ -82,7 +82,7 @@ def test_evaluate_cli_writes_results(trained):
         (["--size", "20"], "map size / input shape [3, 30, 30] vs [3, 20, 20]"),
         (["--eps", "0.5"], "every --eps value must be a finite number >= 1"),
         (["--eps", "2,inf"], "every --eps value must be a finite number >= 1"),
-        (["--inflation", "x"], "--inflation takes auto, a number >= 1 or 'calibrated'"),
+        (["--inflation", "x"], "--inflation takes auto, a number > 0 or 'calibrated'"),
         (["--inflation", "calibrated"], "no calibration for"),
         (["--device", "cuda"], "sees no CUDA GPU"),
     ],

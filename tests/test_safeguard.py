@@ -85,7 +85,7 @@ def test_bad_arguments_name_the_problem(model, tmp_path):
     with pytest.raises(ValueError, match="eps"):
         Safeguarded(model, 0.5)
     with pytest.raises(ValueError, match="factors"):
-        Safeguarded(model, 2, factors=[0.9])
+        Safeguarded(model, 2, factors=[1.2, 0])
     with pytest.raises(TypeError, match="LearnedHeuristic"):
         Safeguarded(learnheur.heuristics.AdmissibleHeuristic(), 2)
     bad = tmp_path / "broken.json"
@@ -104,4 +104,4 @@ def test_with_inflation_shares_the_field(model):
     assert np.array_equal(a, b.field(grid, p)) and b.inflation == 1.4
     assert b.forward_passes == before  # served from the field the first one computed
     with pytest.raises(ValueError, match="inflation"):
-        model.with_inflation(0.5)
+        model.with_inflation(0.0)

@@ -107,8 +107,8 @@ def calibrate_inflation(
             f"target_cost must be a number >= 1 (a ratio to the optimal cost), got {target_cost!r}"
         )
     cands = sorted({1.0, *(float(f) for f in factors)})
-    if any(not (math.isfinite(f) and f >= 1) for f in cands):
-        raise ValueError(f"every factor must be a finite number >= 1, got {list(factors)}")
+    if any(not (math.isfinite(f) and f > 0) for f in cands):
+        raise ValueError(f"every factor must be a finite number > 0, got {list(factors)}")
     if confidence is not None and not (isinstance(confidence, (int, float)) and 0.5 <= confidence < 1):
         raise ValueError(f"confidence must be in [0.5, 1), got {confidence!r}")
     if min_optimal is not None and not (

@@ -75,8 +75,8 @@ def load_calibration(checkpoint: str | os.PathLike, *, symmetrize: bool = False)
             f"{path} was made for another version of {_model_file(checkpoint)} (the checkpoint changed since): "
             "calibrate again"
         )
-    if not (math.isfinite(factor) and factor >= 1):
-        raise CalibrationError(f"{path}: factor {factor!r} is not a finite number >= 1")
+    if not (math.isfinite(factor) and factor > 0):
+        raise CalibrationError(f"{path}: factor {factor!r} is not a finite number > 0")
     if bool(cal.get("symmetrize", False)) != bool(symmetrize):
         raise CalibrationError(
             f"{path}: made with symmetrize={cal.get('symmetrize', False)}, asked for {symmetrize}"

@@ -49,8 +49,8 @@ class LearnedHeuristic(Heuristic):
         ``"cpu"``, ``"cuda"`` or ``"auto"``.
     inflation
         ``"auto"`` (the default): what the run recorded when training calibrated it (``heuristic.json``
-        in the run folder), else 1. A factor ``>= 1`` the model's values are multiplied by (``1``
-        opts out of a recorded calibration), or ``"calibrated"``: the factor
+        in the run folder), else 1. A factor ``> 0`` the model's values are multiplied by (``1``
+        opts out of a recorded calibration; below 1 shrinks a field that over-estimates), or ``"calibrated"``: the factor
         ``learnheur calibrate`` chose for this checkpoint on held-out scenarios (read from
         :func:`~learnheur.experiments.calibrate.calibration_path`; refused if the checkpoint changed
         since). A model trained with the asymmetric loss errs low on purpose; inflating it trades path
@@ -119,9 +119,9 @@ class LearnedHeuristic(Heuristic):
         else:
             self.calibration = None
         if isinstance(inflation, bool) or not isinstance(inflation, (int, float)):
-            raise ValueError(f"inflation must be a number >= 1 or 'calibrated', got {inflation!r}")
-        if not (math.isfinite(inflation) and inflation >= 1.0):
-            raise ValueError(f"inflation must be a finite number >= 1, got {inflation!r}")
+            raise ValueError(f"inflation must be a number > 0 or 'calibrated', got {inflation!r}")
+        if not (math.isfinite(inflation) and inflation > 0):
+            raise ValueError(f"inflation must be a finite number > 0, got {inflation!r}")
         #: The factor every value is multiplied by (1: the model's own estimate).
         self.inflation = float(inflation)
         self.symmetrize = bool(symmetrize)
@@ -138,9 +138,9 @@ class LearnedHeuristic(Heuristic):
         import copy
 
         if isinstance(factor, bool) or not (
-            isinstance(factor, (int, float)) and math.isfinite(factor) and factor >= 1
+            isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0
         ):
-            raise ValueError(f"inflation must be a finite number >= 1, got {factor!r}")
+            raise ValueError(f"inflation must be a finite number > 0, got {factor!r}")
         other = copy.copy(self)
         other.inflation = float(factor)
         other.inflation_from_run = False

@@ -108,8 +108,8 @@ class Safeguarded(Heuristic):
         if not hasattr(inner, "with_inflation"):
             raise TypeError(f"{inner!r} has no with_inflation(): pass a LearnedHeuristic")
         factors = tuple(float(f) for f in factors)
-        if not factors or any(not (math.isfinite(f) and f >= 1.0) for f in factors):
-            raise ValueError(f"factors must be finite numbers >= 1, got {factors!r}")
+        if not factors or any(not (math.isfinite(f) and f > 0) for f in factors):
+            raise ValueError(f"factors must be finite numbers > 0, got {factors!r}")
         if int(goals) < 1 or int(starts) < 1:
             raise ValueError("goals and starts must be >= 1")
         if not target_cost >= 1.0 or not max_ratio > 0:
