@@ -348,7 +348,7 @@ def _compiled(
     else:
         root, target = graph.node_of(problem.goal), graph.node_of(problem.start)
 
-    def again():  # the same search, collecting the per-node outputs
+    def search(nodes=True):  # nodes: collect the per-node outputs too
         return compiled.run(
             graph,
             ah,
@@ -359,43 +359,16 @@ def _compiled(
             max_expansions=max_expansions,
             reopen=reopen,
             rel_tol=_REL_TOL,
+            nodes=nodes,
         )
 
-    if nodes:
-        out = again()
-        return _CompiledResult(
-            out.status,
-            out.expanded,
-            out.generated,
-            out.reopened,
-            out.closed_at_target,
-            out.path,
-            out.cost,
-            graph,
-            direction,
-            t0,
-            t_h,
-            out,
-        )
-    # the path and counters alone (what planning reads); the per-node outputs on first read
-    if graph.lattice is not None:  # straight to the lattice's single-query entry point
+    if not nodes and graph.lattice is not None:  # the path and counters alone, and the quickest way
         limit = math.inf if max_expansions is None else float(max_expansions)
         st, ex, ge, ro, at, _, _, _, cost, path, _ = compiled.lattice.run(
             graph, ah, root, target, weight=weight, prolong=prolong, limit=limit, reopen=reopen, rel_tol=_REL_TOL, full=False
         )
-        return _CompiledResult(st, ex, ge, ro, at, path, cost, graph, direction, t0, t_h, None, again)
-    out = compiled.run(
-        graph,
-        ah,
-        root,
-        target,
-        weight=weight,
-        prolong=prolong,
-        max_expansions=max_expansions,
-        reopen=reopen,
-        rel_tol=_REL_TOL,
-        nodes=False,
-    )
+        return _CompiledResult(st, ex, ge, ro, at, path, cost, graph, direction, t0, t_h, None, search)
+    out = search(nodes)
     return _CompiledResult(
         out.status,
         out.expanded,
@@ -408,8 +381,8 @@ def _compiled(
         direction,
         t0,
         t_h,
-        out if out.reached is not None else None,
-        again,
+        out if out.reached is not None else None,  # else: the per-node outputs on first read
+        search,
     )
 
 

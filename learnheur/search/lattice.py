@@ -144,10 +144,11 @@ _TABLE_DTYPES = (
 
 
 def _address_table(arrays) -> np.ndarray:
-    """``[address, length] * len(arrays)`` as one int64 array: what the single-query entry point
-    (``_one``) takes instead of the arrays themselves. Numba's dispatcher unboxes each array argument
-    (about 0.1 us apiece, 23 here); one table costs it one. The workspace that builds the table keeps
-    every array alive, and rebuilds the table when it reallocates them (``grow``)."""
+    """``[address, last dimension] * len(arrays)`` as one int64 array: what the single-query entry
+    point (``_one``) takes instead of the arrays themselves. Numba's dispatcher unboxes each array
+    argument, about 0.1 us apiece; the loops take 22, and the table (those and the node-to-cell map)
+    costs it one. The workspace that builds the table keeps every array alive, and rebuilds the
+    table when it reallocates them (``grow``)."""
     out = np.empty(2 * len(arrays), np.int64)
     for i, (a, dt) in enumerate(zip(arrays, _TABLE_DTYPES)):
         if a.dtype != dt or not a.flags.c_contiguous:
@@ -645,7 +646,7 @@ if _NUMBA:
     @numba.njit(cache=True, nogil=True)
     def _one(t, par, table, bucket_ok):
         """One search, its arrays read from the address table ``t`` (``Workspace.table``): the
-        single-query entry point, whose dispatch costs one array instead of 23. ``par`` as for
+        single-query entry point, whose dispatch costs one array instead of 22. ``par`` as for
         ``_heap`` with ``full = 0``, except that root and target are node ids (mapped to cells here).
         Runs the bucket loop where it serves (``bucket_ok``: whole-number move costs; weight 1; zero
         or Manhattan h towards a whole-number target), else the heap loop. Returns ``(status,
