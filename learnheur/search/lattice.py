@@ -81,15 +81,9 @@ class Workspace:
         self.icosts = lattice.integer_costs()
         self.cell_of_node = np.ascontiguousarray(lattice.cell_of_node, dtype=np.int64)
         icosts = self.icosts if self.icosts is not None else np.zeros(len(lattice.dr), np.int32)
-        self.lat_args = (
-            lattice.free,
-            lattice.dr,
-            lattice.dc,
-            lattice.costs,
-            icosts,
-            lattice.guard,
-            lattice.node_of_cell,
-        )
+        lat = (lattice.free, lattice.dr, lattice.dc, lattice.costs, icosts, lattice.guard, lattice.node_of_cell)
+        # in the dtypes the loops are compiled for (a no-op for a Lattice built as documented)
+        self.lat_args = tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in zip(lat, _TABLE_DTYPES))
         self.g = np.full(cells, np.inf)
         self.gi = np.full(cells, 2**31 - 1, np.int32)
         self.parent = np.full(cells, -1, np.int32)
