@@ -424,8 +424,8 @@ def _ratio_list(text: str, option: str = "--eps", *, positive: bool = False) -> 
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise CLIError(f"{option} takes comma-separated numbers, got {text!r}") from None
-    low, what = (0.0, "> 0") if positive else (1.0, ">= 1")
-    if not values or any(not ((v > low if positive else v >= low) and math.isfinite(v)) for v in values):
+    ok, what = ((lambda v: v > 0), "> 0") if positive else ((lambda v: v >= 1), ">= 1")
+    if not values or any(not (ok(v) and math.isfinite(v)) for v in values):
         raise CLIError(f"every {option} value must be a finite number {what}, got {text!r}")
     return values
 

@@ -16,7 +16,6 @@ same results to the bit), with three differences that are all about speed:
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import threading
 
@@ -128,7 +127,8 @@ class Workspace:
         self._entries(self.cap * 4)
 
 
-#: dtype of each array in ``Workspace.lat_args + Workspace.args``, the order ``_views`` reads them in.
+#: dtype of each array in ``Workspace.lat_args + Workspace.args`` and ``cell_of_node``: the order
+#: ``_one`` views ``Workspace.table`` in (its views name each dtype again: numba needs them compiled).
 _TABLE_DTYPES = (
     (np.uint8, np.int64, np.int64, np.float64, np.int32, np.uint8, np.int32)  # lat_args
     + (np.float64, np.int32, np.int32, np.int32, np.int32, np.int32, np.int32)  # g .. head
@@ -168,26 +168,6 @@ def workspace(graph):
     if ws.lock.acquire(blocking=False):
         return ws, True
     return Workspace(graph.lattice, len(graph.indptr) - 1), False
-
-
-@contextlib.contextmanager
-def _held(graph):
-    """The workspace for one call, given back on the way out."""
-    ws, shared = workspace(graph)
-    try:
-        yield ws
-    finally:
-        if shared:
-            ws.lock.release()
-
-
-def _workspace_now(graph):
-    """:func:`workspace` without the context manager's cost (about 1 us): the caller releases
-    ``ws.lock`` when ``shared``."""
-    ws = graph.__dict__.get("_workspace")
-    if ws is not None and ws.lock.acquire(blocking=False):
-        return ws, True
-    return workspace(graph)
 
 
 if _NUMBA:
@@ -753,52 +733,18 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
     generated, reopened, closed_at_target, n_reached, n_closed_order, path_length, g_target, buf, g)``:
     ``buf`` packs ``reached | closed flags | final closing order | path`` (node ids), ``g`` is aligned
     with ``reached``; ``full=False``: the path alone (``n_reached = n_closed_order = 0``)."""
-    kind = heuristic.kind
-    if kind == ZERO:
-        tx = ty = 0.0
-    else:
-        tx, ty = heuristic.target
-    if not full:  # the path alone: the single-query entry point, one table for all the arrays
-        par = (
-            graph.lattice.width,
-            kind,
-            root,
-            target,
-            1 if reopen else 0,
-            float(tx),
-            float(ty),
-            float(heuristic.k),
-            float(weight),
-            float(prolong),
-            float(limit),
-            float(rel_tol),
-            0,
-        )
-        table = _NO_TABLE if kind != TABLE else np.asarray(heuristic.table, dtype=np.float64)
-        ws = graph.__dict__.get("_workspace")  # _workspace_now, inlined: this is the hot path
-        if ws is not None and ws.lock.acquire(blocking=False):
-            shared = True
-        else:
-            ws, shared = workspace(graph)
-        try:
-            while True:
-                st, ex, ge, ro, at, length, tc, path = _one(ws.table, par, table, ws.icosts is not None)
-                if st != OUT_OF_ROOM:
-                    return st, ex, ge, ro, at, 0, 0, length, tc, path, _NO_G
-                ws.grow()
-        finally:
-            if shared:
-                ws.lock.release()
     lat = graph.lattice
-    tx, ty = float(tx), float(ty)
-    k = float(heuristic.k)
-    weight = float(weight)
-    cells = lat.cell_of_node
+    kind = heuristic.kind
+    tx, ty = (0.0, 0.0) if kind == ZERO else (float(heuristic.target[0]), float(heuristic.target[1]))
+    k, weight = float(heuristic.k), float(weight)
+    # the single-query entry point maps node ids to cells itself; the full-output loops take cells
+    if full:
+        root, target = int(lat.cell_of_node[root]), int(lat.cell_of_node[target])
     par = (
         lat.width,
         kind,
-        cells[root],
-        cells[target],
+        root,
+        target,
         1 if reopen else 0,
         tx,
         ty,
@@ -809,17 +755,27 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
         float(rel_tol),
         1 if full else 0,
     )
-    with _held(graph) as ws:
+    table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
+    ws, shared = workspace(graph)
+    try:
+        if not full:  # the path alone: one address table for all the arrays
+            while True:
+                st, ex, ge, ro, at, length, tc, path = _one(ws.table, par, table, ws.icosts is not None)
+                if st != OUT_OF_ROOM:
+                    return st, ex, ge, ro, at, 0, 0, length, tc, path, _NO_G
+                ws.grow()
         if _bucket_serves(ws.icosts is not None, kind, k, weight, tx, ty):
             out = _bucket(ws.lat_args, ws.args, par)
             if out[0] < OUT_OF_ROOM:
                 return out
-        table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
         while True:
             out = _heap(ws.lat_args, ws.args, par, table)
             if out[0] != OUT_OF_ROOM:
                 return out
             ws.grow()
+    finally:
+        if shared:
+            ws.lock.release()
 
 
 _NO_TABLE = np.zeros(1)
@@ -850,7 +806,7 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         float(rel_tol),
         0,
     )
-    ws, shared = _workspace_now(graph)
+    ws, shared = workspace(graph)
     try:
         while True:
             out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None)
