@@ -107,17 +107,19 @@ def test_cosine_schedule_resumes_exactly(dataset, tmp_path):
 def test_field_targets_are_the_labels_of_each_problem(dataset):
     grid = learnheur.make("GridWorld-v0")
     data = load_dataset(dataset)
-    task = _FieldTask(grid, data, exact_only=False)
-    assert task.target.shape == (data.num_problems, 1, 30, 30)
-    assert int(task.mask.sum()) == len(data)
+    task = _FieldTask.from_dataset(grid, data, exact_only=False)
+    x, base, target, mask = task.arrays(np.arange(data.num_problems))
+    assert target.shape == mask.shape == (data.num_problems, 1, 30, 30)
+    assert int(mask.sum()) == len(data) == len(task)
     for i in (0, len(data) // 2, len(data) - 1):
         p = int(data.sample_problem[i])
         r, c = (int(v) for v in data.state[i])
-        assert task.target[p, 0, r, c] == pytest.approx(data.cost_to_go[i])
+        assert target[p, 0, r, c] == pytest.approx(data.cost_to_go[i])
     # the encoder: obstacles, the goal, h_adm / 32
     g = data.goal[0]
-    assert task.x[0, 1, g[0], g[1]] == 1 and task.x[0, 1].sum() == 1
-    assert torch.equal(task.x[0, 0].bool(), torch.from_numpy(data.context["occupancy"][0]))
+    assert x[0, 1, g[0], g[1]] == 1 and x[0, 1].sum() == 1
+    assert torch.equal(x[0, 0].bool(), torch.from_numpy(data.context["occupancy"][0]))
+    assert torch.equal(base, torch.from_numpy(grid.base_fields(data.context, data.goal)))
 
 
 def test_training_is_deterministic_and_resumes(dataset, tmp_path):
@@ -504,10 +506,11 @@ def test_turned_labels_are_the_exact_cost_to_go_of_the_turned_map(dataset):
 
     grid = learnheur.make("GridWorld-v0")
     data = load_dataset(dataset)
-    task = _FieldTask(grid, data, exact_only=True, augment=True)
+    task = _FieldTask.from_dataset(grid, data, exact_only=True, augment=True)
     i = np.array([0, 1])
+    x0, _, target0, mask0 = task.arrays(i)
     for e in range(1, len(D4)):
-        x, target, mask = (d4_transform(v[torch.from_numpy(i)], e) for v in (task.x, task.target, task.mask))
+        x, target, mask = (d4_transform(v, e) for v in (x0, target0, mask0))
         for b in range(len(i)):
             occ = x[b, 0].numpy().astype(bool)
             goal = tuple(int(v) for v in np.argwhere(x[b, 1].numpy() == 1)[0])

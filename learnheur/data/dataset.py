@@ -42,7 +42,7 @@ import dataclasses
 import hashlib
 import io
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +52,16 @@ from learnheur._io import atomic_write, file_sha256, read_json
 from learnheur.domain import Domain, Problem
 from learnheur.explore.explorers import Exploration
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "Dataset", "DatasetError", "load_dataset", "pack_shard", "write_shard"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "Dataset",
+    "DatasetError",
+    "iter_shards",
+    "load_dataset",
+    "pack_shard",
+    "write_shard",
+]
 
 FORMAT = "learnheur-dataset"
 FORMAT_VERSION = 1
@@ -191,11 +200,23 @@ def load_manifest(path: str | os.PathLike) -> dict[str, Any]:
     return manifest
 
 
-def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, verify: bool = True) -> Dataset:
-    """Load a dataset folder written by :func:`learnheur.data.generate`.
+#: The arrays of a dataset that hold one row per problem (besides ``context.*``).
+PROBLEM_ARRAYS = ("problem_index", "start", "goal")
+#: The arrays that hold one row per sample.
+SAMPLE_ARRAYS = ("sample_problem", "state", "cost_to_go", "exact")
 
-    An unfinished generation is refused unless ``allow_incomplete``; with ``verify`` each shard's
-    sha256 is checked against the manifest.
+
+def iter_shards(
+    path: str | os.PathLike, *, allow_incomplete: bool = False, verify: bool = True, samples: bool = True
+) -> Iterator[tuple[int, Dataset]]:
+    """Each shard of a dataset folder, in order, as ``(first_problem, shard)``.
+
+    ``shard`` is a :class:`Dataset` of that shard alone (problems numbered from 0 within it);
+    ``first_problem`` is its first problem's row in :func:`load_dataset`'s numbering. Memory holds
+    one shard at a time, so a caller that keeps only what it needs of each (the labels of a
+    map-shaped model, :mod:`learnheur.data.fields`) reads datasets larger than memory. Checks as
+    :func:`load_dataset`; ``samples=False`` reads the problem arrays only (the sample arrays are
+    empty).
     """
     path = Path(path)
     manifest = load_manifest(path)
@@ -204,7 +225,8 @@ def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, ver
             f"{path}: generation is unfinished ({len(manifest['shards'])}/{manifest['num_shards']} shards); "
             "run the same generate command again to resume it"
         )
-    parts: dict[str, list[np.ndarray]] = {}
+    if not manifest["shards"]:
+        raise DatasetError(f"{path}: the dataset has no shards")
     offset = 0
     for entry in sorted(manifest["shards"], key=lambda e: e["index"]):
         fpath = path / entry["file"]
@@ -214,28 +236,64 @@ def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, ver
             raise DatasetError(f"{fpath}: checksum differs from the manifest (file corrupted or replaced)")
         try:
             with np.load(fpath) as z:
-                arrays = {k: z[k] for k in z.files if k != ORIGIN}
+                missing = [k for k in REQUIRED if k not in z.files]
+                if missing:
+                    raise DatasetError(f"{fpath}: shard lacks the array(s) {', '.join(missing)}")
+                keep = [k for k in z.files if k != ORIGIN and (samples or k not in SAMPLE_ARRAYS)]
+                arrays = {k: z[k] for k in keep}
         except (OSError, ValueError) as exc:
+            if isinstance(exc, DatasetError):
+                raise
             raise DatasetError(f"{fpath}: unreadable shard ({exc})") from None
-        missing = [k for k in REQUIRED if k not in arrays]
-        if missing:
-            raise DatasetError(f"{fpath}: shard lacks the array(s) {', '.join(missing)}")
-        arrays["sample_problem"] = arrays["sample_problem"].astype(np.int64) + offset
-        offset += len(arrays["problem_index"])
-        for k, v in arrays.items():
-            parts.setdefault(k, []).append(v)
-    if not parts:
-        raise DatasetError(f"{path}: the dataset has no shards")
-    cat = {k: np.concatenate(v) for k, v in parts.items()}
+        shard = _from_arrays(path, manifest, arrays, samples)
+        yield offset, shard
+        offset += shard.num_problems
+
+
+def _from_arrays(path: Path, manifest: dict[str, Any], arrays: dict[str, np.ndarray], samples: bool) -> Dataset:
+    if not samples:
+        dim = arrays["start"].shape[1] if arrays["start"].ndim == 2 else 0
+        arrays.update(
+            sample_problem=np.zeros(0, np.int32),
+            state=np.zeros((0, dim), arrays["start"].dtype),
+            cost_to_go=np.zeros(0),
+            exact=np.zeros(0, bool),
+        )
     return Dataset(
         path=path,
         manifest=manifest,
-        problem_index=cat["problem_index"],
-        start=cat["start"],
-        goal=cat["goal"],
-        context={k[len(_CTX) :]: v for k, v in cat.items() if k.startswith(_CTX)},
-        sample_problem=cat["sample_problem"].astype(np.int32),
-        state=cat["state"],
-        cost_to_go=cat["cost_to_go"],
-        exact=cat["exact"],
+        problem_index=arrays["problem_index"],
+        start=arrays["start"],
+        goal=arrays["goal"],
+        context={k[len(_CTX) :]: v for k, v in arrays.items() if k.startswith(_CTX)},
+        sample_problem=arrays["sample_problem"].astype(np.int32, copy=False),
+        state=arrays["state"],
+        cost_to_go=arrays["cost_to_go"],
+        exact=arrays["exact"],
     )
+
+
+def load_dataset(
+    path: str | os.PathLike, *, allow_incomplete: bool = False, verify: bool = True, samples: bool = True
+) -> Dataset:
+    """Load a dataset folder written by :func:`learnheur.data.generate`.
+
+    An unfinished generation is refused unless ``allow_incomplete``; with ``verify`` each shard's
+    sha256 is checked against the manifest. ``samples=False`` loads the problems only (their
+    starts, goals and contexts; the sample arrays are empty): what a map-shaped model's training
+    needs besides the labels it reads shard by shard (:func:`iter_shards`).
+    """
+    parts: dict[str, list[np.ndarray]] = {}
+    contexts: dict[str, list[np.ndarray]] = {}
+    path = Path(path)
+    manifest = None
+    for offset, shard in iter_shards(path, allow_incomplete=allow_incomplete, verify=verify, samples=samples):
+        manifest = shard.manifest
+        for name in PROBLEM_ARRAYS + SAMPLE_ARRAYS:
+            v = getattr(shard, name)
+            parts.setdefault(name, []).append(v.astype(np.int64) + offset if name == "sample_problem" else v)
+        for k, v in shard.context.items():
+            contexts.setdefault(k, []).append(v)
+    cat = {k: np.concatenate(v) for k, v in parts.items()}
+    cat.update({_CTX + k: np.concatenate(v) for k, v in contexts.items()})
+    return _from_arrays(path, manifest, cat, True)

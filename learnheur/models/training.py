@@ -28,7 +28,8 @@ import torch
 
 from learnheur._io import atomic_write, read_json, write_json_atomic
 from learnheur._progress import Progress
-from learnheur.data.dataset import Dataset, load_dataset
+from learnheur.data.dataset import Dataset, load_dataset, load_manifest
+from learnheur.data.fields import FieldInputs, FieldLabels, load_field_data
 from learnheur.domain import D4, Domain, d4_transform
 from learnheur.heuristics.calibration import HEURISTIC_FILE
 from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
@@ -232,6 +233,7 @@ class _StateTask:
         self.data = data
         rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))
         self.rows = rows
+        self.problems = data.num_problems
         self.y = data.cost_to_go[rows].astype(np.float32)  # every label, for the best constant
         self.scale = float(max(np.mean(self.y), 1e-6)) if len(self.y) else 1.0
 
@@ -272,35 +274,47 @@ class _StateTask:
 
 
 class _FieldTask:
-    """Map-shaped models: each problem is one input image, its labelled states a masked target image."""
+    """Map-shaped models: each problem is one input image, its labelled states a masked target image.
+
+    Holds the inputs of its problems once (:class:`~learnheur.data.fields.FieldInputs`) and the
+    labels as positions (:class:`~learnheur.data.fields.FieldLabels`); a batch's dense target and
+    mask are made when it is drawn, so memory grows with the labels, not with ``V H W`` a problem."""
 
     kind = "field"
 
-    def __init__(self, domain: Domain, data: Dataset, exact_only: bool, augment: bool = False):
+    def __init__(
+        self,
+        domain: Domain,
+        inputs: FieldInputs,
+        labels: FieldLabels,
+        rows: np.ndarray | None = None,
+        augment: bool = False,
+    ):
         self.domain = domain
         self.augment = bool(augment)
-        ctx = {k: np.asarray(v) for k, v in data.context.items()}
-        goal = np.asarray(data.goal)
-        x, base = domain.field_inputs(ctx, goal)
-        self.x = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
-        self.base = torch.from_numpy(np.ascontiguousarray(base, dtype=np.float32))
-        y = np.zeros(self.base.shape, dtype=np.float32)
-        mask = np.zeros(self.base.shape, dtype=bool)
-        rows = np.flatnonzero(data.exact) if exact_only else np.arange(len(data))
-        slot, r, c = domain.field_index(data.state[rows])
-        inside = slot >= 0  # labels of states outside the field (an absorbing goal region) are not learned
-        rows, slot, r, c = rows[inside], slot[inside], r[inside], c[inside]
-        p = data.sample_problem[rows]
-        y[p, slot, r, c] = data.cost_to_go[rows]
-        mask[p, slot, r, c] = True
-        self.target = torch.from_numpy(y)
-        self.mask = torch.from_numpy(mask)
-        self.y = y[mask]  # every label, for the best constant
+        self.rows = np.arange(labels.num_problems) if rows is None else np.asarray(rows, dtype=np.int64)
+        self.inputs, self.labels = inputs, labels
+        self.problems = len(self.rows)
+        self.samples = labels.count(self.rows)
+        self.y = labels.values(self.rows)  # every label, for the best constant and the scale
         self.scale = float(max(np.mean(self.y), 1e-6)) if len(self.y) else 1.0
-        self.problems = len(goal)
+
+    @classmethod
+    def from_dataset(cls, domain: Domain, data: Dataset, exact_only: bool, augment: bool = False) -> _FieldTask:
+        """Every problem of a dataset held in memory."""
+        inputs = FieldInputs.compute(domain, data.context, data.goal)
+        labels = FieldLabels.from_parts(domain, inputs.field_shape, [data], exact_only=exact_only)
+        return cls(domain, inputs, labels, augment=augment)
 
     def __len__(self) -> int:
-        return int(self.mask.sum())
+        return self.samples
+
+    def arrays(self, idx: np.ndarray) -> tuple[torch.Tensor, ...]:
+        """``x, base, target, mask`` of the task's problems ``idx``, as tensors."""
+        rows = self.rows[np.asarray(idx, dtype=np.int64)]
+        x, base = self.inputs.batch(rows)
+        target, mask = self.labels.dense(rows)
+        return tuple(torch.from_numpy(v) for v in (x, base, target, mask))
 
     @staticmethod
     def input_shape(domain: Domain) -> tuple[int, ...]:
@@ -321,8 +335,7 @@ class _FieldTask:
 
     def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
         idx, element = batch
-        t = torch.from_numpy(idx)
-        x, base, target, mask = (v[t] for v in (self.x, self.base, self.target, self.mask))
+        x, base, target, mask = self.arrays(idx)
         if element and self.domain.specs.field_symmetry == "mirror":
             x = self.domain.mirror_fields(x, "input")
             base, target, mask = (self.domain.mirror_fields(v, "field") for v in (base, target, mask))
@@ -338,22 +351,29 @@ class _FieldTask:
     def predict(self, model, test, scale, dev, memory_format) -> tuple[torch.Tensor, torch.Tensor]:
         preds, ys = [], []
         for i in range(0, self.problems, 64):
-            sl = slice(i, i + 64)
-            pred = model(self.x[sl].to(dev, memory_format=memory_format), self.base[sl].to(dev)).float().cpu()
-            m = self.mask[sl]
-            preds.append(pred[m])
-            ys.append(self.target[sl][m])
+            x, base, target, mask = self.arrays(np.arange(i, min(i + 64, self.problems)))
+            pred = model(x.to(dev, memory_format=memory_format), base.to(dev)).float().cpu()
+            preds.append(pred[mask])
+            ys.append(target[mask])
         return torch.cat(preds), torch.cat(ys)
 
 
-def _split(data: Dataset, fraction: float, seed: int) -> tuple[Dataset, Dataset | None]:
+def _split_rows(num_problems: int, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Training and held-out problem rows (sorted): a split by scenario, never by sample."""
     if fraction == 0:
+        return np.arange(num_problems), None
+    order = np.random.default_rng([seed, 7919]).permutation(num_problems)
+    n_test = max(1, math.ceil(fraction * num_problems))
+    if n_test >= num_problems:
+        raise ValueError(f"test_fraction {fraction} leaves no training scenario out of {num_problems}")
+    return np.sort(order[n_test:]), np.sort(order[:n_test])
+
+
+def _split(data: Dataset, fraction: float, seed: int) -> tuple[Dataset, Dataset | None]:
+    train_rows, test_rows = _split_rows(data.num_problems, fraction, seed)
+    if test_rows is None:
         return data, None
-    order = np.random.default_rng([seed, 7919]).permutation(data.num_problems)
-    n_test = max(1, math.ceil(fraction * data.num_problems))
-    if n_test >= data.num_problems:
-        raise ValueError(f"test_fraction {fraction} leaves no training scenario out of {data.num_problems}")
-    return data.select_problems(np.sort(order[n_test:])), data.select_problems(np.sort(order[:n_test]))
+    return data.select_problems(train_rows), data.select_problems(test_rows)
 
 
 def _dataset_ident(data: Dataset) -> dict[str, Any]:
@@ -400,16 +420,10 @@ def train(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
-    full = load_dataset(data)
-    domain = make(
-        full.manifest["domain"]["id"], **{**full.manifest["domain"]["params"], **(config.domain_params or {})}
-    )
-    if data_test is not None:
-        train_data, test_data = full, load_dataset(data_test)
-        if test_data.manifest["domain"] != full.manifest["domain"]:
-            raise ValueError(f"{data_test} holds data of another domain than {data}")
-    else:
-        train_data, test_data = _split(full, config.test_fraction, config.seed)
+    manifest = load_manifest(data)
+    domain = make(manifest["domain"]["id"], **{**manifest["domain"]["params"], **(config.domain_params or {})})
+    if data_test is not None and load_manifest(data_test)["domain"] != manifest["domain"]:
+        raise ValueError(f"{data_test} holds data of another domain than {data}")
     init_ckpt = None
     if config.init is not None:  # fine-tuning: the init's model unless one is named
         init_ckpt = load_checkpoint(_init_path(config.init), map_location="cpu")
@@ -435,10 +449,25 @@ def train(
                 f"'mirror'); {domain.id} claims none"
             )
     if kind == "field":
-        tr = _FieldTask(domain, train_data, config.exact_only, augment=config.augment)
+        # problems, inputs and compact labels, read shard by shard (never every sample row at once)
+        full, inputs, labels = load_field_data(data, domain, exact_only=config.exact_only)
+        if data_test is not None:
+            test_data, t_inputs, t_labels = load_field_data(data_test, domain, exact_only=config.exact_only)
+            tr = _FieldTask(domain, inputs, labels, augment=config.augment)
+            te = _FieldTask(domain, t_inputs, t_labels)
+        else:
+            test_data = full
+            train_rows, test_rows = _split_rows(full.num_problems, config.test_fraction, config.seed)
+            tr = _FieldTask(domain, inputs, labels, train_rows, augment=config.augment)
+            te = _FieldTask(domain, inputs, labels, test_rows) if test_rows is not None else None
     else:
+        full = load_dataset(data)
+        if data_test is not None:
+            train_data, test_data = full, load_dataset(data_test)
+        else:
+            train_data, test_data = _split(full, config.test_fraction, config.seed)
         tr = _StateTask(domain, train_data, config.exact_only)
-    te = task_cls(domain, test_data, config.exact_only) if test_data is not None else None
+        te = _StateTask(domain, test_data, config.exact_only) if test_data is not None else None
     if len(tr) == 0:
         raise ValueError(f"{data}: no training samples")
 
@@ -455,8 +484,8 @@ def train(
         "dataset": _dataset_ident(full),
         "dataset_test": _dataset_ident(test_data) if data_test is not None else None,
         "split": {
-            "train_problems": int(train_data.num_problems),
-            "test_problems": int(test_data.num_problems) if test_data is not None else 0,
+            "train_problems": int(tr.problems),
+            "test_problems": int(te.problems) if te is not None else 0,
         },
     }
 
