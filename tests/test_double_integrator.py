@@ -137,6 +137,32 @@ def test_bounds_array_matches_lower_bound():
     assert bwd.tolist() == [di.lower_bound(p, p.start, s) for s in states]
 
 
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10**6), density=st.sampled_from([0.2, 0.45]), max_speed=st.integers(1, 4))
+def test_field_inputs_are_the_maximum_of_the_two_bounds(seed, density, max_speed):
+    """``field_inputs`` builds the base map by map, per speed; against the plain composition of
+    ``h_adm`` and the obstacle bound per slot (``h_adm`` alone where the goal is unreachable)."""
+    from learnheur_kinodynamic.bounds import king_distance
+
+    di = learnheur.make("DoubleIntegrator-v0", size=12, density=density, max_speed=max_speed)
+    rng = np.random.default_rng(seed)
+    problems = [di.sample_problem(rng) for _ in range(3)]
+    ctx = {"occupancy": np.stack([p.context["occupancy"] for p in problems])}
+    goal = di.states_to_array([p.goal for p in problems])
+    x, base = di.field_inputs(ctx, goal)
+    lower = di.lower_bound_fields(ctx, goal)
+    speeds = np.abs(np.asarray(di._velocities)).max(axis=1)
+    for i, p in enumerate(problems):
+        d8 = king_distance(p.context["occupancy"], p.goal[:2])
+        table = di.stopping_table(int(d8.max()))
+        for k, s in enumerate(speeds):
+            ob = np.where(d8 >= 0, table[np.maximum(d8, 0), s], np.inf)
+            want = np.where(np.isfinite(ob), np.maximum(lower[i, k], ob), lower[i, k])
+            np.testing.assert_array_equal(base[i, k], want.astype(np.float32))
+            np.testing.assert_array_equal(di._obstacle_bound_images(ctx, goal)[i, k], ob.astype(np.float32))
+    np.testing.assert_array_equal(x, di.encode_fields(ctx, goal))
+
+
 def test_encoder_gives_map_position_goal_and_velocity():
     di = learnheur.make("DoubleIntegrator-v0")
     p = di.sample_problem(np.random.default_rng(0))

@@ -488,14 +488,25 @@ class DoubleIntegrator(Domain):
         gl = np.asarray(goal, dtype=np.int64).reshape(len(occ), 4)
         return np.stack([king_distance(occ[i], gl[i, :2]) for i in range(len(occ))])
 
+    def _stopping_images(self, d8: np.ndarray, unreachable: float) -> np.ndarray:
+        """``T(d8, s)`` for each speed ``s = 0..max_speed``, ``(n, S, H, W)`` float32, ``unreachable``
+        where ``d8 < 0``: the obstacle bound needs one image per speed, not one per velocity."""
+        table = self.stopping_table(int(d8.max(initial=0))).astype(np.float32)
+        by_speed = np.ascontiguousarray(table.T)  # (S, reach + 1)
+        out = np.empty((len(d8), by_speed.shape[0]) + d8.shape[1:], np.float32)
+        for i in range(len(d8)):
+            out[i] = by_speed[:, np.maximum(d8[i], 0)]
+            out[i][:, d8[i] < 0] = unreachable
+        return out
+
+    def _slot_speeds(self) -> np.ndarray:
+        """``|v|_inf`` of each velocity slot, ``(V,)``."""
+        return np.abs(np.asarray(self._velocities, dtype=np.int64)).max(axis=1)
+
     def _obstacle_bound_images(self, context, goal, d8: np.ndarray | None = None) -> np.ndarray:
         """``T(d8, |v|_inf)`` per velocity slot, ``(n, V, H, W)`` float32, ``inf`` where unreachable."""
         d8 = self._king_images(context, goal) if d8 is None else d8
-        table = self.stopping_table(int(d8.max(initial=0)))
-        speed = np.abs(np.asarray(self._velocities, dtype=np.int64)).max(axis=1)  # (V,)
-        out = table[np.maximum(d8, 0)[:, None], speed[None, :, None, None]].astype(np.float32)
-        out[np.broadcast_to((d8 < 0)[:, None], out.shape)] = np.inf
-        return out
+        return self._stopping_images(d8, np.inf)[:, self._slot_speeds()]
 
     # ------------------------------------------------------------------ map-shaped models
     def field_encoder_info(self) -> dict[str, Any]:
@@ -528,11 +539,15 @@ class DoubleIntegrator(Domain):
     def field_inputs(self, context, goal) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`encode_fields` and :meth:`base_fields` from one king-move search per map."""
         d8 = self._king_images(context, goal)
-        lower = self.lower_bound_fields(context, goal)
-        obstacle = self._obstacle_bound_images(context, goal, d8)
-        base = np.where(np.isfinite(obstacle), np.maximum(lower, obstacle), lower)
+        base = self.lower_bound_fields(context, goal)
         rest = self._nv * self.max_speed + self.max_speed  # the slot of velocity (0, 0)
-        return self._encode(context, goal, d8, lower[:, rest], base[:, rest]), base
+        lower_rest = base[:, rest].copy()
+        # where the goal is unreachable the bound is h_adm alone: T counts as 0 there (h_adm >= 0)
+        stopping = self._stopping_images(d8, 0.0)
+        speeds = self._slot_speeds()
+        for i in range(len(base)):  # in place, map by map: no second (V, H, W) array per map
+            np.maximum(base[i], stopping[i][speeds], out=base[i])
+        return self._encode(context, goal, d8, lower_rest, base[:, rest]), base
 
     def _bound_images(self, context, goal, vel: np.ndarray) -> np.ndarray:
         """``h_adm`` to each row's goal from every cell at each velocity of ``vel`` ``(V, 2)``: ``(n, V, H, W)``."""
@@ -560,8 +575,7 @@ class DoubleIntegrator(Domain):
         the held-out loss (5.70 against 5.07), so the encoder stays at these six."""
         d8 = self._king_images(context, goal)
         rest = self._bound_images(context, goal, np.zeros((1, 2), np.int64))[:, 0]
-        vm = self.max_speed
-        at_rest = self._obstacle_bound_images(context, goal, d8)[:, vm * self._nv + vm]
+        at_rest = self._stopping_images(d8, np.inf)[:, 0]  # speed 0
         return self._encode(
             context, goal, d8, rest, np.where(np.isfinite(at_rest), np.maximum(at_rest, rest), rest)
         )
