@@ -362,3 +362,28 @@ def test_lattice_bucket_sort_orders_by_g_then_latest_push(seed, m, spread):
         got.append(int(e))
         e = nxt[e]
     assert got == sorted(ids.tolist(), key=lambda i: (-int(eg[i]), -int(i)))
+
+
+def test_a_compiled_result_and_its_views_are_freed_without_the_cycle_collector(grid):
+    """Reading ``g``, ``closed``, ``states`` or ``arrays`` makes no reference cycle: a cycle keeps
+    the graph and the heuristic's table alive until the collector runs (which piled up gigabytes
+    in a dataset generation worker)."""
+    import gc
+    import weakref
+
+    p = grid.sample_problem(np.random.default_rng(4))
+    gc.collect()
+    gc.disable()
+    try:
+        for search in (  # the per-node outputs kept, and made on first read by running again
+            lambda: best_first(grid, p, ZeroHeuristic(), direction="backward", engine="compiled"),
+            lambda: learnheur.astar(grid, p, engine="compiled"),
+        ):
+            r = search()
+            assert r.engine == "compiled"
+            _ = (r.g[p.start], r.closed[p.start], len(r.states), r.arrays["g"], r.arrays["closed_order"]())
+            ref = weakref.ref(r)
+            del r
+            assert ref() is None
+    finally:
+        gc.enable()

@@ -413,8 +413,7 @@ class _CompiledResult(SearchResult):
         self.closed_at_target = at if at >= 0 else None
         self.time_heuristic_s = t_h
         self._graph = graph
-        self._out = out
-        self._again = again
+        self._outcome = _Once(out, again)
         self.time_s = time.perf_counter() - t0
 
     @property  # type: ignore[override]
@@ -428,12 +427,6 @@ class _CompiledResult(SearchResult):
     @path.setter
     def path(self, value) -> None:
         self._path = value
-
-    def _outcome(self):
-        if self._out is None:
-            self._out = self._again()
-            self._again = None
-        return self._out
 
     def _view(self, name: str):
         if self._views is None:
@@ -456,6 +449,24 @@ class _CompiledResult(SearchResult):
     closed = property(lambda self: self._view("closed"))  # type: ignore[assignment]
     states = property(lambda self: self._view("states"))  # type: ignore[assignment]
     arrays = property(lambda self: self._view("arrays"))  # type: ignore[assignment]
+
+
+class _Once:
+    """The search's outcome, run again on first call where the result kept none. The lazy views
+    hold this, not the result: a view holding the result would make a reference cycle, which keeps
+    the graph and the heuristic's table alive until the cyclic garbage collector runs (measured:
+    about 20 MB a search on a 64x64 DoubleIntegrator-v0 map, piling up in a generation worker)."""
+
+    __slots__ = ("_again", "_out")
+
+    def __init__(self, out, again):
+        self._out, self._again = out, again
+
+    def __call__(self):
+        if self._out is None:
+            self._out = self._again()
+            self._again = None
+        return self._out
 
 
 class _Arrays(dict):
