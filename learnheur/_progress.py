@@ -25,6 +25,7 @@ class Progress:
         self.enabled = enabled
         self.stream = stream if stream is not None else sys.stderr
         self.count = 0
+        self._resumed = 0  # items done before this run: shown, but not part of the rate
         self.postfix = ""
         self._t0 = time.perf_counter()
         self._last = -1.0
@@ -41,13 +42,23 @@ class Progress:
         if self.count >= self.total or now - self._last >= step or (not self._tty and pct_line):
             self._draw(now)
 
+    def resume(self, n: int, postfix: str | None = None) -> None:
+        """Count ``n`` items done before this run (a resumed job): the bar shows them, and the
+        estimate of the time left uses only the rate of the items done since."""
+        self._resumed += n
+        self.update(n, postfix)
+
     def _draw(self, now: float) -> None:
         if not self.enabled:
             return
         self._last = now
         elapsed = now - self._t0
         frac = self.count / self.total if self.total else 1.0
-        eta = f"{elapsed / frac - elapsed:5.0f}s" if frac > 0 else "    ?"
+        fresh = self.count - self._resumed
+        if self.count >= self.total:
+            eta = f"{0:5.0f}s"
+        else:
+            eta = f"{elapsed * (self.total - self.count) / fresh:5.0f}s" if fresh > 0 else "    ?"
         bar = "#" * int(20 * frac) + "-" * (20 - int(20 * frac))
         msg = f"{self.desc} [{bar}] {self.count}/{self.total}{self.unit} {elapsed:6.1f}s eta {eta} {self.postfix}"
         if self._tty:

@@ -355,3 +355,19 @@ def test_an_orphan_shard_of_another_seed_is_never_adopted(tmp_path, small):
     again = load_dataset(out)
     np.testing.assert_array_equal(again.cost_to_go, ref.cost_to_go)  # recomputed for seed 1
     np.testing.assert_array_equal(again.context["occupancy"], ref.context["occupancy"])
+
+
+def test_a_resumed_job_estimates_its_time_left_from_its_own_rate(monkeypatch):
+    import io
+
+    import learnheur._progress as progress
+
+    clock = iter([0.0, 0.0, 10.0, 20.0, 20.0])
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: next(clock))
+    out = io.StringIO()
+    with progress.Progress(100, "generate", stream=out) as bar:
+        bar.resume(80)  # done before: 80 of 100 at once, no rate yet
+        bar.update(10)  # 10 in 10 s: the 10 left take 10 s more, not 1 s
+    lines = out.getvalue().splitlines()
+    assert "80/100" in lines[0] and "eta     ?" in lines[0]
+    assert "90/100" in lines[1] and "eta    10s" in lines[1]

@@ -207,7 +207,7 @@ def generate(
     origin = _origin(config)
     desc = f"{explorer.name} {domain.id}"
     with Progress(num_shards, desc, enabled=progress, unit=" shards") as bar:
-        bar.update(len(done), postfix=f"{manifest['samples']} samples")
+        bar.resume(len(done), postfix=f"{manifest['samples']} samples")
         if workers == 1 and executor is None:
             for i in pending:
                 record(i, _run_shard(domain, explorer, seed, *bounds[i], str(out / _shard_name(i)), origin))

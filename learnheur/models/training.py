@@ -588,7 +588,7 @@ def train(
     running, count = 0.0, 0
     step = start_step
     with Progress(config.steps, f"train {config.model}", enabled=progress, unit=" steps") as bar:
-        bar.update(start_step)
+        bar.resume(start_step)
         try:
             while step < config.steps:
                 batch = tr.draw(np.random.default_rng([config.seed, step]), config.batch_size)
