@@ -123,7 +123,8 @@ def _cmd_domains(args: argparse.Namespace) -> int:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from learnheur.data import generate, load_dataset
+    from learnheur.data import generate
+    from learnheur.data.dataset import dataset_summary
     from learnheur.explore import make_explorer
 
     domain = make_domain(args)
@@ -148,7 +149,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     elapsed = time.perf_counter() - t0
-    summary = load_dataset(args.out).summary()
+    summary = dataset_summary(args.out, verify=False)  # one shard at a time: any size fits
     summary["seconds"] = round(elapsed, 2)
     summary["out"] = str(args.out)
     if args.json:

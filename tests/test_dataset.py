@@ -15,6 +15,7 @@ import pytest
 import learnheur
 import learnheur.data.generation as gen
 from learnheur.data import DatasetError, generate, load_dataset
+from learnheur.data.dataset import dataset_summary
 from learnheur.explore import BackwardPHS, OptimalPath
 
 
@@ -66,6 +67,11 @@ def test_generation_is_deterministic_whatever_the_workers(tmp_path, small):
     assert m["explorer"] == {"name": "phs", "params": {"k_expl": 3.0, "include_open": True}}
     assert m["samples"] == sum(s["samples"] for s in m["shards"]) > 0
     assert 0 < m["exact_samples"] <= m["samples"]
+    # the folder's summary, one shard at a time, is the loaded dataset's
+    whole = load_dataset(tmp_path / "a").summary()
+    streamed = dataset_summary(tmp_path / "a")
+    assert streamed.pop("explorer_params") == whole.pop("explorer_params")
+    assert streamed == pytest.approx(whole) and streamed["samples"] == m["samples"]
 
 
 def test_samples_match_a_direct_exploration(tmp_path, small):

@@ -57,6 +57,7 @@ __all__ = [
     "FORMAT_VERSION",
     "Dataset",
     "DatasetError",
+    "dataset_summary",
     "iter_shards",
     "load_dataset",
     "pack_shard",
@@ -167,19 +168,39 @@ class Dataset:
         )
 
     def summary(self) -> dict[str, Any]:
-        n = len(self)
-        per = np.bincount(self.sample_problem, minlength=self.num_problems) if n else np.zeros(0)
-        return {
-            "domain": self.manifest["domain"]["id"],
-            "explorer": self.manifest["explorer"]["name"],
-            "explorer_params": self.manifest["explorer"]["params"],
-            "problems": self.num_problems,
-            "samples": n,
-            "exact_samples": int(self.exact.sum()),
-            "samples_per_problem_mean": float(per.mean()) if len(per) else 0.0,
-            "cost_to_go_mean": float(self.cost_to_go.mean()) if n else 0.0,
-            "cost_to_go_max": float(self.cost_to_go.max()) if n else 0.0,
-        }
+        """Counts and label statistics (:func:`dataset_summary` gives the same for a folder, reading
+        one shard at a time)."""
+        return _summarize(self.manifest, [self])
+
+
+def _summarize(manifest: dict[str, Any], parts) -> dict[str, Any]:
+    problems = samples = exact = 0
+    total, top = 0.0, -np.inf
+    for part in parts:
+        problems += part.num_problems
+        samples += len(part)
+        exact += int(np.count_nonzero(part.exact))
+        if len(part):
+            total += float(np.sum(part.cost_to_go, dtype=np.float64))
+            top = max(top, float(np.max(part.cost_to_go)))
+    return {
+        "domain": manifest["domain"]["id"],
+        "explorer": manifest["explorer"]["name"],
+        "explorer_params": manifest["explorer"]["params"],
+        "problems": problems,
+        "samples": samples,
+        "exact_samples": exact,
+        "samples_per_problem_mean": samples / problems if problems else 0.0,
+        "cost_to_go_mean": total / samples if samples else 0.0,
+        "cost_to_go_max": top if samples else 0.0,
+    }
+
+
+def dataset_summary(path: str | os.PathLike, *, verify: bool = True) -> dict[str, Any]:
+    """:meth:`Dataset.summary` of a dataset folder, read one shard at a time (memory holds one
+    shard, whatever the dataset's size)."""
+    manifest = load_manifest(path)
+    return _summarize(manifest, (shard for _, shard in iter_shards(path, verify=verify)))
 
 
 def load_manifest(path: str | os.PathLike) -> dict[str, Any]:
