@@ -233,6 +233,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--test-fraction", type=float, default=0.1)
     p.add_argument("--eval-every", type=int, default=64)
+    p.add_argument(
+        "--eval-problems",
+        type=int,
+        default=256,
+        help="map-shaped models: held-out problems the test loss is computed on (a fixed subset)",
+    )
     p.add_argument("--checkpoint-every", type=int, default=256)
     p.add_argument("--exact-only", action="store_true", help="drop upper-bound (OPEN) labels")
     p.add_argument(
@@ -446,6 +452,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         seed=args.seed,
         test_fraction=args.test_fraction,
         eval_every=args.eval_every,
+        eval_problems=args.eval_problems,
         checkpoint_every=args.checkpoint_every,
         exact_only=args.exact_only,
         model_params=dict(args.model_param) if args.model_param else None,

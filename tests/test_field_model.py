@@ -104,6 +104,21 @@ def test_cosine_schedule_resumes_exactly(dataset, tmp_path):
         TrainConfig(lr_schedule="linear").validate()
 
 
+def test_the_test_loss_is_measured_on_a_fixed_subset_of_held_out_problems(dataset, tmp_path):
+    """``eval_problems`` caps the held-out maps of the curve; the weights do not depend on it."""
+    cfg = dict(TINY, test_fraction=0.34)  # 12 scenarios: 5 held out
+    runs = {
+        n: train(dataset, tmp_path / str(n), TrainConfig(**cfg, eval_problems=n), progress=False)
+        for n in (2, 5, 99)
+    }
+    assert runs[5]["final"]["test_loss"] == runs[99]["final"]["test_loss"]  # 5 or more: all of them
+    assert runs[2]["final"]["test_loss"] != runs[5]["final"]["test_loss"]
+    weights = [torch.load(tmp_path / str(n) / "model.pt", weights_only=True)["model"] for n in (2, 99)]
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    with pytest.raises(ValueError, match="eval_problems"):
+        TrainConfig(eval_problems=0).validate()
+
+
 def test_field_targets_are_the_labels_of_each_problem(dataset):
     grid = learnheur.make("GridWorld-v0")
     data = load_dataset(dataset)

@@ -32,6 +32,10 @@ __all__ = ["FieldInputs", "FieldLabels", "load_field_data"]
 CHUNK = 64
 
 
+def _cat(parts: list[np.ndarray], dtype) -> np.ndarray:
+    return np.concatenate(parts) if parts else np.zeros(0, dtype)
+
+
 def _lossless_f16(a: np.ndarray) -> bool:
     with np.errstate(over="ignore"):
         return bool(np.array_equal(a.astype(np.float16).astype(np.float32), a))
@@ -53,7 +57,9 @@ class FieldInputs:
         x = base = None
         for i in range(0, n, CHUNK):
             sl = slice(i, min(i + CHUNK, n))
-            cx, cb = domain.field_inputs({k: np.asarray(v[sl]) for k, v in context.items()}, np.asarray(goal[sl]))
+            cx, cb = domain.field_inputs(
+                {k: np.asarray(v[sl]) for k, v in context.items()}, np.asarray(goal[sl])
+            )
             cx, cb = (np.asarray(v, dtype=np.float32) for v in (cx, cb))
             if x is None:
                 x = np.empty((n,) + cx.shape[1:], np.float16 if _lossless_f16(cx) else np.float32)
@@ -125,8 +131,7 @@ class FieldLabels:
         count = np.concatenate(counts) if counts else np.zeros(0, np.int64)
         offsets = np.zeros(len(count) + 1, np.int64)
         np.cumsum(count, out=offsets[1:])
-        cat = (lambda xs, dt: np.concatenate(xs) if xs else np.zeros(0, dt))
-        return cls(tuple(shape), offsets, cat(flats, np.int32), cat(values, np.float32))
+        return cls(tuple(shape), offsets, _cat(flats, np.int32), _cat(values, np.float32))
 
     @property
     def num_problems(self) -> int:
@@ -141,7 +146,9 @@ class FieldLabels:
 
     def values(self, rows: np.ndarray) -> np.ndarray:
         """Every label of the given problems, one array."""
-        return np.concatenate([self.value[self.offsets[p] : self.offsets[p + 1]] for p in rows] or [np.zeros(0)])
+        return np.concatenate(
+            [self.value[self.offsets[p] : self.offsets[p + 1]] for p in rows] or [np.zeros(0)]
+        )
 
     def dense(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The target ``(B, V, H, W)`` float32 (0 where unlabelled) and the mask of labelled positions."""

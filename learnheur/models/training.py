@@ -72,8 +72,13 @@ class TrainConfig:
     #: Share of the training dataset's *scenarios* held out for the test loss when no test set is given.
     test_fraction: float = 0.1
     eval_every: int = 64
-    #: Test loss is computed on at most this many held-out samples (a fixed subset).
+    #: Per-state models: the test loss is computed on at most this many held-out samples (a fixed
+    #: subset).
     eval_samples: int = 8192
+    #: Map-shaped models: the test loss is computed on at most this many held-out problems (a fixed
+    #: subset, every label of each), so that evaluation stays a small part of training on large
+    #: datasets (1,000 held-out 64x64 maps at 81 velocities took 20 s an evaluation).
+    eval_problems: int = 256
     checkpoint_every: int = 256
     #: Drop upper-bound (OPEN) labels and train on exact ones only.
     exact_only: bool = False
@@ -151,6 +156,7 @@ class TrainConfig:
             "batch_size",
             "eval_every",
             "eval_samples",
+            "eval_problems",
             "checkpoint_every",
             "calibration_scenarios",
         ):
@@ -346,12 +352,18 @@ class _FieldTask:
         return asymmetric_loss(pred[m] / scale, target.to(dev)[m] / scale, a)
 
     def test_set(self, seed: int, limit: int):
-        return None
+        """A fixed subset of at most ``limit`` of the task's problems (all of them if fewer), and
+        their labels."""
+        pick = np.arange(self.problems)
+        if self.problems > limit:
+            pick = np.sort(np.random.default_rng([seed, 104729]).permutation(self.problems)[:limit])
+        return pick, torch.from_numpy(self.labels.values(self.rows[pick]).astype(np.float32))
 
     def predict(self, model, test, scale, dev, memory_format) -> tuple[torch.Tensor, torch.Tensor]:
+        pick = test[0]
         preds, ys = [], []
-        for i in range(0, self.problems, 64):
-            x, base, target, mask = self.arrays(np.arange(i, min(i + 64, self.problems)))
+        for i in range(0, len(pick), 64):
+            x, base, target, mask = self.arrays(pick[i : i + 64])
             pred = model(x.to(dev, memory_format=memory_format), base.to(dev)).float().cpu()
             preds.append(pred[mask])
             ys.append(target[mask])
@@ -543,8 +555,8 @@ def train(
     const_test_loss = None
     test = None
     if te is not None and len(te):
-        test = te.test_set(config.seed, config.eval_samples)
-        y_all = test[1] if test is not None else torch.from_numpy(te.y)
+        test = te.test_set(config.seed, config.eval_problems if kind == "field" else config.eval_samples)
+        y_all = test[1]
         const_test_loss = float(asymmetric_loss(torch.full_like(y_all, const), y_all, config.loss_a))
 
     def evaluate_test() -> dict[str, float]:
