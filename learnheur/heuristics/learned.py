@@ -97,6 +97,10 @@ class LearnedHeuristic(Heuristic):
         self.scale = float(self.metadata["target"]["scale"])
         #: "state" (one forward pass per batch of states) or "field" (one per context and goal).
         self.kind = self.metadata["model"].get("kind", "state")
+        # map-shaped models read images: channels-last convolutions are faster on a CPU (as in training)
+        self._layout = _torch_layout(self.kind == "field" and self.device.type == "cpu")
+        if self._layout is not None:
+            self.model = self.model.to(memory_format=self._layout)
         self.precompute = precompute
         self.field_limit = int(field_limit)
         self.batch_size = int(batch_size)
@@ -178,10 +182,15 @@ class LearnedHeuristic(Heuristic):
                 if self.symmetrize:
                     values = self._symmetrized(domain, x, h)
                 else:
-                    values = self.model(x.to(self.device), h.to(self.device))[0].double().cpu().numpy()
+                    values = self._run(x, h)[0].double().cpu().contiguous().numpy()
                     self.forward_passes += 1
             slot["field"] = values
         return values
+
+    def _run(self, x, h):
+        """The map-shaped model on inputs ``x`` and bounds ``h`` (already under ``no_grad``)."""
+        x = x.to(self.device) if self._layout is None else x.to(self.device, memory_format=self._layout)
+        return self.model(x, h.to(self.device))
 
     def _slot(self, domain: Domain, problem: Problem) -> dict:
         """This heuristic's cache for ``problem``'s goal (the ``cached_goals`` latest goals are kept)."""
@@ -205,7 +214,7 @@ class LearnedHeuristic(Heuristic):
         for group in groups:
             xs = torch.cat([d4_transform(x, e) for e in group]).to(self.device)
             hs = torch.cat([d4_transform(h, e) for e in group]).to(self.device)
-            out = self.model(xs, hs).double().cpu()
+            out = self._run(xs, hs).double().cpu().contiguous()
             self.forward_passes += 1
             back = sum(d4_transform(out[i : i + 1], e, inverse=True) for i, e in enumerate(group))
             total = back if total is None else total + back
@@ -361,6 +370,12 @@ class OracleHeuristic(Heuristic):
         if back.arrays is None:
             return None
         return ArrayHeuristic(TABLE, table=back.arrays["g"])
+
+
+def _torch_layout(channels_last: bool):
+    import torch
+
+    return torch.channels_last if channels_last else None
 
 
 def _run_record(checkpoint: str) -> dict[str, Any]:
