@@ -163,6 +163,31 @@ def test_field_inputs_are_the_maximum_of_the_two_bounds(seed, density, max_speed
     np.testing.assert_array_equal(x, di.encode_fields(ctx, goal))
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10**6), max_speed=st.integers(1, 4), rows=st.integers(6, 14), cols=st.integers(6, 14))
+def test_lower_bound_tables_are_the_bound_at_every_node(seed, max_speed, rows, cols):
+    """``lower_bound_array`` gathers per-axis tables at positions made once per graph; against
+    ``bounds_array`` (checked against ``lower_bound`` above) in both directions."""
+    di = learnheur.make("DoubleIntegrator-v0", size=(rows, cols), density=0.25, max_speed=max_speed)
+    p = di.sample_problem(np.random.default_rng(seed))
+    for direction, other in (("forward", p.goal), ("backward", p.start)):
+        coords = di.array_graph(p, direction=direction).coords
+        for _ in range(2):  # the second time from the positions kept with the graph
+            table = di.lower_bound_array(p, other, direction=direction).table
+            np.testing.assert_array_equal(table, di.bounds_array(coords, other, direction=direction))
+
+
+def test_a_learned_fields_table_is_its_value_at_every_node():
+    from learnheur import pretrained
+
+    di = learnheur.make("DoubleIntegrator-v0")
+    h = pretrained.load("double-integrator-30", inflation=1.3)
+    p = di.sample_problem(np.random.default_rng(3))
+    graph = di.array_graph(p)
+    states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
+    np.testing.assert_array_equal(h.array_form(di, p, graph).table, h.predict(di, p, states))
+
+
 def test_encoder_gives_map_position_goal_and_velocity():
     di = learnheur.make("DoubleIntegrator-v0")
     p = di.sample_problem(np.random.default_rng(0))

@@ -279,6 +279,13 @@ def test_a_learned_field_trains_and_stays_within_eps(tmp_path):
         opt = learnheur.astar(hw, p).cost
         got = learnheur.astar(hw, p, h)
         assert opt <= got.cost <= 2.0 * opt + 1e-9
+    # the compiled engine's table (positions made once per graph) is the field at every node, GOAL 0
+    learned = LearnedHeuristic(str(tmp_path / "r"))
+    graph = hw.array_graph(p)
+    states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
+    table = learned.array_form(hw, p, graph).table
+    np.testing.assert_array_equal(table, learned.predict(hw, p, states))
+    assert table[graph.node_of(GOAL)] == 0.0
 
 
 @settings(max_examples=20, deadline=None)

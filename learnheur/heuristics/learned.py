@@ -318,7 +318,7 @@ class LearnedHeuristic(Heuristic):
             or (self.precompute is None and nodes > self.field_limit and self.kind != "field")
         ):
             return None  # per-expansion batches in the Python engine
-        from learnheur.search.compiled import TABLE, ArrayHeuristic
+        from learnheur.search.compiled import TABLE, ArrayHeuristic, field_positions
 
         self.check(domain)
         slot = self._slot(domain, problem)
@@ -326,8 +326,13 @@ class LearnedHeuristic(Heuristic):
         field = slot.get(key)
         if field is None:
             if self.kind == "field":
-                # Every node's slot and cell straight from the graph's coordinates: no state objects.
-                field = self._lookup(domain, problem, graph.coords, graph.state_of)
+                # Every node's position in the field, from the graph's coordinates once per graph.
+                values = self.field(domain, problem)
+                pos, outside = field_positions(domain, graph, values.shape)
+                field = values.ravel().take(pos) * self.inflation
+                if outside is not None:
+                    field[outside] = 0.0  # states the field does not hold (an absorbing goal region)
+                field = self._finite(field, graph.state_of)
             else:
                 states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
                 field = self.predict(domain, problem, states)

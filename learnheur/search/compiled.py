@@ -43,6 +43,33 @@ def available() -> bool:
     return _NUMBA
 
 
+def derived(graph, key: str, build):
+    """``build()``, computed once per graph and kept with it: arrays that depend on the graph alone
+    (the field position of each node, say), which every goal's heuristic table reuses."""
+    value = graph.__dict__.get(key)
+    if value is None:
+        value = graph.__dict__[key] = build()
+    return value
+
+
+def field_positions(domain, graph, shape) -> tuple[np.ndarray, np.ndarray | None]:
+    """Each node's flat position in a ``(V, H, W)`` field of ``domain`` (``Domain.field_index`` of
+    its coordinates; 0 for a node the field does not hold), and the mask of those nodes (``None``
+    where there is none). Made once per graph: a table over the nodes is then one ``take`` per goal."""
+
+    def build():
+        slot, r, c = (np.asarray(a, dtype=np.int64) for a in domain.field_index(graph.coords))
+        _, h, w = shape
+        outside = slot < 0
+        pos = (slot * h + r) * w + c
+        if outside.any():
+            pos[outside] = 0
+            return pos, outside
+        return pos, None
+
+    return derived(graph, f"_field_positions{tuple(shape)}", build)
+
+
 @dataclasses.dataclass
 class ArrayGraph:
     """A problem as arrays: nodes ``0..n-1``, CSR transitions, and one coordinate row per node.

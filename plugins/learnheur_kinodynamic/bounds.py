@@ -184,14 +184,12 @@ class ObstacleAwareBound(Heuristic):
     def array_form(self, domain, problem, graph, *, direction="forward"):
         if direction != "forward":
             return None
-        from learnheur.search.compiled import TABLE, ArrayHeuristic
+        from learnheur.search.compiled import TABLE, ArrayHeuristic, field_positions
 
-        coords = graph.coords.astype(np.int64)
-        slot, r, c = domain.field_index(coords)
-        lower = domain.bounds_array(coords, problem.goal, direction="forward")
-        return ArrayHeuristic(
-            TABLE, table=np.maximum(lower, domain.obstacle_bound_field(problem)[slot, r, c])
-        )
+        field = domain.obstacle_bound_field(problem)
+        pos, _ = field_positions(domain, graph, field.shape)
+        lower = domain.lower_bound_array(problem, problem.goal).table
+        return ArrayHeuristic(TABLE, table=np.maximum(lower, field.ravel().take(pos)))
 
     def __repr__(self) -> str:
         return "ObstacleAwareBound()"

@@ -430,10 +430,32 @@ class DoubleIntegrator(Domain):
 
     def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
         """:meth:`lower_bound` to ``target`` (forward) or from it (backward) for every node, as a table."""
-        from learnheur.search.compiled import TABLE, ArrayHeuristic
+        from learnheur.search.compiled import TABLE, ArrayHeuristic, derived
 
-        coords = self.array_graph(problem, direction=direction).coords.astype(np.int64)
-        return ArrayHeuristic(TABLE, table=self.bounds_array(coords, target, direction=direction))
+        graph = self.array_graph(problem, direction=direction)
+        # h_adm is max(T_row, T_col): per goal, two small tables over (cell row or column, speed),
+        # gathered at each node's (row, v_row) and (col, v_col), positions made once per graph
+        at_row, at_col = derived(graph, "_di_axis_positions", lambda: self._axis_positions(graph.coords))
+        by_row, by_col = self._axis_tables(problem, target, direction)
+        return ArrayHeuristic(TABLE, table=np.maximum(by_row.ravel().take(at_row), by_col.ravel().take(at_col)))
+
+    def _axis_positions(self, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.asarray(coords, dtype=np.int64)
+        nv, vm = self._nv, self.max_speed
+        return s[:, 0] * nv + s[:, 2] + vm, s[:, 1] * nv + s[:, 3] + vm
+
+    def _axis_tables(self, problem: Problem, other: State, direction: str) -> tuple[np.ndarray, np.ndarray]:
+        """The 1-D minimum times of :meth:`bounds_array` per (row, v_row) and per (col, v_col):
+        ``(H, nv)`` and ``(W, nv)``, indexed as :meth:`_axis_positions`."""
+        h, w = np.asarray(problem.context["occupancy"]).shape
+        big, vm, tab = self._big, self.max_speed, self._table
+        o = [int(v) for v in other]
+        if direction == "forward":  # tab[o_v + vm, x - o_x + big, v + vm] at x = 0..n-1, every v
+            return tab[o[2] + vm, big - o[0] : big - o[0] + h], tab[o[3] + vm, big - o[1] : big - o[1] + w]
+        # backward: tab[v + vm, o_x - x + big, o_v + vm]
+        rows = tab[:, o[0] + big - np.arange(h), o[2] + vm].T
+        cols = tab[:, o[1] + big - np.arange(w), o[3] + vm].T
+        return np.ascontiguousarray(rows), np.ascontiguousarray(cols)
 
     def bounds_array(self, states: np.ndarray, other: State, *, direction: str = "forward") -> np.ndarray:
         """Vectorised :meth:`lower_bound`: from each row of ``states`` to ``other`` (``"forward"``) or
