@@ -440,9 +440,13 @@ class DoubleIntegrator(Domain):
         return ArrayHeuristic(TABLE, table=np.maximum(by_row.ravel().take(at_row), by_col.ravel().take(at_col)))
 
     def _axis_positions(self, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        s = np.asarray(coords, dtype=np.int64)
+        s = np.asarray(coords).astype(np.int32)  # positions stay far below 2**31
         nv, vm = self._nv, self.max_speed
-        return s[:, 0] * nv + s[:, 2] + vm, s[:, 1] * nv + s[:, 3] + vm
+        at_row = s[:, 0] * nv
+        at_row += s[:, 2] + vm
+        at_col = s[:, 1] * nv
+        at_col += s[:, 3] + vm
+        return at_row, at_col
 
     def _axis_tables(self, problem: Problem, other: State, direction: str) -> tuple[np.ndarray, np.ndarray]:
         """The 1-D minimum times of :meth:`bounds_array` per (row, v_row) and per (col, v_col):
