@@ -80,7 +80,7 @@ class Workspace:
         self.icosts = lattice.integer_costs()
         self.cell_of_node = np.ascontiguousarray(lattice.cell_of_node, dtype=np.int64)
         icosts = self.icosts if self.icosts is not None else np.zeros(len(lattice.dr), np.int32)
-        lat = (lattice.free, lattice.dr, lattice.dc, lattice.costs, icosts, lattice.guard, lattice.node_of_cell)
+        lat = (_move_masks(lattice), lattice.dr, lattice.dc, lattice.costs, icosts, lattice.guard, lattice.node_of_cell)
         # in the dtypes the loops are compiled for (a no-op for a Lattice built as documented)
         self.lat_args = tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in zip(lat, _TABLE_DTYPES))
         self.g = np.full(cells, np.inf)
@@ -135,6 +135,24 @@ _TABLE_DTYPES = (
     + (np.int32, np.int32, np.int32, np.int64, np.float64, np.int32, np.int32, np.int32)  # eg .. pos
     + (np.int64,)  # cell_of_node
 )
+
+
+def _move_masks(lattice: Lattice) -> np.ndarray:
+    """Per padded cell, bit ``m`` set where move ``m`` from it is valid (its cell free and, for a
+    guarded move, both cells it passes): the loops read one byte a cell instead of up to three."""
+    free = np.asarray(lattice.free, dtype=bool)
+    w = int(lattice.width)
+    rows = len(free) // w
+    grid = free.reshape(rows, w)
+    out = np.zeros((rows, w), np.uint8)
+    inner = (slice(1, rows - 1), slice(1, w - 1))
+    for m, (dr, dc, gd) in enumerate(zip(lattice.dr, lattice.dc, lattice.guard)):
+        dr, dc = int(dr), int(dc)
+        ok = grid[1 + dr : rows - 1 + dr, 1 + dc : w - 1 + dc].copy()
+        if gd:
+            ok &= grid[1 + dr : rows - 1 + dr, 1 : w - 1] & grid[1 : rows - 1, 1 + dc : w - 1 + dc]
+        out[inner] |= ok.astype(np.uint8) << m
+    return out.reshape(-1)
 
 
 def _address_table(arrays) -> np.ndarray:
@@ -355,12 +373,11 @@ if _NUMBA:
                 break
             r = k // width - 1
             cc = k % width - 1
+            bits = np.int64(free[k])
             for m in range(nm):
+                if (bits >> m) & 1 == 0:
+                    continue
                 v = k + moves[0, m]
-                if free[v] == 0:
-                    continue
-                if moves[3, m] and (free[k + moves[1, m]] == 0 or free[k + moves[2, m]] == 0):
-                    continue
                 g2 = gk + costs[m]
                 old = g[v]
                 if old != np.inf:
@@ -505,12 +522,11 @@ if _NUMBA:
                 break
             r = k // width - 1
             c = k % width - 1
+            bits = np.int64(free[k])
             for m in range(nm):
+                if (bits >> m) & 1 == 0:
+                    continue
                 v = k + moves[0, m]
-                if free[v] == 0:
-                    continue
-                if moves[3, m] and (free[k + moves[1, m]] == 0 or free[k + moves[2, m]] == 0):
-                    continue
                 g2 = gk + icosts[m]
                 old = gi[v]
                 if old != BIG:
