@@ -387,3 +387,49 @@ def test_a_compiled_result_and_its_views_are_freed_without_the_cycle_collector(g
             assert ref() is None
     finally:
         gc.enable()
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+def test_a_lattice_with_more_moves_than_a_byte_of_masks_searches_the_same(connectivity):
+    """Each cell's valid moves are a bit mask in the narrowest unsigned type with a bit a move; a
+    ninth move (here dearer copies of the first ones, never better) takes 16-bit masks and the loops
+    without the one-byte entry point, and must find what the lattice without it finds."""
+    from learnheur.search import lattice
+
+    grid = learnheur.make("GridWorld-v0", connectivity=connectivity)
+    rng = np.random.default_rng(connectivity)
+    for _ in range(5):
+        p = grid.sample_problem(rng)
+        graph = grid.array_graph(p)
+        lat = graph.lattice
+        extra = np.arange(9 - len(lat.dr)) % len(lat.dr)  # nine moves in all
+        more = dataclasses.replace(
+            lat,
+            dr=np.append(lat.dr, lat.dr[extra]),
+            dc=np.append(lat.dc, lat.dc[extra]),
+            costs=np.append(lat.costs, lat.costs[extra] + 1.0),
+            guard=np.append(lat.guard, lat.guard[extra]),
+        )
+        wide = dataclasses.replace(graph, lattice=more)
+        h = learnheur.heuristics.AdmissibleHeuristic().array_form(grid, p, graph, direction="forward")
+        root, target = graph.node_of(p.start), graph.node_of(p.goal)
+        kw = dict(weight=1.0, prolong=1.0, limit=np.inf, reopen=True, rel_tol=1e-9)
+        for full in (False, True):
+            a = lattice.run(graph, h, root, target, full=full, **kw)
+            b = lattice.run(wide, h, root, target, full=full, **kw)
+            assert a[:9] == b[:9] and np.array_equal(a[9], b[9]) and np.array_equal(a[10], b[10])
+        ws, _ = lattice.workspace(wide)
+        ws.lock.release()
+        assert ws.lat_args[0].dtype == np.uint16 and not ws.one_ok
+
+
+def test_a_lattice_of_more_than_64_moves_is_refused(grid):
+    from learnheur.search import lattice
+
+    p = grid.sample_problem(np.random.default_rng(0))
+    lat = grid.array_graph(p).lattice
+    many = dataclasses.replace(
+        lat, dr=np.zeros(65, np.int64), dc=np.ones(65, np.int64), costs=np.ones(65), guard=np.zeros(65, np.uint8)
+    )
+    with pytest.raises(ValueError, match="at most 64 moves"):
+        lattice.Workspace(many, 10)

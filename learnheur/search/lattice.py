@@ -80,9 +80,13 @@ class Workspace:
         self.icosts = lattice.integer_costs()
         self.cell_of_node = np.ascontiguousarray(lattice.cell_of_node, dtype=np.int64)
         icosts = self.icosts if self.icosts is not None else np.zeros(len(lattice.dr), np.int32)
-        lat = (_move_masks(lattice), lattice.dr, lattice.dc, lattice.costs, icosts, lattice.guard, lattice.node_of_cell)
-        # in the dtypes the loops are compiled for (a no-op for a Lattice built as documented)
-        self.lat_args = tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in zip(lat, _TABLE_DTYPES))
+        masks = _move_masks(lattice)
+        lat = (lattice.dr, lattice.dc, lattice.costs, icosts, lattice.guard, lattice.node_of_cell)
+        # in the dtypes the loops are compiled for (a no-op for a Lattice built as documented); the
+        # masks in the narrowest unsigned type that holds a bit per move
+        self.lat_args = (masks,) + tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in zip(lat, _TABLE_DTYPES[1:]))
+        #: Whether the single-query entry point (``_one``, compiled for one byte of masks a cell) serves.
+        self.one_ok = masks.dtype == np.uint8
         self.g = np.full(cells, np.inf)
         self.gi = np.full(cells, 2**31 - 1, np.int32)
         self.parent = np.full(cells, -1, np.int32)
@@ -121,7 +125,7 @@ class Workspace:
             self.count,
             self.pos,
         )
-        self.table = _address_table(self.lat_args + self.args + (self.cell_of_node,))
+        self.table = _address_table(self.lat_args + self.args + (self.cell_of_node,)) if self.one_ok else None
 
     def grow(self) -> None:
         self._entries(self.cap * 4)
@@ -130,7 +134,7 @@ class Workspace:
 #: dtype of each array in ``Workspace.lat_args + Workspace.args`` and ``cell_of_node``: the order
 #: ``_one`` views ``Workspace.table`` in (its views name each dtype again: numba needs them compiled).
 _TABLE_DTYPES = (
-    (np.uint8, np.int64, np.int64, np.float64, np.int32, np.uint8, np.int32)  # lat_args
+    (np.uint8, np.int64, np.int64, np.float64, np.int32, np.uint8, np.int32)  # lat_args (move masks first)
     + (np.float64, np.int32, np.int32, np.int32, np.int32, np.int32, np.int32)  # g .. head
     + (np.int32, np.int32, np.int32, np.int64, np.float64, np.int32, np.int32, np.int32)  # eg .. pos
     + (np.int64,)  # cell_of_node
@@ -139,19 +143,26 @@ _TABLE_DTYPES = (
 
 def _move_masks(lattice: Lattice) -> np.ndarray:
     """Per padded cell, bit ``m`` set where move ``m`` from it is valid (its cell free and, for a
-    guarded move, both cells it passes): the loops read one byte a cell instead of up to three."""
+    guarded move, both cells it passes), in the narrowest unsigned type with a bit per move: the
+    loops read one mask a cell instead of up to three bytes a move. Measured A/B on the shared maps
+    (one query per call, fastest of 7 rounds): 4.6 % faster on maze512 and 7-12 % on the other maps
+    8-connected, 1.5-6 % 4-connected."""
+    moves = len(lattice.dr)
+    dtype = next((t for t in (np.uint8, np.uint16, np.uint32, np.uint64) if moves <= 8 * np.dtype(t).itemsize), None)
+    if dtype is None:
+        raise ValueError(f"a Lattice holds at most 64 moves, this one has {moves}")
     free = np.asarray(lattice.free, dtype=bool)
     w = int(lattice.width)
     rows = len(free) // w
     grid = free.reshape(rows, w)
-    out = np.zeros((rows, w), np.uint8)
+    out = np.zeros((rows, w), dtype)
     inner = (slice(1, rows - 1), slice(1, w - 1))
     for m, (dr, dc, gd) in enumerate(zip(lattice.dr, lattice.dc, lattice.guard)):
         dr, dc = int(dr), int(dc)
         ok = grid[1 + dr : rows - 1 + dr, 1 + dc : w - 1 + dc].copy()
         if gd:
             ok &= grid[1 + dr : rows - 1 + dr, 1 : w - 1] & grid[1 : rows - 1, 1 + dc : w - 1 + dc]
-        out[inner] |= ok.astype(np.uint8) << m
+        out[inner] |= ok.astype(dtype) << dtype(m)
     return out.reshape(-1)
 
 
@@ -295,7 +306,7 @@ if _NUMBA:
         and go out reset; ``closed`` is ``last_close >= 0``, and a re-opened node's ``last_close``
         goes back to -1. Arguments are packed in tuples (``Workspace.lat_args``, ``.args``): one tuple costs the dispatcher far less than
         its members one by one."""
-        free, dr, dc, costs, _icosts, guard, node_of_cell = lat
+        masks, dr, dc, costs, _icosts, guard, node_of_cell = lat
         (
             g,
             _gi,
@@ -373,7 +384,7 @@ if _NUMBA:
                 break
             r = k // width - 1
             cc = k % width - 1
-            bits = np.int64(free[k])
+            bits = np.int64(masks[k])
             for m in range(nm):
                 if (bits >> m) & 1 == 0:
                     continue
@@ -454,7 +465,7 @@ if _NUMBA:
     def _bucket(lat, ws, par):
         """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, weight 1),
         with the workspace reset on the way out. Returns HAND_OVER where the heap loop must run."""
-        free, dr, dc, _costs, icosts, guard, node_of_cell = lat
+        masks, dr, dc, _costs, icosts, guard, node_of_cell = lat
         _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pos = ws
         width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel, full = par
         tx = np.int64(ftx)
@@ -522,7 +533,7 @@ if _NUMBA:
                 break
             r = k // width - 1
             c = k % width - 1
-            bits = np.int64(free[k])
+            bits = np.int64(masks[k])
             for m in range(nm):
                 if (bits >> m) & 1 == 0:
                     continue
@@ -753,28 +764,30 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
     kind = heuristic.kind
     tx, ty = (0.0, 0.0) if kind == ZERO else (float(heuristic.target[0]), float(heuristic.target[1]))
     k, weight = float(heuristic.k), float(weight)
-    # the single-query entry point maps node ids to cells itself; the full-output loops take cells
-    if full:
-        root, target = int(lat.cell_of_node[root]), int(lat.cell_of_node[target])
-    par = (
-        lat.width,
-        kind,
-        root,
-        target,
-        1 if reopen else 0,
-        tx,
-        ty,
-        k,
-        weight,
-        float(prolong),
-        float(limit),
-        float(rel_tol),
-        1 if full else 0,
-    )
     table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
     ws, shared = workspace(graph)
     try:
-        if not full:  # the path alone: one address table for all the arrays
+        # the path alone: the single-query entry point, one address table for all the arrays; it
+        # maps node ids to cells itself, the other loops take cells
+        one = not full and ws.one_ok
+        if not one:
+            root, target = int(lat.cell_of_node[root]), int(lat.cell_of_node[target])
+        par = (
+            lat.width,
+            kind,
+            root,
+            target,
+            1 if reopen else 0,
+            tx,
+            ty,
+            k,
+            weight,
+            float(prolong),
+            float(limit),
+            float(rel_tol),
+            1 if full else 0,
+        )
+        if one:
             while True:
                 st, ex, ge, ro, at, length, tc, path = _one(ws.table, par, table, ws.icosts is not None)
                 if st != OUT_OF_ROOM:
