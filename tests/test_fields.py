@@ -128,3 +128,68 @@ def test_a_field_too_large_for_int32_positions_is_refused(case):
     domain, _ = case
     with pytest.raises(ValueError, match="int32"):
         FieldLabels.from_parts(domain, (2**16, 2**8, 2**8), [], exact_only=False)
+
+
+def test_gathered_labels_are_the_dense_fields_labels(case):
+    domain, out = case
+    _, _, labels = load_field_data(out, domain, exact_only=False)
+    rows = np.array([4, 1, 6])
+    which, pos, value = labels.gather(rows)
+    target, mask = labels.dense(rows)
+    flat_t, flat_m = target.reshape(len(rows), -1), mask.reshape(len(rows), -1)
+    assert flat_m[which, pos].all() and len(pos) == int(mask.sum())
+    np.testing.assert_array_equal(flat_t[which, pos], value)
+
+
+def test_the_loss_read_at_the_labels_is_the_dense_loss_under_every_symmetry(case):
+    """Training turns the inputs and turns the prediction back; against turning the labels and
+    their mask too (the dense form), for each element of the domain's symmetry group."""
+    import torch
+
+    from learnheur.domain import D4, d4_transform
+    from learnheur.models.losses import asymmetric_loss
+    from learnheur.models.training import _FieldTask
+    from learnheur.models.zoo import build_model
+
+    domain, out = case
+    _, inputs, labels = load_field_data(out, domain, exact_only=False)
+    task = _FieldTask(domain, inputs, labels, augment=True)
+    torch.manual_seed(0)
+    model = build_model("field-cnn", _FieldTask.input_shape(domain), scale=task.scale).eval()
+    group = {"d4": len(D4), "mirror": 2, None: 1}[domain.specs.field_symmetry]
+    idx = np.array([0, 3, 5])
+    for element in range(group):
+        x, base, target, mask = task.arrays(idx)
+        if element and domain.specs.field_symmetry == "mirror":
+            x = domain.mirror_fields(x, "input")
+            base, target, mask = (domain.mirror_fields(v, "field") for v in (base, target, mask))
+        elif element:
+            x, base, target, mask = (d4_transform(v, element) for v in (x, base, target, mask))
+        with torch.no_grad():
+            dense = asymmetric_loss(model(x, base)[mask] / task.scale, target[mask] / task.scale, -2.5)
+            got = task.loss(
+                model, (idx, element), task.scale, -2.5, torch.device("cpu"), torch.contiguous_format
+            )
+        assert float(got) == pytest.approx(float(dense), rel=1e-5)
+
+
+def test_a_state_labelled_twice_keeps_its_later_label(case):
+    import dataclasses
+
+    domain, out = case
+    data = load_dataset(out)
+    i = 0
+    twice = dataclasses.replace(
+        data,
+        sample_problem=np.append(data.sample_problem, data.sample_problem[i]),
+        state=np.concatenate([data.state, data.state[i : i + 1]]),
+        cost_to_go=np.append(data.cost_to_go, data.cost_to_go[i] + 100.0),
+        exact=np.append(data.exact, data.exact[i]),
+    )
+    _, inputs, once = load_field_data(out, domain, exact_only=False)
+    labels = FieldLabels.from_parts(domain, inputs.field_shape, [twice], exact_only=False)
+    assert len(labels) == len(once)
+    target, _ = labels.dense(np.arange(data.num_problems))
+    slot, r, c = domain.field_index(data.state[i : i + 1])
+    if slot[0] >= 0:
+        assert target[data.sample_problem[i], slot[0], r[0], c[0]] == np.float32(data.cost_to_go[i] + 100.0)

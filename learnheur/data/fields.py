@@ -8,8 +8,9 @@ every sample row first (:func:`~learnheur.data.load_dataset`) costs about 40 byt
 3,000 exhaustively labelled 64x64 DoubleIntegrator-v0 maps filled this machine's 24 GB.
 
 Here the labels are read shard by shard (:func:`~learnheur.data.dataset.iter_shards`) and kept as
-one position (int32) and one value (float32) each, problem after problem (:class:`FieldLabels`);
-the dense target and mask of a batch are made when the batch is drawn. The inputs are computed
+one position (int32) and one value (float32) each, problem after problem (:class:`FieldLabels`):
+training reads a batch's predictions at those positions (:meth:`FieldLabels.gather`), and
+evaluation makes a batch's dense target and mask (:meth:`FieldLabels.dense`). The inputs are computed
 once per problem, in chunks, and stored as float16 when that is lossless for every value
 (integer step counts up to 2048 and their power-of-two scalings are), float32 otherwise
 (:class:`FieldInputs`). Nothing is approximated: a batch is the same with either storage.
@@ -94,9 +95,10 @@ class FieldLabels:
     """Every problem's labels as flat field positions and values, problem after problem.
 
     Problem ``p``'s labels are ``flat[offsets[p]:offsets[p + 1]]`` (``slot * H * W + row * W +
-    col`` in a ``shape = (V, H, W)`` field) and the same slice of ``value``. States outside the
-    field (``field_index`` slot ``-1``: an absorbing goal-region state) are not kept; where one
-    problem labels a state twice the later label wins, as it would when written into a dense field.
+    col`` in a ``shape = (V, H, W)`` field) and the same slice of ``value``, each position once.
+    States outside the field (``field_index`` slot ``-1``: an absorbing goal-region state) are not
+    kept; where one problem labels a state twice the later label is kept, as it would be when
+    written into a dense field.
     """
 
     shape: tuple[int, int, int]
@@ -125,6 +127,11 @@ class FieldLabels:
             if len(p) and np.any(np.diff(p) < 0):  # group by problem, keeping each problem's order
                 order = np.argsort(p, kind="stable")
                 p, flat, value = p[order], flat[order], value[order]
+            key = p * (v * h * w) + flat
+            _, last = np.unique(key[::-1], return_index=True)
+            if len(last) < len(key):  # a state labelled twice: the later label wins, as in a dense field
+                keep = np.sort(len(key) - 1 - last)
+                p, flat, value = p[keep], flat[keep], value[keep]
             counts.append(np.bincount(p, minlength=part.num_problems))
             flats.append(flat)
             values.append(value)
@@ -149,6 +156,17 @@ class FieldLabels:
         return np.concatenate(
             [self.value[self.offsets[p] : self.offsets[p + 1]] for p in rows] or [np.zeros(0)]
         )
+
+    def gather(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The labels of the given problems as ``(batch row, flat position, value)`` arrays: a
+        batch of fields ``(B, V, H, W)`` flattened to ``(B, V H W)`` holds label ``i`` at
+        ``[row[i], position[i]]``."""
+        rows = np.asarray(rows, dtype=np.int64)
+        lo, hi = self.offsets[rows], self.offsets[rows + 1]
+        n = hi - lo
+        which = np.repeat(np.arange(len(rows)), n)
+        take = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)
+        return which, self.flat[take], self.value[take]
 
     def dense(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The target ``(B, V, H, W)`` float32 (0 where unlabelled) and the mask of labelled positions."""

@@ -283,8 +283,8 @@ class _FieldTask:
     """Map-shaped models: each problem is one input image, its labelled states a masked target image.
 
     Holds the inputs of its problems once (:class:`~learnheur.data.fields.FieldInputs`) and the
-    labels as positions (:class:`~learnheur.data.fields.FieldLabels`); a batch's dense target and
-    mask are made when it is drawn, so memory grows with the labels, not with ``V H W`` a problem."""
+    labels as positions (:class:`~learnheur.data.fields.FieldLabels`), where the loss reads the
+    predictions; memory grows with the labels, not with ``V H W`` a problem."""
 
     kind = "field"
 
@@ -340,16 +340,25 @@ class _FieldTask:
         return idx, (int(rng.integers(0, group)) if self.augment else 0)
 
     def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
+        """The loss at the batch's labels. With a symmetry element the inputs are turned and the
+        prediction turned back, then read at the labels' own positions: the same (prediction,
+        label) pairs as turning the labels, without making dense targets."""
         idx, element = batch
-        x, base, target, mask = self.arrays(idx)
-        if element and self.domain.specs.field_symmetry == "mirror":
-            x = self.domain.mirror_fields(x, "input")
-            base, target, mask = (self.domain.mirror_fields(v, "field") for v in (base, target, mask))
+        rows = self.rows[np.asarray(idx, dtype=np.int64)]
+        x, base = (torch.from_numpy(v[rows]).float() for v in (self.inputs.x, self.inputs.base))
+        mirror = element and self.domain.specs.field_symmetry == "mirror"
+        if mirror:
+            x, base = self.domain.mirror_fields(x, "input"), self.domain.mirror_fields(base, "field")
         elif element:
-            x, base, target, mask = (d4_transform(v, element) for v in (x, base, target, mask))
+            x, base = d4_transform(x, element), d4_transform(base, element)
         pred = model(x.to(dev, memory_format=memory_format), base.to(dev))
-        m = mask.to(dev)
-        return asymmetric_loss(pred[m] / scale, target.to(dev)[m] / scale, a)
+        if mirror:
+            pred = self.domain.mirror_fields(pred, "field")  # its own inverse
+        elif element:
+            pred = d4_transform(pred, element, inverse=True)
+        which, pos, y = (torch.from_numpy(v).to(dev) for v in self.labels.gather(rows))
+        got = pred.reshape(len(rows), -1)[which, pos]
+        return asymmetric_loss(got / scale, y / scale, a)
 
     def test_set(self, seed: int, limit: int):
         """A fixed subset of at most ``limit`` of the task's problems (all of them if fewer), and
