@@ -306,7 +306,7 @@ if _NUMBA:
         and go out reset; ``closed`` is ``last_close >= 0``, and a re-opened node's ``last_close``
         goes back to -1. Arguments are packed in tuples (``Workspace.lat_args``, ``.args``): one tuple costs the dispatcher far less than
         its members one by one."""
-        masks, dr, dc, costs, _icosts, guard, node_of_cell = lat
+        masks, dr, dc, costs, _icosts, _guard, node_of_cell = lat
         (
             g,
             _gi,
@@ -327,17 +327,14 @@ if _NUMBA:
         width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, full = par
         cap = len(close)
         nm = len(dr)
-        # Per move: the cell offset, its row and column steps alone (the two cells a guarded
-        # diagonal passes), the guard flag and the row step in rows (the heuristic's). A fresh
-        # array, so the compiler knows no store to the workspace changes it: 3-6 % faster than
-        # reading dr/dc/guard in the loop (512x512 maps, 8-connected).
-        moves = np.empty((5, nm), np.int64)
+        # Per move: the cell offset and the row and column steps the heuristic adds (the move
+        # masks say which moves are valid). A fresh array, so the compiler knows no store to the
+        # workspace changes it: 3-6 % faster than reading dr/dc in the loop (512x512 maps).
+        moves = np.empty((3, nm), np.int64)
         for m in range(nm):
             moves[0, m] = dr[m] * width + dc[m]
-            moves[1, m] = dr[m] * width
+            moves[1, m] = dr[m]
             moves[2, m] = dc[m]
-            moves[3, m] = guard[m]
-            moves[4, m] = dr[m]
         n_pushed = 1
         f0 = weight * _hcell(
             hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root
@@ -408,7 +405,7 @@ if _NUMBA:
                 if n_pushed == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[4, m], cc + moves[2, m], v)
+                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, m], cc + moves[2, m], v)
                 new = n_pushed
                 n_pushed += 1
                 pv = pos[v]
@@ -465,7 +462,7 @@ if _NUMBA:
     def _bucket(lat, ws, par):
         """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, weight 1),
         with the workspace reset on the way out. Returns HAND_OVER where the heap loop must run."""
-        masks, dr, dc, _costs, icosts, guard, node_of_cell = lat
+        masks, dr, dc, _costs, icosts, _guard, node_of_cell = lat
         _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pos = ws
         width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel, full = par
         tx = np.int64(ftx)
@@ -473,13 +470,11 @@ if _NUMBA:
         cap = len(close)
         fcap = len(head)
         nm = len(dr)
-        # as in the heap loop (written out here too: made by a helper, the array loses its speed-up)
-        moves = np.empty((4, nm), np.int64)
+        # the cell offsets, as in the heap loop (written out here too: made by a helper, the array
+        # loses its speed-up)
+        moves = np.empty((1, nm), np.int64)
         for m in range(nm):
             moves[0, m] = dr[m] * width + dc[m]
-            moves[1, m] = dr[m] * width
-            moves[2, m] = dc[m]
-            moves[3, m] = guard[m]
         BIG = np.int32(2**31 - 1)
         closed_at_target = -1
         r0 = root // width - 1
