@@ -57,6 +57,7 @@ __all__ = [
     "FORMAT_VERSION",
     "Dataset",
     "DatasetError",
+    "concat_shards",
     "dataset_summary",
     "iter_shards",
     "load_dataset",
@@ -167,10 +168,24 @@ class Dataset:
             self.exact[keep],
         )
 
+    def without_samples(self) -> Dataset:
+        """The same problems with empty sample arrays."""
+        return dataclasses.replace(self, **_no_samples(self.state.shape[1:], self.state.dtype))
+
     def summary(self) -> dict[str, Any]:
         """Counts and label statistics (:func:`dataset_summary` gives the same for a folder, reading
         one shard at a time)."""
         return _summarize(self.manifest, [self])
+
+
+def _no_samples(state_shape: tuple[int, ...], dtype) -> dict[str, np.ndarray]:
+    """Empty sample arrays (a dataset's problems alone)."""
+    return {
+        "sample_problem": np.zeros(0, np.int32),
+        "state": np.zeros((0, *state_shape), dtype),
+        "cost_to_go": np.zeros(0),
+        "exact": np.zeros(0, bool),
+    }
 
 
 def _summarize(manifest: dict[str, Any], parts) -> dict[str, Any]:
@@ -273,13 +288,7 @@ def iter_shards(
 
 def _from_arrays(path: Path, manifest: dict[str, Any], arrays: dict[str, np.ndarray], samples: bool) -> Dataset:
     if not samples:
-        dim = arrays["start"].shape[1] if arrays["start"].ndim == 2 else 0
-        arrays.update(
-            sample_problem=np.zeros(0, np.int32),
-            state=np.zeros((0, dim), arrays["start"].dtype),
-            cost_to_go=np.zeros(0),
-            exact=np.zeros(0, bool),
-        )
+        arrays.update(_no_samples(arrays["start"].shape[1:], arrays["start"].dtype))
     return Dataset(
         path=path,
         manifest=manifest,
@@ -304,17 +313,25 @@ def load_dataset(
     starts, goals and contexts; the sample arrays are empty): what a map-shaped model's training
     needs besides the labels it reads shard by shard (:func:`iter_shards`).
     """
+    return concat_shards(
+        shard for _, shard in iter_shards(path, allow_incomplete=allow_incomplete, verify=verify, samples=samples)
+    )
+
+
+def concat_shards(shards) -> Dataset:
+    """Consecutive shards (:func:`iter_shards`) as one :class:`Dataset`, problems renumbered."""
     parts: dict[str, list[np.ndarray]] = {}
     contexts: dict[str, list[np.ndarray]] = {}
-    path = Path(path)
-    manifest = None
-    for offset, shard in iter_shards(path, allow_incomplete=allow_incomplete, verify=verify, samples=samples):
-        manifest = shard.manifest
+    path = manifest = None
+    offset = 0
+    for shard in shards:
+        path, manifest = shard.path, shard.manifest
         for name in PROBLEM_ARRAYS + SAMPLE_ARRAYS:
             v = getattr(shard, name)
             parts.setdefault(name, []).append(v.astype(np.int64) + offset if name == "sample_problem" else v)
         for k, v in shard.context.items():
             contexts.setdefault(k, []).append(v)
+        offset += shard.num_problems
     cat = {k: np.concatenate(v) for k, v in parts.items()}
     cat.update({_CTX + k: np.concatenate(v) for k, v in contexts.items()})
     return _from_arrays(path, manifest, cat, True)

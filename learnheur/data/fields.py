@@ -19,12 +19,13 @@ once per problem, in chunks, and stored as float16 when that is lossless for eve
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import os
 from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from learnheur.data.dataset import Dataset, DatasetError, iter_shards, load_dataset
+from learnheur.data.dataset import Dataset, concat_shards, iter_shards
 from learnheur.domain import Domain
 
 __all__ = ["FieldInputs", "FieldLabels", "load_field_data"]
@@ -84,10 +85,6 @@ class FieldInputs:
     def batch(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The inputs and bounds of the given problems, float32."""
         return self.x[rows].astype(np.float32), self.base[rows].astype(np.float32)
-
-    @property
-    def nbytes(self) -> int:
-        return self.x.nbytes + self.base.nbytes
 
 
 @dataclasses.dataclass
@@ -153,9 +150,7 @@ class FieldLabels:
 
     def values(self, rows: np.ndarray) -> np.ndarray:
         """Every label of the given problems, one array."""
-        return np.concatenate(
-            [self.value[self.offsets[p] : self.offsets[p + 1]] for p in rows] or [np.zeros(0)]
-        )
+        return self.gather(rows)[2]
 
     def gather(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The labels of the given problems as ``(batch row, flat position, value)`` arrays: a
@@ -173,26 +168,29 @@ class FieldLabels:
         size = int(np.prod(self.shape))
         target = np.zeros((len(rows), size), np.float32)
         mask = np.zeros((len(rows), size), bool)
-        for i, p in enumerate(np.asarray(rows, dtype=np.int64)):
-            s = slice(self.offsets[p], self.offsets[p + 1])
-            target[i, self.flat[s]] = self.value[s]
-            mask[i, self.flat[s]] = True
+        which, pos, value = self.gather(rows)
+        target[which, pos] = value
+        mask[which, pos] = True
         return target.reshape((len(rows),) + self.shape), mask.reshape((len(rows),) + self.shape)
-
-    @property
-    def nbytes(self) -> int:
-        return self.offsets.nbytes + self.flat.nbytes + self.value.nbytes
 
 
 def load_field_data(
     path: str | os.PathLike, domain: Domain, *, exact_only: bool, verify: bool = True
 ) -> tuple[Dataset, FieldInputs, FieldLabels]:
     """A dataset folder for a map-shaped model: its problems (no sample arrays), their inputs, and
-    their labels, read one shard at a time, so that memory holds the compact form only."""
-    problems = load_dataset(path, verify=verify, samples=False)
-    inputs = FieldInputs.compute(domain, problems.context, problems.goal)
-    shards = (shard for _, shard in iter_shards(path, verify=False))
-    labels = FieldLabels.from_parts(domain, inputs.field_shape, shards, exact_only=exact_only)
-    if labels.num_problems != problems.num_problems:
-        raise DatasetError(f"{path}: shards changed while they were read")
-    return problems, inputs, labels
+    their labels, in one pass over the shards, so that memory holds the compact form only."""
+    shards = iter_shards(path, verify=verify)
+    first = next(shards)[1]
+    shape = domain.field_inputs(
+        {k: v[:1] for k, v in first.context.items()}, first.goal[:1]
+    )[1].shape[1:]
+    problems: list[Dataset] = []
+
+    def each():  # every shard, kept without its samples once its labels are taken
+        for shard in itertools.chain([first], (s for _, s in shards)):
+            yield shard
+            problems.append(shard.without_samples())
+
+    labels = FieldLabels.from_parts(domain, tuple(int(v) for v in shape), each(), exact_only=exact_only)
+    whole = concat_shards(problems)
+    return whole, FieldInputs.compute(domain, whole.context, whole.goal), labels

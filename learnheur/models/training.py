@@ -315,12 +315,15 @@ class _FieldTask:
     def __len__(self) -> int:
         return self.samples
 
+    def _inputs(self, rows: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x, base`` of the dataset's problems ``rows``, float32 (converted by torch, faster than numpy)."""
+        return tuple(torch.from_numpy(v[rows]).float() for v in (self.inputs.x, self.inputs.base))
+
     def arrays(self, idx: np.ndarray) -> tuple[torch.Tensor, ...]:
         """``x, base, target, mask`` of the task's problems ``idx``, as tensors."""
         rows = self.rows[np.asarray(idx, dtype=np.int64)]
-        x, base = self.inputs.batch(rows)
         target, mask = self.labels.dense(rows)
-        return tuple(torch.from_numpy(v) for v in (x, base, target, mask))
+        return (*self._inputs(rows), torch.from_numpy(target), torch.from_numpy(mask))
 
     @staticmethod
     def input_shape(domain: Domain) -> tuple[int, ...]:
@@ -345,7 +348,7 @@ class _FieldTask:
         label) pairs as turning the labels, without making dense targets."""
         idx, element = batch
         rows = self.rows[np.asarray(idx, dtype=np.int64)]
-        x, base = (torch.from_numpy(v[rows]).float() for v in (self.inputs.x, self.inputs.base))
+        x, base = self._inputs(rows)
         mirror = element and self.domain.specs.field_symmetry == "mirror"
         if mirror:
             x, base = self.domain.mirror_fields(x, "input"), self.domain.mirror_fields(base, "field")
@@ -477,7 +480,7 @@ def train(
             tr = _FieldTask(domain, inputs, labels, augment=config.augment)
             te = _FieldTask(domain, t_inputs, t_labels)
         else:
-            test_data = full
+            test_data = None
             train_rows, test_rows = _split_rows(full.num_problems, config.test_fraction, config.seed)
             tr = _FieldTask(domain, inputs, labels, train_rows, augment=config.augment)
             te = _FieldTask(domain, inputs, labels, test_rows) if test_rows is not None else None
