@@ -45,6 +45,13 @@ from learnheur.heuristics import (
 from learnheur_kinodynamic.bounds import ObstacleAwareBound
 
 
+def _learned(ck: str, factor: float, clip: str, eps: float):
+    """The learned field at ``factor``, clipped to ``[h_adm, eps h_adm]`` or to ``[base, eps base]``
+    (the obstacle-aware bound the field builds on, :class:`~learnheur.heuristics.FieldBaseBound`)."""
+    h = LearnedHeuristic(ck, inflation=factor, clip="h_adm")
+    return BoundedHeuristic(h, eps, lower=h.base_bound() if clip == "base" else None)
+
+
 def _heuristics(args, eps: float):
     rows = [
         ("h_adm", lambda: AdmissibleHeuristic()),
@@ -54,22 +61,26 @@ def _heuristics(args, eps: float):
     ]
     for ck in args.checkpoint:
         name = Path(ck).name
-        rows.append(
-            (f"learned {name} x1", lambda ck=ck: BoundedHeuristic(LearnedHeuristic(ck, inflation=1.0), eps))
-        )
-        cal_file = Path(ck) / "calibration.json"
-        if cal_file.exists():
-            # the factor chosen on the run's validation problems (possibly another size or family:
-            # the row says which), applied as a number
-            cal = json.loads(cal_file.read_text())
-            p = cal["domain"]["params"]
-            where = f"{p['size'][0]}x{p['size'][1]} {p.get('family', 'random')} {p['density']:g}"
-            rows.append(
-                (
-                    f"learned {name} x{cal['factor']:g} (chosen on {where})",
-                    lambda ck=ck, f=cal["factor"]: BoundedHeuristic(LearnedHeuristic(ck, inflation=f), eps),
+        factors = [(1.0, "")]
+        for clip in args.clip:
+            cal_file = Path(ck) / ("calibration.json" if clip == "h_adm" else "calibration-base.json")
+            if cal_file.exists():
+                # the factor chosen on the run's validation problems (possibly another size or family:
+                # the row says which), applied as a number
+                cal = json.loads(cal_file.read_text())
+                p = cal["domain"]["params"]
+                where = f"{p['size'][0]}x{p['size'][1]} {p.get('family', 'random')} {p['density']:g}"
+                factors.append((float(cal["factor"]), f" (chosen on {where}, clip {clip})"))
+        for clip in args.clip:
+            for f, why in factors:
+                if why and not why.endswith(f"clip {clip})"):
+                    continue
+                rows.append(
+                    (
+                        f"learned {name} x{f:g}, clip [{clip}, eps {clip}]{why}",
+                        lambda ck=ck, f=f, clip=clip: _learned(ck, f, clip, eps),
+                    )
                 )
-            )
     if not args.no_oracle:
         rows.append(("oracle (exhaustive backward search)", lambda: BoundedHeuristic(OracleHeuristic(), eps)))
     return rows
@@ -86,8 +97,18 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=5000, help="test seed: one no dataset or calibration used")
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--no-oracle", action="store_true")
+    ap.add_argument(
+        "--clip",
+        action="append",
+        choices=("h_adm", "base"),
+        help="learned rows' clip: [h_adm, eps h_adm] and/or [base, eps base] (default: both)",
+    )
+    ap.add_argument(
+        "--long", type=int, default=0, help="also report the problems where h_adm expands this many or more"
+    )
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
+    args.clip = args.clip or ["h_adm", "base"]
 
     params = {"size": args.size, "density": args.density, "max_speed": args.max_speed}
     if args.family != "random":
@@ -179,6 +200,32 @@ def main(argv=None):
             f"| {r['heuristic']} | {r['expanded_total']:,} | {r['expanded_ratio']:.3f} | "
             f"{r['expanded_median']:.0f} | {r['cost_mean']:.4f} | {r['cost_max']:.3f} | "
             f"{r['optimal_pct']:.0f} | {r['time_total_s']:.3f} | {r['time_ratio']:.3f} |"
+        )
+    if args.long:  # the problems where h_adm's search is long: where one forward pass may pay
+        long = np.array(per_problem[rows[0]["heuristic"]]["expanded"]) >= args.long
+        lines += [
+            "",
+            f"Problems where h_adm expands {args.long:,} states or more: {int(long.sum())} of {len(problems)}",
+            "",
+        ]
+        if long.any():
+            lines += [
+                "| heuristic | expansions x h_adm | mean cost / optimal | time s | x h_adm |",
+                "|---|---|---|---|---|",
+            ]
+            pp0 = per_problem[rows[0]["heuristic"]]
+            e0 = np.array(pp0["expanded"])[long].sum()
+            t0 = np.array(pp0["time_s"])[long].sum()
+            c0 = np.array(pp0["cost"])[long]
+            for r in rows:
+                pp = per_problem[r["heuristic"]]
+                e = np.array(pp["expanded"])[long].sum()
+                t = np.array(pp["time_s"])[long].sum()
+                c = np.mean(np.array(pp["cost"])[long] / c0)
+                r["long"] = {"expanded_ratio": float(e / e0), "cost_mean": float(c), "time_s": float(t)}
+                lines.append(f"| {r['heuristic']} | {e / e0:.3f} | {c:.4f} | {t:.3f} | {t / t0:.3f} |")
+        (out / "results.json").write_text(
+            json.dumps({**meta, "rows": rows, "per_problem": per_problem}, indent=1)
         )
     (out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

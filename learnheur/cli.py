@@ -263,6 +263,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--calibration-eps", type=float, default=2.0, help="the eps to calibrate at")
     p.add_argument(
+        "--clip",
+        choices=("h_adm", "base"),
+        help="the clip to calibrate and record: [h_adm, eps h_adm] or [base, eps base] (the bound a "
+        "map-shaped model builds on); default: both where the base is not h_adm, keeping the better",
+    )
+    p.add_argument(
         "--symmetrize",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -355,6 +361,13 @@ def build_parser() -> argparse.ArgumentParser:
         "'--target-cost inf' holds this criterion alone",
     )
     _add_symmetrize(p)
+    p.add_argument(
+        "--clip",
+        choices=("h_adm", "base"),
+        default="h_adm",
+        help="calibrate the values clipped to [h_adm, eps h_adm] (default) or to [base, eps base], "
+        "the bound a map-shaped model builds on",
+    )
     p.add_argument("--scenarios", type=int, default=100)
     p.add_argument(
         "--seed", type=int, default=2000, help="scenario seed: one neither training nor evaluation uses"
@@ -462,6 +475,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         calibration_scenarios=args.calibration_scenarios,
         calibration_seed=args.calibration_seed,
         calibration_eps=args.calibration_eps,
+        clip=args.clip,
         symmetrize=args.symmetrize,
         init=args.init,
     )
@@ -574,6 +588,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         confidence=args.confidence,
         min_optimal=args.min_optimal,
         symmetrize=bool(args.symmetrize),
+        clip=args.clip,
         device=args.device,
         progress=not args.quiet,
     )
@@ -583,7 +598,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     for r in res["table"]:
         mark = " <-" if r["factor"] == res["factor"] else ""
         if r.get("weighted_astar"):
-            mark += f" (= weighted A* on h_adm, w = {args.eps:g}: the model plays no part)"
+            mark += f" (= weighted A* on {args.clip}, w = {args.eps:g}: the model plays no part)"
         ucb = f" {r['cost_ratio_bound']:>11.4f}" if args.confidence else ""
         print(
             f"{r['factor']:>8g} {r['expanded_ratio_total']:>18.3f} {r['cost_ratio_mean']:>14.4f}{ucb} "

@@ -65,6 +65,7 @@ def calibrate_inflation(
     confidence: float | None = DEFAULT_CONFIDENCE,
     min_optimal: float | None = None,
     symmetrize: bool = False,
+    clip: str = "h_adm",
     device: str = "cpu",
     progress: bool = True,
 ) -> dict[str, Any]:
@@ -89,14 +90,18 @@ def calibrate_inflation(
     mean field over the map's 8 rotations and reflections); the choice is recorded and serves only
     a heuristic built the same way.
 
+    ``clip``: calibrate ``LearnedHeuristic(checkpoint, clip=clip)``: values clipped to
+    ``[h_adm, eps h_adm]`` (``"h_adm"``) or to ``[base, eps base]`` with the bound the field builds on
+    (``"base"``, map-shaped models); recorded, and served only to a heuristic with the same clip.
+
     Use a ``seed`` that neither training nor evaluation uses (the default 2000 is apart from
     ``generate``'s default 0 and ``evaluate``'s 1000).
 
     Returns ``{"factor", "met", "eps", "target_cost", "min_optimal", "scenarios", "seed", "table"}``, the
     table holding one row per factor (total expansions, their ratio to ``h_adm``'s, mean and max cost
     ratio, the share of optimal paths;
-    ``weighted_astar``: the row is weighted A* on ``h_adm`` with weight ``eps``, which happens to a
-    ``factor`` model, never below ``h_adm``, at every factor >= eps).
+    ``weighted_astar``: the row is weighted A* on the clip's bound (``h_adm`` or the base) with weight
+    ``eps``, which happens to a ``factor`` model, never below its base, at every factor >= eps).
     """
     from learnheur.heuristics.learned import LearnedHeuristic
 
@@ -120,10 +125,10 @@ def calibrate_inflation(
         if scenarios < 1:
             raise ValueError(f"scenarios must be >= 1, got {scenarios}")
         problems = [domain.sample_problem(scenario_rng(seed, i)) for i in range(scenarios)]
-    learned = LearnedHeuristic(checkpoint, device=device, symmetrize=symmetrize, inflation=1.0)
+    learned = LearnedHeuristic(checkpoint, device=device, symmetrize=symmetrize, inflation=1.0, clip=clip)
     learned.check(domain)
-    # A ``factor`` model is never below h_adm, so at a factor >= eps every value clips to eps * h_adm:
-    # that row is weighted A* on h_adm, the model plays no part in it.
+    # A ``factor`` model is never below its base (>= h_adm), so at a factor >= eps every value clips to
+    # eps * h_lower: that row is weighted A* on the clip's bound, the model plays no part in it.
     never_below = learned.kind == "field" and learned.metadata["model"]["params"].get("param") == "factor"
     table = []
     with Progress(len(problems) * (1 + len(cands)), "calibrate", enabled=progress, unit=" searches") as bar:
@@ -178,6 +183,7 @@ def calibrate_inflation(
         "confidence": confidence,
         "min_optimal": min_optimal,
         "symmetrize": bool(symmetrize),
+        "clip": clip,
         "scenarios": len(problems),
         "seed": seed,
         "domain": {"id": domain.id, "params": domain.params()},

@@ -128,7 +128,8 @@ def evaluate(
                             f"{name} at eps={e}: cost {r.cost} > {e} x optimal {base.cost} on problem "
                             f"start={p.start!r} goal={p.goal!r}"
                         )
-                    if e == 1.0 and (r.path != base.path or r.expanded != base.expanded):
+                    exact = e == 1.0 and h.clip_bound() is None  # at eps 1 the clip is its lower bound
+                    if exact and (r.path != base.path or r.expanded != base.expanded):
                         raise BoundViolation(
                             f"{name} at eps=1 does not search exactly as h_adm (start={p.start!r})"
                         )

@@ -12,6 +12,7 @@ from learnheur.heuristics.base import (
     as_heuristic,
 )
 from learnheur.heuristics.learned import (  # torch is imported on first use only
+    FieldBaseBound,
     LearnedHeuristic,
     OracleHeuristic,
 )
@@ -21,6 +22,7 @@ __all__ = [
     "AdmissibleHeuristic",
     "BatchFn",
     "BoundedHeuristic",
+    "FieldBaseBound",
     "FunctionHeuristic",
     "Heuristic",
     "LearnedHeuristic",

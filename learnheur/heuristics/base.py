@@ -83,6 +83,13 @@ class Heuristic(ABC):
         """This heuristic clipped to ``[h_lower, eps * h_lower]``: eps-admissible whatever it says."""
         return BoundedHeuristic(self, eps, lower)
 
+    def clip_bound(self) -> Heuristic | None:
+        """The admissible bound :class:`BoundedHeuristic` clips this heuristic to when given no
+        ``lower``; ``None`` (the default): the domain's ``h_adm``. A learned field with
+        ``clip="base"`` answers the bound its field builds on
+        (:class:`~learnheur.heuristics.FieldBaseBound`)."""
+        return None
+
     @abstractmethod
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
         """A batch function for ``problem`` in ``direction`` (see the module docstring)."""
@@ -151,13 +158,15 @@ class FunctionHeuristic(Heuristic):
 
 
 class BoundedHeuristic(Heuristic):
-    """``clip(h_inner, h_adm, eps * h_adm)``: any estimate made eps-admissible.
+    """``clip(h_inner, h_lower, eps * h_lower)``: any estimate made eps-admissible.
 
-    Returns ``min(max(h_inner(s), h_adm(s)), eps * h_adm(s))`` for every state.
+    Returns ``min(max(h_inner(s), h_lower(s)), eps * h_lower(s))`` for every state, where ``h_lower``
+    is an admissible bound: the domain's ``h_adm`` unless ``lower`` or the inner heuristic's
+    :meth:`~Heuristic.clip_bound` names a stronger one.
 
     Guarantee
     ---------
-    Since ``h <= eps * h_adm <= eps * h*``, the heuristic is eps-admissible whatever ``inner`` returns,
+    Since ``h <= eps * h_lower <= eps * h*``, the heuristic is eps-admissible whatever ``inner`` returns,
     and A* with re-opening (the default of :func:`learnheur.astar`) returns a path whose cost is at most
     ``eps`` times the optimal cost. At ``eps = 1`` it equals ``h_adm`` exactly, so search behaves as with
     ``h_adm``. It is in general *not* consistent, so the engine may re-open nodes.
@@ -174,7 +183,8 @@ class BoundedHeuristic(Heuristic):
     eps
         Suboptimality bound, ``eps >= 1``.
     lower
-        The admissible heuristic; defaults to the domain's ``h_adm``.
+        The admissible heuristic; defaults to ``inner.clip_bound()``, else the domain's ``h_adm``.
+        The stronger it is, the higher the ceiling ``eps * h_lower`` and the floor; both keep the bound.
     """
 
     def __init__(
@@ -184,6 +194,8 @@ class BoundedHeuristic(Heuristic):
             raise ValueError(f"eps must be a finite number >= 1, got {eps!r}")
         self.inner = as_heuristic(inner)
         self.eps = float(eps)
+        if lower is None:
+            lower = self.inner.clip_bound()
         self.lower = lower if lower is not None else AdmissibleHeuristic()
         self.name = f"{getattr(inner, 'name', 'h')}@eps={self.eps:g}"
 

@@ -31,12 +31,13 @@ def _model_file(checkpoint: str | os.PathLike) -> Path:
     return path / "model.pt" if path.is_dir() else path
 
 
-def calibration_path(checkpoint: str | os.PathLike, *, symmetrize: bool = False) -> Path:
+def calibration_path(checkpoint: str | os.PathLike, *, symmetrize: bool = False, clip: str = "h_adm") -> Path:
     """Where the calibration of ``checkpoint`` lives: ``calibration.json`` in a run folder, or
     ``<name>.calibration.json`` beside a checkpoint file; ``calibration-d4.json`` (``<name>.calibration-d4.json``)
-    for the symmetrized heuristic (``LearnedHeuristic(symmetrize=True)``), whose field differs."""
+    for the symmetrized heuristic (``LearnedHeuristic(symmetrize=True)``), whose field differs, and
+    ``-base`` before ``.json`` for the clip to the field's base (``LearnedHeuristic(clip="base")``)."""
     path = Path(checkpoint)
-    name = "calibration-d4.json" if symmetrize else "calibration.json"
+    name = "calibration" + ("-d4" if symmetrize else "") + ("-base" if clip == "base" else "") + ".json"
     if path.is_dir():
         return path / name
     return path.with_name(f"{path.stem}.{name}")
@@ -48,16 +49,20 @@ def save_calibration(checkpoint: str | os.PathLike, result: dict[str, Any]) -> P
     model = _model_file(checkpoint)
     if not model.is_file():
         raise CalibrationError(f"{model}: no such checkpoint")
-    out = calibration_path(checkpoint, symmetrize=bool(result.get("symmetrize", False)))
+    out = calibration_path(
+        checkpoint, symmetrize=bool(result.get("symmetrize", False)), clip=result.get("clip", "h_adm")
+    )
     write_json_atomic(out, {**result, "checkpoint_sha256": file_sha256(model)})
     return out
 
 
-def load_calibration(checkpoint: str | os.PathLike, *, symmetrize: bool = False) -> dict[str, Any]:
-    """The calibration saved for ``checkpoint`` (its symmetrized heuristic's with ``symmetrize``);
-    :class:`CalibrationError` if there is none, it is unreadable, or the checkpoint's bytes changed
-    since (retrained or replaced)."""
-    path = calibration_path(checkpoint, symmetrize=symmetrize)
+def load_calibration(
+    checkpoint: str | os.PathLike, *, symmetrize: bool = False, clip: str = "h_adm"
+) -> dict[str, Any]:
+    """The calibration saved for ``checkpoint`` (its symmetrized heuristic's with ``symmetrize``, the
+    one clipped to the field's base with ``clip="base"``); :class:`CalibrationError` if there is none,
+    it is unreadable, or the checkpoint's bytes changed since (retrained or replaced)."""
+    path = calibration_path(checkpoint, symmetrize=symmetrize, clip=clip)
     if not path.is_file():
         what, flag = (" symmetrized", " --symmetrize") if symmetrize else ("", "")
         raise CalibrationError(
@@ -81,4 +86,6 @@ def load_calibration(checkpoint: str | os.PathLike, *, symmetrize: bool = False)
         raise CalibrationError(
             f"{path}: made with symmetrize={cal.get('symmetrize', False)}, asked for {symmetrize}"
         )
+    if cal.get("clip", "h_adm") != clip:
+        raise CalibrationError(f"{path}: made with clip={cal.get('clip', 'h_adm')!r}, asked for {clip!r}")
     return cal

@@ -17,8 +17,12 @@ from learnheur._cache import CACHED_GOALS, per_goal
 from learnheur.domain import D4, Domain, Problem, State, d4_transform, require_d4
 from learnheur.heuristics.base import BatchFn, Heuristic, NonFiniteHeuristicError, ZeroHeuristic, with_scalar
 
-__all__ = ["LearnedHeuristic", "OracleHeuristic"]
+__all__ = ["FieldBaseBound", "LearnedHeuristic", "OracleHeuristic"]
 
+
+#: What a learned heuristic's values are clipped to by :class:`~learnheur.heuristics.BoundedHeuristic`:
+#: ``[h_adm, eps h_adm]``, or ``[base, eps base]`` with the bound a map-shaped model builds on.
+CLIPS = ("h_adm", "base")
 
 #: Maps larger than this (cells) are symmetrised one turn at a time rather than in one batch of 8.
 _SYMMETRIZE_BATCH_CELLS = 128 * 128
@@ -56,6 +60,13 @@ class LearnedHeuristic(Heuristic):
         since). A model trained with the asymmetric loss errs low on purpose; inflating it trades path
         cost for expansions. No guarantee depends on it: :class:`BoundedHeuristic` still clips the
         result to ``[h_adm, eps * h_adm]``, so the eps bound holds for every factor.
+    clip
+        ``"auto"`` (the default): what the run recorded (``heuristic.json``), else ``"h_adm"``.
+        ``"h_adm"``: :class:`~learnheur.heuristics.BoundedHeuristic` (and ``astar(..., eps=)``) clips the
+        values to ``[h_adm, eps * h_adm]``. ``"base"`` (map-shaped models): to ``[base, eps * base]``,
+        ``base`` the admissible bound the field builds on (:class:`FieldBaseBound`, the obstacle-aware
+        bound on ``DoubleIntegrator-v0``), a higher ceiling where the path must detour. Either keeps
+        every path within ``eps`` of the optimum; a calibration is made for one clip.
     cached_goals
         How many goals' fields and tables are kept in a shared problem cache (problems made with
         ``Problem.with_endpoints``, e.g. every query of a ``.scen`` file); older goals are dropped
@@ -85,6 +96,7 @@ class LearnedHeuristic(Heuristic):
         inflation: float | str = "auto",
         symmetrize: bool | None = None,
         cached_goals: int = CACHED_GOALS,
+        clip: str = "auto",
     ):
         from learnheur.models.training import load_model
 
@@ -115,10 +127,20 @@ class LearnedHeuristic(Heuristic):
         self._checked: set[Any] = set()
         self._token = object()  # this heuristic's key in a problem's cache
         self.forward_passes = 0  # batches run, for tests and reports
+        if clip == "auto":
+            clip = recorded.get("clip", "h_adm")
+        if clip not in CLIPS:
+            raise ValueError(f"clip must be 'auto' or one of {', '.join(CLIPS)}, got {clip!r}")
+        if clip == "base" and self.kind != "field":
+            raise ValueError("clip='base' needs a map-shaped (field) model; this checkpoint is per-state")
+        #: What :class:`BoundedHeuristic` clips this model's values to: ``"h_adm"`` or ``"base"``.
+        self.clip = clip
         if inflation == "calibrated":
             from learnheur.heuristics.calibration import load_calibration
 
-            self.calibration: dict[str, Any] | None = load_calibration(self.checkpoint, symmetrize=symmetrize)
+            self.calibration: dict[str, Any] | None = load_calibration(
+                self.checkpoint, symmetrize=symmetrize, clip=clip
+            )
             inflation = self.calibration["factor"]
         else:
             self.calibration = None
@@ -135,6 +157,10 @@ class LearnedHeuristic(Heuristic):
             self.name = f"{self.name}-d4"
         if name is None and self.inflation != 1.0:
             self.name = f"{self.name}x{self.inflation:g}"
+
+    def clip_bound(self) -> Heuristic | None:
+        """:class:`FieldBaseBound` with ``clip="base"``, else ``None`` (``h_adm``)."""
+        return FieldBaseBound(self) if self.clip == "base" else None
 
     def with_inflation(self, factor: float) -> LearnedHeuristic:
         """The same model at another inflation factor, sharing this one's fields (no new forward pass
@@ -172,12 +198,7 @@ class LearnedHeuristic(Heuristic):
         slot = self._slot(domain, problem)
         values = slot.get("field")
         if values is None:
-            ctx = {k: np.asarray(v)[None] for k, v in problem.context.items()}
-            goal = domain.states_to_array([problem.goal])
-            x, h = (
-                torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
-                for a in domain.field_inputs(ctx, goal)
-            )
+            x, h = (torch.from_numpy(a) for a in self._inputs(domain, problem, slot))
             with torch.no_grad():
                 if self.symmetrize:
                     values = self._symmetrized(domain, x, h)
@@ -185,7 +206,40 @@ class LearnedHeuristic(Heuristic):
                     values = self._run(x, h)[0].double().cpu().contiguous().numpy()
                     self.forward_passes += 1
             slot["field"] = values
+            slot.pop("inputs")  # the base stays (``base``); the encoder's image is not needed again
         return values
+
+    def _inputs(self, domain: Domain, problem: Problem, slot: dict) -> tuple[np.ndarray, np.ndarray]:
+        """``Domain.field_inputs`` for ``problem``'s map and goal, ``(1, C, H, W)`` and ``(1, V, H, W)``
+        float32, cached in ``slot`` with the base alone kept as ``slot["base"]`` (``(V, H, W)``)."""
+        made = slot.get("inputs")
+        if made is None:
+            ctx = {k: np.asarray(v)[None] for k, v in problem.context.items()}
+            goal = domain.states_to_array([problem.goal])
+            made = tuple(np.ascontiguousarray(a, dtype=np.float32) for a in domain.field_inputs(ctx, goal))
+            slot["inputs"] = made
+            slot["base"] = made[1][0]
+        return made
+
+    def field_base(self, domain: Domain, problem: Problem) -> np.ndarray:
+        """The admissible bound this map-shaped model's field builds on (``Domain.base_fields``),
+        ``(V, H, W)`` float32, for ``problem``'s map and goal: a by-product of :meth:`field`, cached
+        with it (computed without a forward pass when asked first)."""
+        if self.kind != "field":
+            raise ValueError(f"{self.name}: a per-state model has no field base; use the domain's h_adm")
+        slot = self._slot(domain, problem)
+        base = slot.get("base")
+        if base is None:
+            self._inputs(domain, problem, slot)
+            base = slot["base"]
+        return base
+
+    def base_bound(self) -> FieldBaseBound:
+        """The admissible bound this map-shaped model builds on, as a heuristic: pass it as the
+        ``lower`` of :class:`~learnheur.heuristics.BoundedHeuristic` (``h.bounded(2, lower=h.base_bound())``)
+        to clip the field to ``[base, eps * base]`` instead of ``[h_adm, eps * h_adm]``, at no extra
+        cost. See :class:`FieldBaseBound`."""
+        return FieldBaseBound(self)
 
     def _run(self, x, h):
         """The map-shaped model on inputs ``x`` and bounds ``h`` (already under ``no_grad``)."""
@@ -283,7 +337,7 @@ class LearnedHeuristic(Heuristic):
                 from learnheur.heuristics.calibration import CalibrationError, calibration_path
 
                 raise CalibrationError(
-                    f"{calibration_path(self.checkpoint, symmetrize=self.symmetrize)} was calibrated on {made_for['id']} "
+                    f"{calibration_path(self.checkpoint, symmetrize=self.symmetrize, clip=self.clip)} was calibrated on {made_for['id']} "
                     f"{made_for['params']}, not on {here['id']} {here['params']}: calibrate on this domain "
                     "or pass a factor"
                 )
@@ -338,6 +392,83 @@ class LearnedHeuristic(Heuristic):
                 field = self.predict(domain, problem, states)
             slot[key] = field
         return ArrayHeuristic(TABLE, table=field)
+
+
+class FieldBaseBound(Heuristic):
+    """``max(h_adm, base)``: the admissible bound a map-shaped model's field multiplies.
+
+    ``base`` is the domain's :meth:`~learnheur.domain.Domain.base_fields` for the map and goal (for
+    ``DoubleIntegrator-v0`` the obstacle-aware bound ``max(h_adm, T(d8, |v|))``, for grids ``h_adm``
+    itself). It is made with the model's inputs, so it costs nothing beyond the forward pass the
+    field needs anyway; the states the field does not hold (an absorbing goal region) get ``h_adm``.
+
+    Guarantee
+    ---------
+    **Admissible**: ``base`` never exceeds the exact cost-to-go (the contract of ``base_fields``,
+    checked by :func:`~learnheur.testing.check_domain`), nor does ``h_adm``, so their maximum does not
+    either. As the ``lower`` of :class:`~learnheur.heuristics.BoundedHeuristic` it gives the clip
+    ``[base, eps * base]``, within ``eps`` of the optimum like ``[h_adm, eps * h_adm]`` and with a higher
+    ceiling where ``base`` is the stronger bound, which is where ``h_adm``'s ceiling holds the field back
+    (long detours: the exact cost-to-go far above ``eps * h_adm``). Consistency is not claimed. The
+    base is float32: on a domain with non-integer costs it can exceed the exact value by a rounding
+    error (about 1e-7 relative).
+
+    Parameters
+    ----------
+    learned
+        A map-shaped :class:`LearnedHeuristic`; its cache holds the base.
+    """
+
+    admissible = True
+
+    def __init__(self, learned: LearnedHeuristic):
+        if not isinstance(learned, LearnedHeuristic) or learned.kind != "field":
+            raise ValueError("FieldBaseBound needs a map-shaped LearnedHeuristic (a field model)")
+        self.learned = learned
+        self.name = f"base({learned.name})"
+
+    def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
+        if direction != "forward":
+            raise ValueError("a field's base bounds the cost to the goal: use it in forward search")
+        self.learned.check(domain)
+        base = self.learned.field_base(domain, problem)
+        lower = domain.lower_bound_to(problem, problem.goal)
+
+        def values(states: Sequence[State]) -> list[float]:
+            if len(states) == 0:
+                return []
+            slot, r, c = domain.field_index(domain.states_to_array(states))
+            out = base[slot, r, c].astype(np.float64)
+            out[np.asarray(slot) < 0] = 0.0
+            return np.maximum(out, [lower(s) for s in states]).tolist()
+
+        return with_scalar(values, lambda s: values([s])[0])
+
+    def array_form(self, domain, problem, graph, *, direction="forward"):
+        """The bound over every node of ``graph``, cached with the model's field for that goal."""
+        if direction != "forward":
+            return None
+        from learnheur.search.compiled import TABLE, ArrayHeuristic, field_positions
+
+        self.learned.check(domain)
+        slot = self.learned._slot(domain, problem)
+        key = ("base-table", id(graph))
+        table = slot.get(key)
+        if table is None:
+            lower = domain.lower_bound_array(problem, problem.goal, direction="forward")
+            if lower is None:
+                return None  # no array form of h_adm: the Python engine's batches
+            base = self.learned.field_base(domain, problem)
+            pos, outside = field_positions(domain, graph, base.shape)
+            table = base.ravel().take(pos).astype(np.float64)
+            if outside is not None:
+                table[outside] = 0.0
+            np.maximum(table, lower.values(graph.coords), out=table)
+            slot[key] = table
+        return ArrayHeuristic(TABLE, table=table)
+
+    def __repr__(self) -> str:
+        return f"FieldBaseBound({self.learned!r})"
 
 
 class OracleHeuristic(Heuristic):

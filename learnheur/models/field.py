@@ -23,7 +23,7 @@ import math
 import torch
 from torch import nn
 
-__all__ = ["NORMS", "PARAMS", "FieldCNN", "FieldUNet"]
+__all__ = ["NORMS", "PARAMS", "FieldCNN", "FieldUNet", "fused_for_inference"]
 
 PARAMS = ("factor", "ratio", "absolute")
 
@@ -37,6 +37,23 @@ class _Block(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return x + self.act(self.norm(self.conv(x)))
+
+
+def fused_for_inference(model: nn.Module) -> nn.Module:
+    """``model`` in inference mode with every batch normalisation folded into the convolution before
+    it (a copy; the original is untouched): the same field up to float rounding, one pass over the
+    activations fewer per block. In inference mode batch normalisation is a fixed per-channel affine
+    map, so ``conv`` then ``norm`` is one convolution with scaled weights and a shifted bias."""
+    import copy
+
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    out = copy.deepcopy(model).eval()
+    for block in out.modules():
+        if isinstance(block, _Block) and isinstance(block.norm, nn.BatchNorm2d):
+            block.conv = fuse_conv_bn_eval(block.conv, block.norm)
+            block.norm = nn.Identity()
+    return out
 
 
 #: Normalisation inside each residual block: ``"batch"`` (batch statistics in training, running

@@ -113,6 +113,12 @@ class TrainConfig:
     calibration_scenarios: int = 100
     calibration_seed: int = 2000
     calibration_eps: float = 2.0
+    #: What the calibrated heuristic clips the field to (recorded in the run, see
+    #: :class:`~learnheur.heuristics.LearnedHeuristic`): ``"h_adm"``, ``"base"`` (the bound the
+    #: field builds on), or ``None``: for a map-shaped model whose domain's base is not ``h_adm``
+    #: (``field_encoder_info()["base"]``), both are calibrated and the one that expands fewer states
+    #: within the cost target is kept; else ``"h_adm"``.
+    clip: str | None = None
     #: Average the field over the map's 8 symmetries at inference (recorded in the run); ``None``: on
     #: where the domain declares ``field_symmetry == "d4"`` under ``"auto"``.
     symmetrize: bool | None = None
@@ -164,6 +170,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.clip is not None and self.clip not in ("h_adm", "base"):
+            raise ValueError(f"clip must be 'h_adm', 'base' or None (choose), got {self.clip!r}")
         if not (math.isfinite(self.calibration_eps) and self.calibration_eps >= 1):
             raise ValueError(f"calibration_eps must be a finite number >= 1, got {self.calibration_eps}")
         if self.preset not in PRESETS:
@@ -700,33 +708,63 @@ def _recorded_calibration(out: Path) -> dict | None:
     if not record.is_file():
         return None
     try:
-        sym = bool(read_json(record).get("symmetrize", False))
-        cal = load_calibration(out, symmetrize=sym)
+        made = read_json(record)
+        sym = bool(made.get("symmetrize", False))
+        cal = load_calibration(out, symmetrize=sym, clip=made.get("clip", "h_adm"))
     except (CalibrationError, ValueError, OSError):
         return None
-    return {k: cal.get(k) for k in ("factor", "met", "eps", "target_cost", "scenarios", "seed")}
+    return {k: cal.get(k) for k in _SUMMARY_KEYS}
+
+
+_SUMMARY_KEYS = ("factor", "met", "eps", "target_cost", "scenarios", "seed", "clip")
+
+
+def _clips(domain: Domain, config: TrainConfig) -> tuple[str, ...]:
+    """The clips training calibrates: ``config.clip``, or both where the field's base is not h_adm."""
+    if config.clip is not None:
+        return (config.clip,)
+    base = domain.field_encoder_info().get("base", "h_adm") if _has_field_encoder(domain) else "h_adm"
+    kind = MODEL_KINDS.get(config.model, "state")
+    return ("h_adm", "base") if kind == "field" and base not in (None, "h_adm") else ("h_adm",)
 
 
 def _calibrate_run(domain: Domain, out: Path, config: TrainConfig, *, device: str, progress: bool) -> dict:
-    """Choose the run's inflation on validation scenarios, save it, and record how to use the run."""
+    """Choose the run's inflation (and, see :attr:`TrainConfig.clip`, its clip) on validation
+    scenarios, save each calibration, and record how to use the run."""
     from learnheur.experiments.calibrate import calibrate_inflation, save_calibration
 
-    record = calibrate_inflation(
-        domain,
-        out,
-        eps=config.calibration_eps,
-        scenarios=config.calibration_scenarios,
-        seed=config.calibration_seed,
-        symmetrize=bool(config.symmetrize),
-        device=device,
-        progress=progress,
-    )
-    save_calibration(out, record)
+    records = []
+    for clip in _clips(domain, config):
+        record = calibrate_inflation(
+            domain,
+            out,
+            eps=config.calibration_eps,
+            scenarios=config.calibration_scenarios,
+            seed=config.calibration_seed,
+            symmetrize=bool(config.symmetrize),
+            clip=clip,
+            device=device,
+            progress=progress,
+        )
+        save_calibration(out, record)
+        records.append(record)
+    # a clip that meets the cost target over one that does not; then the fewest expansions (the
+    # chosen row of each table); ties go to h_adm, the first
+    best = min(records, key=lambda r: (not r["met"], _chosen_row(r)["expanded_total"]))
     write_json_atomic(
         out / HEURISTIC_FILE,
-        {"inflation": "calibrated", "symmetrize": bool(config.symmetrize), "factor": record["factor"]},
+        {
+            "inflation": "calibrated",
+            "symmetrize": bool(config.symmetrize),
+            "factor": best["factor"],
+            "clip": best["clip"],
+        },
     )
-    return {k: record[k] for k in ("factor", "met", "eps", "target_cost", "scenarios", "seed")}
+    return {k: best[k] for k in _SUMMARY_KEYS}
+
+
+def _chosen_row(record: dict) -> dict:
+    return next(row for row in record["table"] if row["factor"] == record["factor"])
 
 
 def _init_path(init: str) -> Path:
