@@ -114,19 +114,32 @@ def main(argv=None):
     if args.family != "random":
         params["family"] = args.family
     di = learnheur.make("DoubleIntegrator-v0", **params)
-    problems = [di.sample_problem(scenario_rng(args.seed, i)) for i in range(args.problems)]
-    t0 = time.perf_counter()
-    for p in problems:
-        di.array_graph(p)
-    graph_s = time.perf_counter() - t0
+    rows_made = [(name, make()) for name, make in _heuristics(args, args.eps)]
+    # Problem by problem, every heuristic back to back on the same map, its graph then dropped: a
+    # 256x256 lattice takes 100-150 MB, so keeping every problem's would not fit in memory.
+    graph_s, states, graph_mb = 0.0, [], []
+    results = {name: [] for name, _ in rows_made}
+    warm = di.sample_problem(scenario_rng(args.seed + 10**6, 0))  # a map no timed problem uses
+    for _, h in rows_made:  # compile and load outside the timing
+        learnheur.astar(di, warm, h)
+    del warm
+    for i in range(args.problems):
+        p = di.sample_problem(scenario_rng(args.seed, i))
+        t0 = time.perf_counter()
+        g = di.array_graph(p)
+        graph_s += time.perf_counter() - t0
+        states.append(len(g.indptr) - 1)
+        graph_mb.append(sum(a.nbytes for a in (g.indptr, g.indices, g.costs, g.coords)) / 2**20)
+        for name, h in rows_made:
+            r = learnheur.astar(di, p, h, engine="compiled")
+            if r.engine != "compiled":
+                raise RuntimeError(f"{name}: a search fell back to the Python engine; install numba")
+            results[name].append(r)
+        print(f"problem {i}: h_adm {results[rows_made[0][0]][-1].expanded} expansions", flush=True)
     rows, per_problem = [], {}
     optimum = None
-    for name, make in _heuristics(args, args.eps):
-        learnheur.astar(di, problems[0], make())  # compile and load outside the timing
-        h = make()
-        res = [learnheur.astar(di, p, h, engine="compiled") for p in problems]
-        if any(r.engine != "compiled" for r in res):
-            raise RuntimeError(f"{name}: a search fell back to the Python engine; install numba")
+    for name, _ in rows_made:
+        res = results[name]
         cost = np.array([r.cost for r in res])
         if optimum is None:
             optimum = cost
@@ -167,15 +180,8 @@ def main(argv=None):
         "eps": args.eps,
         "checkpoints": args.checkpoint,
         "graph_build_s": graph_s,
-        "states_per_problem": int(np.mean([len(di.array_graph(p).indptr) - 1 for p in problems])),
-        "graph_mb_per_problem": float(
-            np.mean(
-                [
-                    sum(a.nbytes for a in (g.indptr, g.indices, g.costs, g.coords)) / 2**20
-                    for g in (di.array_graph(p) for p in problems)
-                ]
-            )
-        ),
+        "states_per_problem": int(np.mean(states)),
+        "graph_mb_per_problem": float(np.mean(graph_mb)),
     }
     (out / "results.json").write_text(
         json.dumps({**meta, "rows": rows, "per_problem": per_problem}, indent=1)
@@ -205,7 +211,7 @@ def main(argv=None):
         long = np.array(per_problem[rows[0]["heuristic"]]["expanded"]) >= args.long
         lines += [
             "",
-            f"Problems where h_adm expands {args.long:,} states or more: {int(long.sum())} of {len(problems)}",
+            f"Problems where h_adm expands {args.long:,} states or more: {int(long.sum())} of {args.problems}",
             "",
         ]
         if long.any():

@@ -167,3 +167,50 @@ def test_batch_norm_folds_into_the_convolutions_at_inference():
     x, h = torch.rand(2, 6, 21, 19), torch.rand(2, 25, 21, 19) * 10
     with torch.no_grad():
         torch.testing.assert_close(fused(x, h), model(x, h), rtol=1e-5, atol=1e-5)
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    eps=st.sampled_from([1.5, 2.0, 3.0]),
+    inflation=st.sampled_from([0.5, 1.0, 1.7]),
+)
+def test_the_one_pass_table_equals_the_clip_array_by_array(field, seed, eps, inflation):
+    from learnheur.search import compiled
+
+    di = learnheur.make("DoubleIntegrator-v0", size=20, family="rooms", density=0.25)
+    p = di.sample_problem(np.random.default_rng(seed))
+    graph = di.array_graph(p)
+    h = field.with_inflation(inflation)
+    fused = BoundedHeuristic(h, eps, lower=h.base_bound()).array_form(di, p, graph).table
+    inner = h.array_form(di, p, graph).table
+    lo = h.base_bound().array_form(di, p, graph).table
+    np.testing.assert_array_equal(fused, np.minimum(np.maximum(inner, lo), eps * lo))
+    # and the numpy fallback gives the same values as the compiled kernel
+    values, base = h.field(di, p), h.field_base(di, p)
+    pos, outside = compiled.field_positions(di, graph, values.shape)
+    args = (values.ravel(), inflation, base.ravel(), pos, outside, di.lower_bound_array(p, p.goal).table, eps)
+    saved = compiled._NUMBA
+    try:
+        compiled._NUMBA = False
+        slow, bad = compiled.clipped_field_table(*args)
+    finally:
+        compiled._NUMBA = saved
+    assert bad == -1
+    np.testing.assert_array_equal(slow, fused)
+
+
+@pytest.mark.parametrize("numba", [True, False])
+def test_the_one_pass_table_names_a_non_finite_value(field, numba, monkeypatch):
+    from learnheur.heuristics import NonFiniteHeuristicError
+    from learnheur.search import compiled
+
+    if numba and not compiled.available():
+        pytest.skip("numba is not installed")
+    monkeypatch.setattr(compiled, "_NUMBA", numba and compiled.available())
+    di = learnheur.make("DoubleIntegrator-v0", size=12, density=0.2)
+    p = di.sample_problem(np.random.default_rng(5))
+    h = LearnedHeuristic(PRETRAINED, inflation=1.0, clip="base")
+    h.field(di, p)[3, 4, 5] = np.nan  # as if the network had returned it
+    with pytest.raises(NonFiniteHeuristicError, match="returned nan for state"):
+        BoundedHeuristic(h, 2).array_form(di, p, di.array_graph(p))

@@ -235,6 +235,14 @@ class BoundedHeuristic(Heuristic):
         are the same objects: every further search to the same goal with a cached learned field then
         costs the search alone.
         """
+        fused = getattr(self.inner, "clipped_table", None)
+        if fused is not None and self.eps != 1.0 and direction == "forward":
+            # a learned field clipped to its own base: one pass, cached by the model (learned.py)
+            table = fused(domain, problem, graph, self.lower, self.eps)
+            if table is not None:
+                from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+                return ArrayHeuristic(TABLE, table=table)
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
         if lo_form is None or self.eps == 1.0:
             return lo_form
@@ -317,6 +325,14 @@ class WeightedHeuristic(Heuristic):
         return with_scalar(batch, lambda s: w * scalar(s)) if scalar is not None else batch
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
+        fused = getattr(self.inner, "clipped_table", None)
+        if fused is not None and self.eps != 1.0 and direction == "forward":
+            # a learned field clipped to its own base: one pass, cached by the model (learned.py)
+            table = fused(domain, problem, graph, self.lower, self.eps)
+            if table is not None:
+                from learnheur.search.compiled import TABLE, ArrayHeuristic
+
+                return ArrayHeuristic(TABLE, table=table)
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
         if lo_form is None or self.eps == 1.0:
             return lo_form

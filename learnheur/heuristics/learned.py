@@ -162,6 +162,12 @@ class LearnedHeuristic(Heuristic):
         """:class:`FieldBaseBound` with ``clip="base"``, else ``None`` (``h_adm``)."""
         return FieldBaseBound(self) if self.clip == "base" else None
 
+    def clipped_table(self, domain, problem, graph, lower, eps) -> np.ndarray | None:
+        """The table of ``BoundedHeuristic(self, eps, lower)`` over ``graph``'s nodes in one pass, when
+        ``lower`` is this model's own :class:`FieldBaseBound`; ``None`` otherwise (the general path
+        gives the same values array by array)."""
+        return _clipped_table(self, domain, problem, graph, lower, eps)
+
     def with_inflation(self, factor: float) -> LearnedHeuristic:
         """The same model at another inflation factor, sharing this one's fields (no new forward pass
         for a goal either has seen)."""
@@ -392,6 +398,40 @@ class LearnedHeuristic(Heuristic):
                 field = self.predict(domain, problem, states)
             slot[key] = field
         return ArrayHeuristic(TABLE, table=field)
+
+
+def _clipped_table(learned, domain, problem, graph, lower, eps) -> np.ndarray | None:
+    """``BoundedHeuristic(learned, eps, lower)``'s table in one pass when ``lower`` is the field's own
+    base (:class:`FieldBaseBound` of the same model), else ``None`` (the general path)."""
+    if (
+        learned.kind != "field"
+        or not isinstance(lower, FieldBaseBound)
+        or lower.learned._token is not learned._token
+    ):
+        return None
+    from learnheur.search.compiled import clipped_field_table, field_positions
+
+    learned.check(domain)
+    slot = learned._slot(domain, problem)
+    key = ("clipped", id(graph), learned.inflation, float(eps))
+    table = slot.get(key)
+    if table is None:
+        h_adm = domain.lower_bound_array(problem, problem.goal, direction="forward")
+        if h_adm is None:
+            return None
+        values = learned.field(domain, problem)
+        base = learned.field_base(domain, problem)
+        pos, outside = field_positions(domain, graph, values.shape)
+        table, bad = clipped_field_table(
+            values.ravel(), learned.inflation, base.ravel(), pos, outside, h_adm.values(graph.coords), eps
+        )
+        if bad >= 0:
+            raise NonFiniteHeuristicError(
+                f"model {learned.name!r} returned {values.ravel()[pos[bad]] * learned.inflation} for state "
+                f"{graph.state_of(bad)!r}"
+            )
+        slot[key] = table
+    return table
 
 
 class FieldBaseBound(Heuristic):
