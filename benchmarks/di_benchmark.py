@@ -30,6 +30,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -43,6 +44,13 @@ from learnheur.heuristics import (
     WeightedHeuristic,
 )
 from learnheur_kinodynamic.bounds import ObstacleAwareBound
+
+
+class _Numbers(NamedTuple):
+    cost: float
+    expanded: int
+    time_s: float
+    time_heuristic_s: float
 
 
 def _learned(ck: str, factor: float, clip: str, eps: float):
@@ -61,23 +69,22 @@ def _heuristics(args, eps: float):
     ]
     for ck in args.checkpoint:
         name = Path(ck).name
-        factors = [(1.0, "")]
         for clip in args.clip:
+            # factor -> why: 1 (raw), those chosen on validation (--factors), and the one the run's
+            # calibration for this clip recorded (possibly on another size or family: the row says which)
+            why = {1.0: ""}
+            why.update({f: " (chosen on validation)" for f in args.factors if f != 1.0})
             cal_file = Path(ck) / ("calibration.json" if clip == "h_adm" else "calibration-base.json")
             if cal_file.exists():
-                # the factor chosen on the run's validation problems (possibly another size or family:
-                # the row says which), applied as a number
                 cal = json.loads(cal_file.read_text())
                 p = cal["domain"]["params"]
                 where = f"{p['size'][0]}x{p['size'][1]} {p.get('family', 'random')} {p['density']:g}"
-                factors.append((float(cal["factor"]), f" (chosen on {where}, clip {clip})"))
-        for clip in args.clip:
-            for f, why in factors:
-                if why and not why.endswith(f"clip {clip})"):
-                    continue
+                f = float(cal["factor"])
+                why[f] = (why.get(f, "") + f" (the run's choice on {where})").replace(") (", "; ")
+            for f, note in why.items():
                 rows.append(
                     (
-                        f"learned {name} x{f:g}, clip [{clip}, eps {clip}]{why}",
+                        f"learned {name} x{f:g}, clip [{clip}, eps {clip}]{note}",
                         lambda ck=ck, f=f, clip=clip: _learned(ck, f, clip, eps),
                     )
                 )
@@ -102,6 +109,12 @@ def main(argv=None):
         action="append",
         choices=("h_adm", "base"),
         help="learned rows' clip: [h_adm, eps h_adm] and/or [base, eps base] (default: both)",
+    )
+    ap.add_argument(
+        "--factors",
+        type=lambda t: [float(x) for x in t.split(",")],
+        default=[],
+        help="comma-separated inflation factors for the learned rows besides 1, chosen on validation",
     )
     ap.add_argument(
         "--long", type=int, default=0, help="also report the problems where h_adm expands this many or more"
@@ -134,7 +147,9 @@ def main(argv=None):
             r = learnheur.astar(di, p, h, engine="compiled")
             if r.engine != "compiled":
                 raise RuntimeError(f"{name}: a search fell back to the Python engine; install numba")
-            results[name].append(r)
+            # numbers only: a result keeps its search's graph alive (its lazy views read it)
+            results[name].append(_Numbers(r.cost, r.expanded, r.time_s, r.time_heuristic_s))
+            del r
         print(f"problem {i}: h_adm {results[rows_made[0][0]][-1].expanded} expansions", flush=True)
     rows, per_problem = [], {}
     optimum = None

@@ -117,6 +117,12 @@ def test_calibration_is_kept_per_clip(tmp_path):
     assert load_calibration(run)["factor"] == 1.2  # the shipped h_adm calibration is untouched
     h = LearnedHeuristic(run, inflation="calibrated", clip="base")
     assert h.inflation == res["factor"] and isinstance(h.clip_bound(), FieldBaseBound)
+    # the command line writes the same file
+    from learnheur.cli import main
+
+    cmd = ["calibrate", "--checkpoint", str(run), "--clip", "base", "--factors", "1.2", "--scenarios", "4"]
+    assert main([*cmd, "--seed", "11", "--quiet"]) == 0
+    assert load_calibration(run, clip="base")["table"] == res["table"]
     # a file made for one clip never serves the other
     (run / "calibration.json").write_text((run / "calibration-base.json").read_text())
     with pytest.raises(CalibrationError, match="clip='base'"):

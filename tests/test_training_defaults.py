@@ -79,7 +79,9 @@ def test_a_default_run_calibrates_on_validation_scenarios_and_records_it(default
         "inflation": "calibrated",
         "symmetrize": True,
         "factor": summary["calibration"]["factor"],
+        "clip": "h_adm",  # a grid's field builds on h_adm itself: one clip to calibrate
     }
+    assert not (run / "calibration-d4-base.json").exists()
     cal = json.loads((run / "calibration-d4.json").read_text())
     assert cal["seed"] == 2000 and cal["scenarios"] == 6 and cal["symmetrize"] is True
     h = LearnedHeuristic(run)  # applies what the run recorded

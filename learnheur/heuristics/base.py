@@ -168,12 +168,12 @@ class BoundedHeuristic(Heuristic):
     ---------
     Since ``h <= eps * h_lower <= eps * h*``, the heuristic is eps-admissible whatever ``inner`` returns,
     and A* with re-opening (the default of :func:`learnheur.astar`) returns a path whose cost is at most
-    ``eps`` times the optimal cost. At ``eps = 1`` it equals ``h_adm`` exactly, so search behaves as with
-    ``h_adm``. It is in general *not* consistent, so the engine may re-open nodes.
+    ``eps`` times the optimal cost. At ``eps = 1`` it equals ``h_lower`` exactly, so search behaves as
+    with ``h_lower``. It is in general *not* consistent, so the engine may re-open nodes.
 
     A NaN (or ``-inf``) inner value raises :class:`NonFiniteHeuristicError` naming the state: a broken
     model must never silently steer the search. ``+inf`` means "cannot reach the goal" (the oracle
-    says so of dead ends) and is clipped to ``eps * h_adm`` like any large value; learned heuristics
+    says so of dead ends) and is clipped to ``eps * h_lower`` like any large value; learned heuristics
     reject infinite network outputs themselves.
 
     Parameters
@@ -325,14 +325,6 @@ class WeightedHeuristic(Heuristic):
         return with_scalar(batch, lambda s: w * scalar(s)) if scalar is not None else batch
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
-        fused = getattr(self.inner, "clipped_table", None)
-        if fused is not None and self.eps != 1.0 and direction == "forward":
-            # a learned field clipped to its own base: one pass, cached by the model (learned.py)
-            table = fused(domain, problem, graph, self.lower, self.eps)
-            if table is not None:
-                from learnheur.search.compiled import TABLE, ArrayHeuristic
-
-                return ArrayHeuristic(TABLE, table=table)
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
         if lo_form is None or self.eps == 1.0:
             return lo_form

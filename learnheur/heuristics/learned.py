@@ -109,6 +109,10 @@ class LearnedHeuristic(Heuristic):
         self.scale = float(self.metadata["target"]["scale"])
         #: "state" (one forward pass per batch of states) or "field" (one per context and goal).
         self.kind = self.metadata["model"].get("kind", "state")
+        if self.kind == "field":  # batch norms folded into the convolutions: about 5 % faster
+            from learnheur.models.field import fused_for_inference
+
+            self.model = fused_for_inference(self.model)
         # map-shaped models read images: channels-last convolutions are faster on a CPU (as in training)
         self._layout = _torch_layout(self.kind == "field" and self.device.type == "cpu")
         if self._layout is not None:

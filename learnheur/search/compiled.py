@@ -76,8 +76,8 @@ def clipped_field_table(field, factor, base, pos, outside, lower, eps) -> tuple[
     ``field`` and ``base`` are flat fields, read at each node's position ``pos`` (from
     :func:`field_positions`; nodes in ``outside`` take 0 from both); ``lower`` is the ``h_adm``
     table over the nodes. The same values as taking, inflating and clipping array by array (tested),
-    with one read of each array instead of about ten passes over the nodes: a 256x256 map's 1.1
-    million lattice states in about 3 ms instead of 15. Returns ``(table, bad)``, ``bad`` the first
+    with one read of each array instead of about ten passes over the nodes: the 1.35 million
+    lattice states of a 256x256 DoubleIntegrator-v0 map in 7.3 ms instead of 16.6. Returns ``(table, bad)``, ``bad`` the first
     node whose inflated field value is not finite (``-1`` if none), for the caller to name.
     """
     n = len(pos)
