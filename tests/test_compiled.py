@@ -433,3 +433,50 @@ def test_a_lattice_of_more_than_64_moves_is_refused(grid):
     )
     with pytest.raises(ValueError, match="at most 64 moves"):
         lattice.Workspace(many, 10)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    connectivity=st.sampled_from([4, 8]),
+    density=st.sampled_from([0.0, 0.2, 0.4]),
+    size=st.integers(2, 24),
+)
+def test_the_lean_default_query_is_the_general_path(seed, connectivity, density, size):
+    """``astar(domain, problem)`` with every default skips the general path's layers; the search,
+    its result and its lazy per-node views are the same as through the general path (which an
+    explicit heuristic object takes), unreachable goals included."""
+    from learnheur.heuristics import AdmissibleHeuristic
+
+    grid = learnheur.make("GridWorld-v0", size=size, density=density, connectivity=connectivity)
+    rng = np.random.default_rng(seed)
+    occ = rng.random((size, size)) < density
+    free = np.argwhere(~occ)
+    if len(free) == 0:
+        return
+    a, b = (tuple(int(v) for v in free[rng.integers(len(free))]) for _ in range(2))
+    p = grid.problem(occ, a, b)
+    lean = learnheur.astar(grid, p)
+    general = learnheur.astar(grid, p.with_endpoints(a, b), AdmissibleHeuristic())
+    for attr in ("status", "path", "cost", "expanded", "generated", "reopened", "closed_at_target"):
+        assert getattr(lean, attr) == getattr(general, attr), attr
+    assert dict(lean.g) == dict(general.g)
+    assert list(lean.closed) == list(general.closed)
+
+
+def test_the_lean_query_refuses_bad_states_as_the_general_path_does():
+    grid = learnheur.make("GridWorld-v0", size=5)
+    occ = np.zeros((5, 5), bool)
+    occ[2, 2] = True
+    good = grid.problem(occ, (0, 0), (4, 4))
+    for start, message in (
+        ((2, 2), "start \\(2, 2\\) is a blocked cell"),
+        ((5, 0), "outside the 5x5 map"),
+        ([0, 0], "must be a \\(row, col\\) pair of ints"),
+        ((0.0, 1.0), "must be a \\(row, col\\) pair of ints"),
+        ((0, 0, 0), "must be a \\(row, col\\) pair of ints"),
+    ):
+        bad = dataclasses.replace(good, start=start)
+        with pytest.raises(ValueError, match=message):
+            learnheur.astar(grid, bad)
+    assert learnheur.astar(grid, dataclasses.replace(good, start=(np.int64(0), np.int64(1)))).cost == 7.0

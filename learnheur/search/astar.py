@@ -552,6 +552,18 @@ def astar(
     >>> result.cost, result.path[:3]
     (6.0, [(0, 0), (0, 1), (0, 2)])
     """
+    if (
+        heuristic is None
+        and eps is None
+        and engine != "python"
+        and direction == "forward"
+        and weight == 1.0
+        and max_expansions is None
+        and reopen is True
+    ):
+        fast = _lean(domain, problem)
+        if fast is not None:
+            return fast
     heuristic = _bounded(heuristic, eps)
     return _best_first(
         domain,
@@ -565,6 +577,57 @@ def astar(
         engine=engine,
         nodes=False,
     )
+
+
+def _lean(domain, problem) -> SearchResult | None:
+    """``astar(domain, problem)`` with every default on a lattice graph, without the general path's
+    layers: the one-query cost a MAPF planner or an evaluation loop pays thousands of times (about
+    2 us of 9 on a 32x32 map). The same search and result as the general path (tested), or ``None``
+    when it does not apply (no compiled engine, no lattice, states that are not plain tuples) or a
+    state is not a node, where the general path validates it and raises.
+
+    It relies on the :class:`~learnheur.search.compiled.ArrayGraph` contract that ``node_of`` of a
+    tuple is ``-1`` (or raises) for every state ``validate_state`` refuses, so a start and a goal
+    that are nodes need no other check."""
+    start, goal = problem.start, problem.goal
+    if type(start) is not tuple or type(goal) is not tuple:
+        return None
+    compiled = _ENGINE if _ENGINE is not None else _engine()
+    if not compiled.available():
+        return None
+    t0 = time.perf_counter()
+    graph = domain.array_graph(problem)
+    if graph is None or graph.lattice is None:
+        return None
+    try:
+        root, target = graph.node_of(start), graph.node_of(goal)
+    except (TypeError, ValueError, IndexError, KeyError):
+        return None
+    if root < 0 or target < 0:
+        return None
+    ah = domain.lower_bound_array(problem, goal)
+    if ah is None:
+        return None
+    t_h = time.perf_counter() - t0
+    st, ex, ge, ro, at, _, _, _, cost, path, _ = compiled.lattice.run(
+        graph, ah, root, target, weight=1.0, prolong=1.0, limit=math.inf, reopen=True, rel_tol=_REL_TOL, full=False
+    )
+    return _CompiledResult(st, ex, ge, ro, at, path, cost, graph, "forward", t0, t_h, None, _Again(graph, ah, root, target))
+
+
+class _Again:
+    """The search of :func:`_lean` run again with every per-node output, for a result's lazy views."""
+
+    __slots__ = ("args",)
+
+    def __init__(self, graph, ah, root, target):
+        self.args = (graph, ah, root, target)
+
+    def __call__(self):
+        graph, ah, root, target = self.args
+        return _engine().run(
+            graph, ah, root, target, weight=1.0, prolong=1.0, max_expansions=None, reopen=True, rel_tol=_REL_TOL, nodes=True
+        )
 
 
 def _bounded(heuristic: Any, eps: float | None) -> Any:

@@ -133,7 +133,9 @@ class ArrayGraph:
     indices: np.ndarray
     costs: np.ndarray
     coords: np.ndarray
-    node_of: Any  # callable: state -> node id (or -1)
+    #: callable: state -> node id, or -1 (or an exception) for every state that
+    #: ``Domain.validate_state`` refuses: a start and goal that are nodes need no other check
+    node_of: Any
     state_of: Any  # callable: node id -> state
     #: The same graph as index arithmetic on a grid (:class:`learnheur.search.lattice.Lattice`), when
     #: it is one: the engine then runs the lattice loops, which give the same results faster.
