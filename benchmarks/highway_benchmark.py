@@ -45,11 +45,12 @@ from learnheur_driving.bounds import AnyLaneBound  # noqa: E402
 _LEARNED: dict = {}
 
 
-def _learned(ck: str, factor: float) -> LearnedHeuristic:
-    """One heuristic per run and factor: its fields are cached per problem, each made once and timed."""
-    key = (ck, factor)
+def _learned(ck: str, factor: float, clip: str = "h_adm") -> LearnedHeuristic:
+    """One heuristic per run, factor and clip: its fields are cached per problem, each made once and
+    timed."""
+    key = (ck, factor, clip)
     if key not in _LEARNED:
-        _LEARNED[key] = LearnedHeuristic(ck, inflation=factor)
+        _LEARNED[key] = LearnedHeuristic(ck, inflation=factor, clip=clip)
     return _LEARNED[key]
 
 
@@ -92,15 +93,20 @@ def main(argv=None):
         # the run's field builds on the bound its encoder names: the same lattice, that field base
         base = _learned(ck, 1.0).metadata["encoder"].get("base", "h_adm")
         dom = learnheur.make("Highway-v0", **{**hw.params(), "field_base": base})
-        runs[f"learned {name} x1"] = lambda p, ck=ck, dom=dom: learnheur.astar(
-            dom, p, BoundedHeuristic(_learned(ck, 1.0), args.eps)
-        )
-        cal = Path(ck) / "calibration.json"
-        if cal.is_file():
-            factor = float(json.loads(cal.read_text())["factor"])
-            runs[f"learned {name} x{factor:g} (chosen on validation)"] = lambda p, ck=ck, f=factor, dom=dom: (
-                learnheur.astar(dom, p, BoundedHeuristic(_learned(ck, f), args.eps))
-            )
+        # the clip [h_adm, eps h_adm], and where the field builds on a stronger bound also the clip
+        # [base, eps base] (LearnedHeuristic(clip="base")), each at x1 and at its validation factor
+        for clip in ("h_adm", "base") if base != "h_adm" else ("h_adm",):
+            tag = "" if clip == "h_adm" else ", clip [base, eps base]"
+            cal = Path(ck) / ("calibration.json" if clip == "h_adm" else "calibration-base.json")
+            factors = {1.0: ""}
+            if cal.is_file():
+                f = float(json.loads(cal.read_text())["factor"])
+                factors[f] = (factors.get(f, "") + " (chosen on validation)").strip()
+            for f, why in factors.items():
+                label = f"learned {name} x{f:g}{tag}" + (f" {why}" if why else "")
+                runs[label] = lambda p, ck=ck, f=f, clip=clip, dom=dom: learnheur.astar(
+                    dom, p, BoundedHeuristic(_learned(ck, f, clip), args.eps)
+                )
     warm = hw.sample_problem(scenario_rng(args.seed + 1_000_000, 0))  # torch and numba warm up here
     for fn in runs.values():
         fn(warm)

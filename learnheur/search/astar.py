@@ -555,7 +555,7 @@ def astar(
     if (
         heuristic is None
         and eps is None
-        and engine != "python"
+        and engine in ("auto", "compiled")
         and direction == "forward"
         and weight == 1.0
         and max_expansions is None
