@@ -169,8 +169,36 @@ class LearnedHeuristic(Heuristic):
     def clipped_table(self, domain, problem, graph, lower, eps) -> np.ndarray | None:
         """The table of ``BoundedHeuristic(self, eps, lower)`` over ``graph``'s nodes in one pass, when
         ``lower`` is this model's own :class:`FieldBaseBound`; ``None`` otherwise (the general path
-        gives the same values array by array)."""
-        return _clipped_table(self, domain, problem, graph, lower, eps)
+        gives the same values array by array). Cached with the field."""
+        if (
+            self.kind != "field"
+            or not isinstance(lower, FieldBaseBound)
+            or lower.learned._token is not self._token
+        ):
+            return None
+        from learnheur.search.compiled import clipped_field_table, field_positions
+
+        self.check(domain)
+        slot = self._slot(domain, problem)
+        key = ("clipped", id(graph), self.inflation, float(eps))
+        table = slot.get(key)
+        if table is None:
+            h_adm = domain.lower_bound_array(problem, problem.goal, direction="forward")
+            if h_adm is None:
+                return None
+            values = self.field(domain, problem)
+            base = self.field_base(domain, problem)
+            pos, outside = field_positions(domain, graph, values.shape)
+            table, bad = clipped_field_table(
+                values.ravel(), self.inflation, base.ravel(), pos, outside, h_adm.values(graph.coords), eps
+            )
+            if bad >= 0:
+                raise NonFiniteHeuristicError(
+                    f"model {self.name!r} returned {values.ravel()[pos[bad]] * self.inflation} for state "
+                    f"{graph.state_of(bad)!r}"
+                )
+            slot[key] = table
+        return table
 
     def with_inflation(self, factor: float) -> LearnedHeuristic:
         """The same model at another inflation factor, sharing this one's fields (no new forward pass
@@ -239,10 +267,7 @@ class LearnedHeuristic(Heuristic):
             raise ValueError(f"{self.name}: a per-state model has no field base; use the domain's h_adm")
         slot = self._slot(domain, problem)
         base = slot.get("base")
-        if base is None:
-            self._inputs(domain, problem, slot)
-            base = slot["base"]
-        return base
+        return base if base is not None else self._inputs(domain, problem, slot)[1][0]
 
     def base_bound(self) -> FieldBaseBound:
         """The admissible bound this map-shaped model builds on, as a heuristic: pass it as the
@@ -402,40 +427,6 @@ class LearnedHeuristic(Heuristic):
                 field = self.predict(domain, problem, states)
             slot[key] = field
         return ArrayHeuristic(TABLE, table=field)
-
-
-def _clipped_table(learned, domain, problem, graph, lower, eps) -> np.ndarray | None:
-    """``BoundedHeuristic(learned, eps, lower)``'s table in one pass when ``lower`` is the field's own
-    base (:class:`FieldBaseBound` of the same model), else ``None`` (the general path)."""
-    if (
-        learned.kind != "field"
-        or not isinstance(lower, FieldBaseBound)
-        or lower.learned._token is not learned._token
-    ):
-        return None
-    from learnheur.search.compiled import clipped_field_table, field_positions
-
-    learned.check(domain)
-    slot = learned._slot(domain, problem)
-    key = ("clipped", id(graph), learned.inflation, float(eps))
-    table = slot.get(key)
-    if table is None:
-        h_adm = domain.lower_bound_array(problem, problem.goal, direction="forward")
-        if h_adm is None:
-            return None
-        values = learned.field(domain, problem)
-        base = learned.field_base(domain, problem)
-        pos, outside = field_positions(domain, graph, values.shape)
-        table, bad = clipped_field_table(
-            values.ravel(), learned.inflation, base.ravel(), pos, outside, h_adm.values(graph.coords), eps
-        )
-        if bad >= 0:
-            raise NonFiniteHeuristicError(
-                f"model {learned.name!r} returned {values.ravel()[pos[bad]] * learned.inflation} for state "
-                f"{graph.state_of(bad)!r}"
-            )
-        slot[key] = table
-    return table
 
 
 class FieldBaseBound(Heuristic):
