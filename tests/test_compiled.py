@@ -364,6 +364,93 @@ def test_lattice_bucket_sort_orders_by_g_then_latest_push(seed, m, spread):
     assert got == sorted(ids.tolist(), key=lambda i: (-int(eg[i]), -int(i)))
 
 
+@settings(max_examples=120, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    variant=st.sampled_from(VARIANTS + [dict(connectivity=4)]),
+    size=st.integers(2, 30),
+    density=st.floats(0.0, 0.5),
+    h=st.sampled_from(["h_adm", "zero", "manhattan", "off-grid"]),
+    prolong=st.sampled_from([1.0, 1.0, 3.0, float("inf")]),
+    limit=st.sampled_from([np.inf, np.inf, 0.0, 7.0]),
+)
+def test_float_bucket_queue_equals_heap_loop(seed, variant, size, density, h, prolong, limit):
+    """The float bucket loop pops exactly the heap's sequence: every output the same to the bit (closing
+    order, g, path, counters), or a hand-over where the heuristic is inconsistent (Manhattan on an
+    8-connected grid); the workspace goes out reset either way."""
+    from learnheur.search import lattice
+
+    grid = learnheur.make("GridWorld-v0", size=size, density=density, **variant)
+    rng = np.random.default_rng(seed)
+    p = grid.sample_problem(rng)
+    graph = grid.array_graph(p)
+    lat = graph.lattice
+    ws, _ = lattice.workspace(graph)
+    ws.lock.release()
+    kind, k, xy = grid.lower_bound_batch(p, np.array([p.goal]))
+    tx, ty = (float(x) for x in xy[0])
+    if h == "zero":
+        kind = compiled.ZERO
+    elif h == "manhattan":
+        kind, k = compiled.OCTILE, 0.0
+    elif h == "off-grid":  # a target between cells: the integer bucket loop cannot run it
+        tx, ty = tx + 0.5, ty - 0.25
+    root, target = (int(lat.cell_of_node[graph.node_of(s)]) for s in (p.start, p.goal))
+    par = (int(lat.width), int(kind), root, target, 1, tx, ty, float(k), 1.0, prolong, limit, 1e-9, 1)
+    ref = lattice._heap(ws.lat_args, ws.args, par, np.zeros(1))
+    got = lattice._fbucket(ws.lat_args, ws.args, par, np.zeros(1), ws.ring)
+    if got[0] == compiled.HAND_OVER:
+        assert h == "manhattan" and variant.get("connectivity") == 8
+    else:
+        for a, b in zip(got, ref):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert np.all(np.isinf(ws.g)) and np.all(ws.parent == -1) and np.all(ws.last_close == -1)
+    assert np.all(ws.ring == -1) and np.all(ws.pos == -1)
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**31), m=st.integers(0, 90), distinct=st.sampled_from([1, 3, 1000]))
+def test_float_bucket_sort_orders_by_the_heap_key(seed, m, distinct):
+    """Both branches (insertion sort up to 32 entries, merge sort above) give the heap's order: f
+    ascending, then g descending, then the later push; f values one rounding error apart stay apart."""
+    from learnheur.search import lattice
+
+    rng = np.random.default_rng(seed)
+    base = rng.integers(0, distinct, m + 5) * np.sqrt(2)
+    f = base + rng.choice([0.0, 0.0, 2e-16 * max(base.max(initial=1), 1)], m + 5)
+    g = rng.integers(0, 4, m + 5).astype(float)
+    ids = np.sort(rng.permutation(m + 5)[:m]).astype(np.int32)
+    nxt = np.full(m + 5, -1, np.int32)
+    ring = np.full(2, -1, np.int32)
+    for e in ids:  # pushed in id order, each prepended
+        nxt[e] = ring[1]
+        ring[1] = e
+    order, scratch = np.empty(m + 5, np.int32), np.empty(m + 5, np.int32)
+    lattice._fsort(ring, 1, f, g, nxt, order, scratch)
+    got, e = [], ring[1]
+    while e >= 0:
+        got.append(int(e))
+        e = nxt[e]
+    assert got == sorted(ids.tolist(), key=lambda i: (f[i], -g[i], -int(i)))
+
+
+def test_lattice_float_bucket_queue_serves_octile_searches(monkeypatch):
+    from learnheur.search import lattice
+
+    grid8 = learnheur.make("GridWorld-v0", connectivity=8)
+    occ = np.zeros((15, 15), bool)
+    occ[2:12, 7] = True
+    q = grid8.problem(occ, (0, 0), (14, 14))
+    calls = []
+    real = lattice._fbucket
+    monkeypatch.setattr(lattice, "_fbucket", lambda *a: calls.append(1) or real(*a))
+    same(learnheur.astar(grid8, q, engine="compiled"), learnheur.astar(grid8, q, engine="python"))
+    assert calls, "an 8-connected octile search on a grid should take the float bucket queue"
+    calls.clear()
+    same(learnheur.astar(grid8, q, weight=1.5, engine="compiled"), learnheur.astar(grid8, q, weight=1.5, engine="python"))
+    assert not calls, "weighted searches run the heap loop"
+
+
 def test_a_compiled_result_and_its_views_are_freed_without_the_cycle_collector(grid):
     """Reading ``g``, ``closed``, ``states`` or ``arrays`` makes no reference cycle: a cycle keeps
     the graph and the heuristic's table alive until the collector runs (which piled up gigabytes

@@ -95,6 +95,7 @@ class Workspace:
         self.reach = np.empty(cells, np.int32)
         self.head = np.full(max(fcap, 1), -1, np.int32)
         self.count = np.zeros(max(fcap, 1) + 1, np.int32)  # the bucket sort's histogram of g
+        self.ring = np.full(_ring_size(lattice), -1, np.int32)  # the float bucket loop's buckets
         self.cap = n_nodes * len(lattice.dr) + 1  # pushes without re-opening: one per edge, plus the root
         self._entries(self.cap)
         self.lock = threading.Lock()
@@ -125,7 +126,8 @@ class Workspace:
             self.count,
             self.pos,
         )
-        self.table = _address_table(self.lat_args + self.args + (self.cell_of_node,)) if self.one_ok else None
+        extra = (self.cell_of_node, self.ring)
+        self.table = _address_table(self.lat_args + self.args + extra) if self.one_ok else None
 
     def grow(self) -> None:
         self._entries(self.cap * 4)
@@ -137,7 +139,7 @@ _TABLE_DTYPES = (
     (np.uint8, np.int64, np.int64, np.float64, np.int32, np.uint8, np.int32)  # lat_args (move masks first)
     + (np.float64, np.int32, np.int32, np.int32, np.int32, np.int32, np.int32)  # g .. head
     + (np.int32, np.int32, np.int32, np.int64, np.float64, np.int32, np.int32, np.int32)  # eg .. pos
-    + (np.int64,)  # cell_of_node
+    + (np.int64, np.int32)  # cell_of_node, ring
 )
 
 
@@ -179,6 +181,18 @@ def _address_table(arrays) -> np.ndarray:
         out[2 * i] = a.ctypes.data
         out[2 * i + 1] = a.shape[-1]
     return out
+
+
+#: Buckets per unit of f in the float bucket loop (:func:`_fbucket`).
+FSCALE = 16.0
+
+
+def _ring_size(lattice: Lattice) -> int:
+    """Buckets in the float bucket loop's ring: a power of two covering ``2 * max cost + 2`` units of
+    f at :data:`FSCALE` buckets a unit (every open entry of a consistent search lies within ``2 *
+    max cost`` of the smallest)."""
+    span = (2.0 * float(lattice.costs.max(initial=1.0)) + 2.0) * FSCALE
+    return 1 << max(4, int(np.ceil(np.log2(span))))
 
 
 def _fcap(lattice: Lattice, n_nodes: int) -> int:
@@ -609,6 +623,226 @@ if _NUMBA:
             head[f] = -1
         return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
 
+    @numba.njit(cache=True, nogil=True)
+    def _fsort(ring, slot, ef, egf, nxt, order, scratch):
+        """Order bucket ``slot``'s list by the heap's key: f ascending, then g descending, then the
+        later push (entry ids are push ids). Insertion sort for a short list, else a bottom-up merge
+        sort; the key is a strict total order, so neither needs to be stable."""
+        m = 0
+        e = ring[slot]
+        while e >= 0:
+            order[m] = e
+            m += 1
+            e = nxt[e]
+        if m < 2:
+            return
+        src = order
+        if m <= 32:
+            for i in range(1, m):
+                x = order[i]
+                j = i - 1
+                while j >= 0 and _before(ef[x], egf[x], x, ef[order[j]], egf[order[j]], order[j]):
+                    order[j + 1] = order[j]
+                    j -= 1
+                order[j + 1] = x
+        else:
+            dst = scratch
+            width = 1
+            while width < m:
+                lo = 0
+                while lo < m:
+                    mid = min(lo + width, m)
+                    hi = min(lo + 2 * width, m)
+                    a, b, k = lo, mid, lo
+                    while a < mid and b < hi:
+                        x, y = src[a], src[b]
+                        if _before(ef[y], egf[y], y, ef[x], egf[x], x):
+                            dst[k] = y
+                            b += 1
+                        else:
+                            dst[k] = x
+                            a += 1
+                        k += 1
+                    while a < mid:
+                        dst[k] = src[a]
+                        a += 1
+                        k += 1
+                    while b < hi:
+                        dst[k] = src[b]
+                        b += 1
+                        k += 1
+                    lo += 2 * width
+                src, dst = dst, src
+                width *= 2
+        for i in range(m - 1):
+            nxt[src[i]] = src[i + 1]
+        nxt[src[m - 1]] = -1
+        ring[slot] = src[0]
+
+    @numba.njit(cache=True, nogil=True)
+    def _fbucket(lat, ws, par, table, ring):
+        """``_heap``'s search, to the bit, with a bucket queue on float f: for a closed-form
+        heuristic (zero, Manhattan, octile) at weight 1, whatever the move costs (8-connected:
+        1 and sqrt(2)).
+
+        An entry goes to bucket ``floor(f * FSCALE)``, a monotone map of f, and a bucket is sorted by
+        the heap's own key (f, then larger g, then the later push, compared as the same floats the
+        heap compares) when it becomes current; a push into the current bucket, or below it (an f
+        one rounding error under the popped one's), is inserted at its place in that order. So
+        entries come off in exactly the heap's order. With a consistent heuristic every open entry
+        lies within ``2 * max cost`` of the smallest f, so the buckets form a ring of
+        ``len(ring)`` (:func:`_ring_size`); a push beyond it, or a closed node that gets cheaper
+        (an inconsistent heuristic), returns HAND_OVER and the caller runs ``_heap``, which
+        re-opens. Entries are stored by push id (f and g in the heap's rows, the node in ``en``);
+        the workspace goes out reset."""
+        masks, dr, dc, costs, _icosts, _guard, node_of_cell = lat
+        g, _gi, parent, last_close, reach, close, _head, scratch, en, nxt, _keys, hp, order, _count, _pos = ws
+        width, hkind, root, target, _reopen, tx, ty, hk, weight, prolong, limit, rel, full = par
+        cap = len(close)
+        nw = len(ring)
+        mask = nw - 1
+        nm = len(dr)
+        ef = hp[0]
+        egf = hp[1]
+        moves = np.empty((3, nm), np.int64)  # as in the heap loop
+        for m in range(nm):
+            moves[0, m] = dr[m] * width + dc[m]
+            moves[1, m] = dr[m]
+            moves[2, m] = dc[m]
+        f0 = weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root)
+        ef[0] = f0
+        egf[0] = 0.0
+        en[0] = root
+        nxt[0] = -1
+        cur = np.int64(f0 * FSCALE)
+        ring[cur & mask] = 0
+        n_entries = 1
+        remaining = 1
+        g[root] = 0.0
+        reach[0] = root
+        n_reached = 1
+        expanded = 0
+        n_events = 0
+        closed_at_target = -1
+        stop_at = np.inf
+        status = UNREACHABLE
+        sorted_cur = np.int64(-1)
+        while remaining > 0:
+            while ring[cur & mask] < 0:
+                cur += 1
+            slot = cur & mask
+            top = ring[slot]
+            if sorted_cur != cur:
+                if nxt[top] >= 0:  # two or more entries: sort them (one needs no call)
+                    _fsort(ring, slot, ef, egf, nxt, order, scratch)
+                    top = ring[slot]
+                sorted_cur = cur
+            ring[slot] = nxt[top]
+            remaining -= 1
+            k = np.int64(en[top])
+            if last_close[k] >= 0:
+                continue
+            gk = g[k]
+            if egf[top] > gk:
+                continue
+            if expanded >= limit:
+                status = NODE_LIMIT
+                break
+            if n_events == cap:
+                status = OUT_OF_ROOM
+                break
+            close[n_events] = k
+            last_close[k] = n_events
+            n_events += 1
+            expanded += 1
+            if k == target and closed_at_target < 0:
+                closed_at_target = expanded
+                stop_at = prolong * closed_at_target
+            if expanded >= stop_at:
+                break
+            r = k // width - 1
+            cc = k % width - 1
+            bits = np.int64(masks[k])
+            for m in range(nm):
+                if (bits >> m) & 1 == 0:
+                    continue
+                v = k + moves[0, m]
+                g2 = gk + costs[m]
+                old = g[v]
+                if old != np.inf:
+                    if g2 >= old - rel * (1.0 + old):
+                        continue
+                    if last_close[v] >= 0:
+                        status = HAND_OVER  # a closed node got cheaper: the heap loop re-opens
+                        break
+                else:
+                    reach[n_reached] = v
+                    n_reached += 1
+                g[v] = g2
+                parent[v] = k
+                if n_entries == cap:
+                    status = OUT_OF_ROOM
+                    break
+                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, m], cc + moves[2, m], v)
+                b = np.int64(f * FSCALE)
+                if b >= cur + nw:
+                    status = HAND_OVER  # beyond the ring: not a consistent search
+                    break
+                new = n_entries
+                n_entries += 1
+                ef[new] = f
+                egf[new] = g2
+                en[new] = v
+                remaining += 1
+                if b > cur:  # a later bucket: sorted when it becomes current
+                    s2 = b & mask
+                    nxt[new] = ring[s2]
+                    ring[s2] = new
+                    continue
+                # the current bucket (or below it, which still comes before everything left): at its
+                # place in the sorted list
+                prev = np.int32(-1)
+                e2 = ring[slot]
+                while e2 >= 0 and _before(ef[e2], egf[e2], e2, f, g2, new):
+                    prev = e2
+                    e2 = nxt[e2]
+                nxt[new] = e2
+                if prev < 0:
+                    ring[slot] = new
+                else:
+                    nxt[prev] = new
+            if status >= OUT_OF_ROOM:
+                break
+        if closed_at_target >= 0 and status < OUT_OF_ROOM:
+            status = FOUND
+        n_out = n_reached if full else 0
+        gvals = np.empty(n_out)
+        for i in range(n_out):
+            gvals[i] = g[reach[i]]
+        buf, m, length = _finish(
+            status,
+            n_out,
+            n_events if full else 0,
+            root,
+            target,
+            closed_at_target,
+            node_of_cell,
+            reach,
+            parent,
+            last_close,
+            close,
+        )
+        tcost = g[target]
+        for i in range(n_reached):
+            v = reach[i]
+            g[v] = np.inf
+            parent[v] = -1
+        for i in range(n_events):
+            last_close[close[i]] = -1
+        for i in range(nw):
+            ring[i] = -1
+        return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
+
     @numba.njit(cache=True, nogil=True, inline="always")
     def _bucket_serves(bucket_ok, hkind, hk, weight, tx, ty):
         """Whether the bucket loop runs a search: whole-number move
@@ -619,6 +853,12 @@ if _NUMBA:
             return True
         whole = tx == np.floor(tx) and ty == np.floor(ty) and max(abs(tx), abs(ty)) < 2**28
         return hkind == OCTILE and hk == 0.0 and whole
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _fbucket_serves(hkind, weight):
+        """Whether the float bucket loop runs a search the integer one does not: a closed-form
+        heuristic (zero or a lattice metric) at weight 1."""
+        return weight == 1.0 and hkind != TABLE
 
     from numba import types as _nt
     from numba.core.extending import intrinsic as _intrinsic
@@ -678,6 +918,7 @@ if _NUMBA:
             _view(t, 21, i32),
         )
         cell_of_node = _view(t, 22, i64)
+        ring = _view(t, 23, i32)
         width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, _full = par
         par = (
             width,
@@ -697,12 +938,14 @@ if _NUMBA:
         st = HAND_OVER
         if _bucket_serves(bucket_ok, hkind, hk, weight, tx, ty):
             st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _bucket(lat, ws, par)
+        elif _fbucket_serves(hkind, weight):
+            st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _fbucket(lat, ws, par, table, ring)
         if st >= OUT_OF_ROOM:
             st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _heap(lat, ws, par, table)
         return st, ex, ge, ro, at, length, tc, buf[len(buf) - length :]
 
     @numba.njit(cache=True, nogil=True)
-    def _batch(lat, ws, par, roots, goals, targets, bucket_ok):
+    def _batch(lat, ws, par, roots, goals, targets, bucket_ok, ring):
         """Many queries, one call: query ``q`` searches ``roots[q] -> goals[q]`` (cells) with the
         closed-form h towards ``targets[q]``; ``par`` as for one search (its root, target and h target
         are replaced per query). Returns per-query status, counters and cost, and the paths (node ids,
@@ -734,6 +977,8 @@ if _NUMBA:
             st = HAND_OVER
             if _bucket_serves(bucket_ok, hkind, hk, weight, targets[q, 0], targets[q, 1]):
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p)
+            elif _fbucket_serves(hkind, weight):
+                st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _fbucket(lat, ws, p, table, ring)
             if st >= OUT_OF_ROOM:
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _heap(lat, ws, p, table)
             status[q] = st
@@ -792,6 +1037,10 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
             out = _bucket(ws.lat_args, ws.args, par)
             if out[0] < OUT_OF_ROOM:
                 return out
+        elif _fbucket_serves(kind, weight):
+            out = _fbucket(ws.lat_args, ws.args, par, table, ws.ring)
+            if out[0] < OUT_OF_ROOM:
+                return out
         while True:
             out = _heap(ws.lat_args, ws.args, par, table)
             if out[0] != OUT_OF_ROOM:
@@ -833,7 +1082,7 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
     ws, shared = workspace(graph)
     try:
         while True:
-            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None)
+            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None, ws.ring)
             if not (out[0] == OUT_OF_ROOM).any():
                 return out
             ws.grow()

@@ -166,11 +166,8 @@ def astar_many(
     rest = list(range(m))
     compiled = _engine()
     if engine != "python" and m and compiled.available():
-        groups: dict[int, list[int]] = {}
-        for i, p in enumerate(problems):  # problems sharing a cache share the domain's graph
-            groups.setdefault(id(p.cache), []).append(i)
         rest = []
-        for idx in groups.values():
+        for idx in _by_map(problems):
             if _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, out):
                 engines.add("batch")
             else:
@@ -209,6 +206,18 @@ def astar_many(
     )
 
 
+def _by_map(problems: list[Problem]) -> list:
+    """The queries grouped by map, as lists of indices (a ``range`` when all share one): problems
+    sharing a cache share the domain's graph."""
+    first = problems[0].cache
+    if all(p.cache is first for p in problems):
+        return [range(len(problems))]
+    groups: dict[int, list[int]] = {}
+    for i, p in enumerate(problems):
+        groups.setdefault(id(p.cache), []).append(i)
+    return list(groups.values())
+
+
 def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, out) -> bool:
     """Run the queries ``idx`` (one map) in one compiled batch call; ``False`` when this group cannot
     (no lattice graph, no closed-form heuristic, no vectorised state check), leaving them untouched."""
@@ -217,16 +226,19 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
     graph = domain.array_graph(rep, direction=direction)
     if graph is None or graph.lattice is None or graph.nodes_of is None:
         return False
-    group = [problems[i] for i in idx]
+    whole = len(idx) == len(problems)  # every query (idx is then range(len(problems)))
+    group = problems if whole else [problems[i] for i in idx]
     n = len(group)
-    rows = _as_rows([p.start for p in group] + [p.goal for p in group])
+    states = [p.start for p in group]
+    states += [p.goal for p in group]
+    rows = _as_rows(states)
     if rows is None:
         return False  # states that are not rows of integers: the per-query path checks them
     starts, goals = rows[:n], rows[n:]
     ends = graph.nodes_of(rows)
     start_nodes, goal_nodes = ends[:n], ends[n:]
-    bad = np.flatnonzero((start_nodes < 0) | (goal_nodes < 0))
-    if len(bad):  # say now what is wrong with the first bad query, before any search runs
+    if ends.min(initial=0) < 0:  # say now what is wrong with the first bad query, before any search runs
+        bad = np.flatnonzero((start_nodes < 0) | (goal_nodes < 0))
         i = idx[int(bad[0])]
         p = problems[i]
         try:
@@ -253,14 +265,15 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
         reopen=reopen,
         rel_tol=_REL_TOL,
     )
-    where = np.asarray(idx, dtype=np.int64)
+    where = slice(None) if whole else np.asarray(idx, dtype=np.int64)
     out["cost"][where] = cst
     out["status"][where] = _STATUS[np.minimum(st, 2)]
     out["counts"][where] = cnt
     found = np.flatnonzero(st == compiled.FOUND)
+    rows_found = found if whole else where[found]
     at = out["where"]
-    at[where[found], 0] = len(out["groups"])
-    at[where[found], 1] = found
+    at[rows_found, 0] = len(out["groups"])
+    at[rows_found, 1] = found
     out["groups"].append((graph, nodes, ptr, forward))
     return True
 
