@@ -273,6 +273,42 @@ if _NUMBA:
         return buf, m, length
 
     @numba.njit(cache=True, nogil=True, inline="always")
+    def _wrap_up(
+        status, full, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent, last_close, close, g, unset
+    ):
+        """What every lattice loop returns after its search: the final status, the outputs (see
+        ``_finish``) with the reached nodes' g as floats, the target's g (inf if unreached), and the
+        per-cell arrays reset (``g`` to ``unset``, parent and last closing to -1); the queue resets
+        its own. Returns ``(status, n_out, n_closed_order, path_length, g_target, buf, g_reached)``."""
+        if closed_at_target >= 0 and status < OUT_OF_ROOM:
+            status = FOUND
+        n_out = n_reached if full else 0
+        gvals = np.empty(n_out)
+        for i in range(n_out):
+            gvals[i] = float(g[reach[i]])
+        buf, m, length = _finish(
+            status,
+            n_out,
+            n_events if full else 0,
+            root,
+            target,
+            closed_at_target,
+            node_of_cell,
+            reach,
+            parent,
+            last_close,
+            close,
+        )
+        tcost = float(g[target]) if g[target] != unset else np.inf
+        for i in range(n_reached):
+            v = reach[i]
+            g[v] = unset
+            parent[v] = -1
+        for i in range(n_events):
+            last_close[close[i]] = -1
+        return status, n_out, m, length, tcost, buf, gvals
+
+    @numba.njit(cache=True, nogil=True, inline="always")
     def _hput(hp, pos, i, f, g, pid, node):
         hp[0, i] = f
         hp[1, i] = g
@@ -431,33 +467,11 @@ if _NUMBA:
                     size += 1
             if status >= OUT_OF_ROOM:
                 break
-        if closed_at_target >= 0 and status < OUT_OF_ROOM:
-            status = FOUND
-        n_out = n_reached if full else 0
-        gvals = np.empty(n_out)
-        for i in range(n_out):
-            gvals[i] = g[reach[i]]
-        buf, m, length = _finish(
-            status,
-            n_out,
-            n_events if full else 0,
-            root,
-            target,
-            closed_at_target,
-            node_of_cell,
-            reach,
-            parent,
-            last_close,
-            close,
-        )
-        tcost = g[target]
         for i in range(n_reached):
-            v = reach[i]
-            g[v] = np.inf
-            parent[v] = -1
-            pos[v] = -1
-        for i in range(n_events):
-            last_close[close[i]] = -1
+            pos[reach[i]] = -1
+        status, n_out, m, length, tcost, buf, gvals = _wrap_up(
+            status, full, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent, last_close, close, g, np.inf
+        )
         return (
             status,
             expanded,
@@ -593,32 +607,9 @@ if _NUMBA:
                     nxt[prev] = new
             if status >= OUT_OF_ROOM:
                 break
-        if closed_at_target >= 0 and status < OUT_OF_ROOM:
-            status = FOUND
-        n_out = n_reached if full else 0
-        gvals = np.empty(n_out)
-        for i in range(n_out):
-            gvals[i] = float(gi[reach[i]])
-        buf, m, length = _finish(
-            status,
-            n_out,
-            n_events if full else 0,
-            root,
-            target,
-            closed_at_target,
-            node_of_cell,
-            reach,
-            parent,
-            last_close,
-            close,
+        status, n_out, m, length, tcost, buf, gvals = _wrap_up(
+            status, full, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent, last_close, close, gi, BIG
         )
-        tcost = float(gi[target]) if gi[target] != BIG else np.inf
-        for i in range(n_reached):
-            v = reach[i]
-            gi[v] = BIG
-            parent[v] = -1
-        for i in range(n_events):
-            last_close[close[i]] = -1
         for f in range(f0, fmax + 1):
             head[f] = -1
         return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
@@ -813,32 +804,9 @@ if _NUMBA:
                     nxt[prev] = new
             if status >= OUT_OF_ROOM:
                 break
-        if closed_at_target >= 0 and status < OUT_OF_ROOM:
-            status = FOUND
-        n_out = n_reached if full else 0
-        gvals = np.empty(n_out)
-        for i in range(n_out):
-            gvals[i] = g[reach[i]]
-        buf, m, length = _finish(
-            status,
-            n_out,
-            n_events if full else 0,
-            root,
-            target,
-            closed_at_target,
-            node_of_cell,
-            reach,
-            parent,
-            last_close,
-            close,
+        status, n_out, m, length, tcost, buf, gvals = _wrap_up(
+            status, full, n_reached, n_events, root, target, closed_at_target, node_of_cell, reach, parent, last_close, close, g, np.inf
         )
-        tcost = g[target]
-        for i in range(n_reached):
-            v = reach[i]
-            g[v] = np.inf
-            parent[v] = -1
-        for i in range(n_events):
-            last_close[close[i]] = -1
         for i in range(nw):
             ring[i] = -1
         return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
