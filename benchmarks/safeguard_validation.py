@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -32,10 +33,15 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from movingai_transfer import load  # noqa: E402
 
+FINE = (1.0, 1.05, 1.1, 1.15, 1.2, 1.3, 1.5, 2.0)
 SETTINGS = {
     "8 goals, point estimate": dict(goals=8, starts=4, confidence=None),
     "12 goals, 90 % bootstrap bound": dict(goals=12, starts=4, confidence=0.9),
+    "finer factors": dict(goals=12, starts=4, confidence=0.9, factors=FINE),
+    "finer factors, cost 1.015": dict(goals=12, starts=4, confidence=0.9, factors=FINE, target_cost=1.015),
 }
+#: The settings run when ``--settings`` is not given (the two the first study compared).
+DEFAULT_SETTINGS = "8 goals, point estimate;12 goals, 90 % bootstrap bound"
 
 
 def main(argv=None):
@@ -48,11 +54,17 @@ def main(argv=None):
     ap.add_argument("--queries", type=int, default=48)
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--seed", type=int, default=7000, help="map seeds: none a dataset or a test uses")
+    ap.add_argument("--settings", default=DEFAULT_SETTINGS, help="';'-separated names of SETTINGS")
+    ap.add_argument("--tag", default="", help="suffix of the output files")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
+    chosen = [n.strip() for n in args.settings.split(";")]
+    unknown = [n for n in chosen if n not in SETTINGS]
+    if unknown:
+        ap.error(f"unknown settings {unknown}; choose from {list(SETTINGS)}")
     grid = learnheur.make("GridWorld-v0")
     learned = load(args.checkpoint)
-    guards = {name: Safeguarded(learned, args.eps, **kw) for name, kw in SETTINGS.items()}
+    guards = {name: Safeguarded(learned, args.eps, **SETTINGS[name]) for name in chosen}
     rows = []
     for fam in args.families.split(","):
         for i in range(args.maps_per_family):
@@ -84,7 +96,7 @@ def main(argv=None):
             rows.append(row)
             print(json.dumps(row), flush=True)
     summary = {}
-    for name in SETTINGS:
+    for name in chosen:
         ratios = [r[name]["ratio"] for r in rows]
         summary[name] = {
             "harmed": int(sum(x > 1.0 + 1e-9 for x in ratios)),
@@ -94,11 +106,12 @@ def main(argv=None):
         }
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    cmd = "python benchmarks/safeguard_validation.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    (out / "safeguard_validation.json").write_text(
+    cmd = "python benchmarks/safeguard_validation.py " + shlex.join(argv if argv is not None else sys.argv[1:])
+    stem = "safeguard_validation" + (f"-{args.tag}" if args.tag else "")
+    (out / f"{stem}.json").write_text(
         json.dumps({"command": cmd, "rows": rows, "summary": summary}, indent=2) + "\n"
     )
-    names = list(SETTINGS)
+    names = chosen
     lines = [
         f"`{cmd}` (eps {args.eps:g}; each decision judged on {args.queries} other random queries of its map)",
         "",
@@ -121,7 +134,7 @@ def main(argv=None):
         lines.append(
             f"| {n} | {s['harmed']} of {len(rows)} | {s['worst']:.3f} | {s['geomean']:.3f} | {s['mean_cost_worst']:.4f} |"
         )
-    (out / "safeguard_validation.md").write_text("\n".join(lines) + "\n")
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

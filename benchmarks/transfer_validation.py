@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 from pathlib import Path
 
@@ -108,7 +109,7 @@ def main(argv=None):
         summary[k]["slower"] = int(sum(r[k]["ratio"] > 1 for r in rows))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    cmd = "python benchmarks/transfer_validation.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    cmd = "python benchmarks/transfer_validation.py " + shlex.join(argv if argv is not None else sys.argv[1:])
     stem = "transfer_validation" + (f"-{args.tag}" if args.tag else "")
     (out / f"{stem}.json").write_text(
         json.dumps({"command": cmd, "rows": rows, "geomean": summary}, indent=2) + "\n"
