@@ -52,6 +52,10 @@ class SearchResult:
         Keys of CLOSED at the end, in the order they were (last) closed.
     states
         ``key -> state`` for every node reached.
+
+    A compiled search's result builds ``path``, ``g``, ``closed`` and ``states`` on first read, so it
+    keeps the search's graph alive (on a 256x256 ``DoubleIntegrator-v0`` map, 100-150 MB). A loop
+    over many maps should keep each result's numbers and path, not the result.
     """
 
     path: list[State] | None
