@@ -78,6 +78,25 @@ def test_batch_costs_are_exact_on_a_movingai_map():
     agree(batch, [learnheur.astar(grid, p) for p in problems])
 
 
+@pytest.mark.parametrize("rel", ["mapf/maze-32-32-2.map", "dao/den312d.map"])
+def test_8_connected_batch_single_and_python_agree_on_movingai_maps(rel):
+    """The float bucket queue (8-connected octile) in the batch and single-query paths gives the
+    Python engine's answers, and the .scen files' optimal lengths."""
+    from learnheur_gridworld import load_movingai_scen
+
+    grid = learnheur.make("GridWorld-v0", connectivity=8)
+    scen = shared_file("movingai/" + (rel[:-4] + "-random-1.scen" if rel.startswith("mapf/") else rel + ".scen"))
+    problems = grid.problems_from_scen(scen, shared_file("movingai/" + rel))
+    optimal = [q.optimal_length for q in load_movingai_scen(scen)]
+    pick = list(range(0, len(problems), max(1, len(problems) // 40)))
+    problems = [problems[i] for i in pick]
+    batch = learnheur.astar_many(grid, problems)
+    assert batch.engine == "batch"
+    np.testing.assert_allclose(batch.cost, [optimal[i] for i in pick], rtol=1e-5, atol=1e-3)
+    agree(batch, [learnheur.astar(grid, p, engine="python") for p in problems])
+    agree(batch, [learnheur.astar(grid, p) for p in problems])
+
+
 def test_batch_serves_unreachable_goals_and_several_maps():
     grid = learnheur.make("GridWorld-v0")
     occ = np.zeros((6, 6), bool)
