@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import shlex
 import sys
 from pathlib import Path
@@ -32,13 +31,9 @@ from learnheur import mapgen
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from movingai_transfer import load  # noqa: E402
+from movingai_transfer import geomean, load  # noqa: E402
 
 FAMILIES = "random,rooms,corridors,bugtraps,caves,city,open"
-
-
-def geomean(xs):
-    return float(math.exp(np.mean(np.log(xs)))) if len(xs) else float("nan")
 
 
 def main(argv=None):
