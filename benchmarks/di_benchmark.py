@@ -12,8 +12,8 @@ Per map family and size, on fresh test problems, A* at ``--eps`` with:
 Every search runs in the compiled engine and every cost is checked against ``eps`` x the optimum.
 Wall-clock per query includes everything a planner pays for that goal: the learned field's forward
 pass, the obstacle-aware BFS, the oracle's exhaustive search, building and clipping tables. The
-lattice's transition arrays (the same for every heuristic) are built once per map before timing and
-reported apart. Run it alone on the machine (it times).
+lattice's transition arrays and the per-node positions the tables gather from (the same for every
+heuristic and goal) are built once per map before timing and reported apart. Run it alone on the machine (it times).
 
 Usage::
 
@@ -53,10 +53,11 @@ class _Numbers(NamedTuple):
     time_heuristic_s: float
 
 
-def _learned(ck: str, factor: float, clip: str, eps: float):
+def _learned(ck: str, factor: float, clip: str, eps: float, window: int | str | None = "auto"):
     """The learned field at ``factor``, clipped to ``[h_adm, eps h_adm]`` or to ``[base, eps base]``
-    (the obstacle-aware bound the field builds on, :class:`~learnheur.heuristics.FieldBaseBound`)."""
-    h = LearnedHeuristic(ck, inflation=factor, clip="h_adm")
+    (the obstacle-aware bound the field builds on, :class:`~learnheur.heuristics.FieldBaseBound`),
+    its forward pass over the whole map or over the query's ``window``."""
+    h = LearnedHeuristic(ck, inflation=factor, clip="h_adm", window=window)
     return BoundedHeuristic(h, eps, lower=h.base_bound() if clip == "base" else None)
 
 
@@ -82,15 +83,81 @@ def _heuristics(args, eps: float):
                 f = float(cal["factor"])
                 why[f] = (why.get(f, "") + f" (the run's choice on {where})").replace(") (", "; ")
             for f, note in why.items():
-                rows.append(
-                    (
-                        f"learned {name} x{f:g}, clip [{clip}, eps {clip}]{note}",
-                        lambda ck=ck, f=f, clip=clip: _learned(ck, f, clip, eps),
+                for w in args.windows:
+                    where = {"auto": "", None: ", whole map"}.get(w, f", window {w}")
+                    rows.append(
+                        (
+                            f"learned {name} x{f:g}, clip [{clip}, eps {clip}]{where}{note}",
+                            lambda ck=ck, f=f, clip=clip, w=w: _learned(ck, f, clip, eps, w),
+                        )
                     )
-                )
     if not args.no_oracle:
         rows.append(("oracle (exhaustive backward search)", lambda: BoundedHeuristic(OracleHeuristic(), eps)))
     return rows
+
+
+def run_rows(di, problems, rows_made, *, warm=None, log=lambda m: print(m, flush=True)):
+    """Every heuristic of ``rows_made`` (``(name, heuristic)`` pairs) on each problem, back to back.
+
+    Problem by problem, each graph dropped after its problem: a 256x256 lattice takes 100-150 MB,
+    so keeping every problem's would not fit in memory. Each graph is built before timing. Returns
+    ``(results, graph_s, states, graph_mb)``: per heuristic a list of :class:`_Numbers`.
+    """
+    graph_s, states, graph_mb = 0.0, [], []
+    results = {name: [] for name, _ in rows_made}
+    if warm is not None:
+        for _, h in rows_made:  # compile and load outside the timing
+            learnheur.astar(di, warm, h)
+    for i, p in enumerate(problems):
+        t0 = time.perf_counter()
+        g = di.array_graph(p)
+        graph_s += time.perf_counter() - t0
+        states.append(len(g.indptr) - 1)
+        graph_mb.append(sum(a.nbytes for a in (g.indptr, g.indices, g.costs, g.coords)) / 2**20)
+        del g
+        for name, h in rows_made:
+            r = learnheur.astar(di, p, h, engine="compiled")
+            if r.engine != "compiled":
+                raise RuntimeError(f"{name}: a search fell back to the Python engine; install numba")
+            # numbers only: a result keeps its search's graph alive (its lazy views read it)
+            results[name].append(_Numbers(r.cost, r.expanded, r.time_s, r.time_heuristic_s))
+            del r
+        log(f"problem {i}: h_adm {results[rows_made[0][0]][-1].expanded} expansions")
+    return results, graph_s, states, graph_mb
+
+
+def summarize(results, eps: float):
+    """One row per heuristic (totals, ratios to the first, ``h_adm``) and the per-problem numbers;
+    raises ``AssertionError`` if any search broke ``eps`` x the first row's (optimal) cost."""
+    rows, per_problem = [], {}
+    optimum = None
+    for name, res in results.items():
+        cost = np.array([r.cost for r in res])
+        if optimum is None:
+            optimum = cost
+        over = cost > eps * optimum * (1 + 1e-9) + 1e-9
+        if over.any():
+            raise AssertionError(f"{name} broke the eps bound on problem {int(np.flatnonzero(over)[0])}")
+        exp = np.array([r.expanded for r in res])
+        t = np.array([r.time_s for r in res])
+        per_problem[name] = {"expanded": exp.tolist(), "cost": cost.tolist(), "time_s": t.tolist()}
+        rows.append(
+            {
+                "heuristic": name,
+                "expanded_total": int(exp.sum()),
+                "expanded_median": float(np.median(exp)),
+                "cost_mean": float(np.mean(cost / optimum)),
+                "cost_max": float(np.max(cost / optimum)),
+                "optimal_pct": float(100 * np.mean(np.abs(cost - optimum) <= 1e-9 * (1 + optimum))),
+                "time_total_s": float(t.sum()),
+                "time_heuristic_s": float(sum(r.time_heuristic_s for r in res)),
+            }
+        )
+    base = rows[0]
+    for r in rows:
+        r["expanded_ratio"] = r["expanded_total"] / base["expanded_total"]
+        r["time_ratio"] = r["time_total_s"] / base["time_total_s"]
+    return rows, per_problem
 
 
 def main(argv=None):
@@ -117,6 +184,14 @@ def main(argv=None):
         help="comma-separated inflation factors for the learned rows besides 1, chosen on validation",
     )
     ap.add_argument(
+        "--windows",
+        type=lambda t: [None if x == "map" else x if x == "auto" else int(x) for x in t.split(",")],
+        default=["auto"],
+        help="comma-separated forward-pass windows of the learned rows: 'auto' (the domain's "
+        "specs.field_window, LearnedHeuristic's default), 'map' (the whole map) or a margin in cells "
+        "around start and goal (LearnedHeuristic(window=))",
+    )
+    ap.add_argument(
         "--long", type=int, default=0, help="also report the problems where h_adm expands this many or more"
     )
     ap.add_argument("--out", required=True)
@@ -128,63 +203,16 @@ def main(argv=None):
         params["family"] = args.family
     di = learnheur.make("DoubleIntegrator-v0", **params)
     rows_made = [(name, make()) for name, make in _heuristics(args, args.eps)]
-    # Problem by problem, every heuristic back to back on the same map, its graph then dropped: a
-    # 256x256 lattice takes 100-150 MB, so keeping every problem's would not fit in memory.
-    graph_s, states, graph_mb = 0.0, [], []
-    results = {name: [] for name, _ in rows_made}
     warm = di.sample_problem(scenario_rng(args.seed + 10**6, 0))  # a map no timed problem uses
-    for _, h in rows_made:  # compile and load outside the timing
-        learnheur.astar(di, warm, h)
-    del warm
-    for i in range(args.problems):
-        p = di.sample_problem(scenario_rng(args.seed, i))
-        t0 = time.perf_counter()
-        g = di.array_graph(p)
-        graph_s += time.perf_counter() - t0
-        states.append(len(g.indptr) - 1)
-        graph_mb.append(sum(a.nbytes for a in (g.indptr, g.indices, g.costs, g.coords)) / 2**20)
-        for name, h in rows_made:
-            r = learnheur.astar(di, p, h, engine="compiled")
-            if r.engine != "compiled":
-                raise RuntimeError(f"{name}: a search fell back to the Python engine; install numba")
-            # numbers only: a result keeps its search's graph alive (its lazy views read it)
-            results[name].append(_Numbers(r.cost, r.expanded, r.time_s, r.time_heuristic_s))
-            del r
-        print(f"problem {i}: h_adm {results[rows_made[0][0]][-1].expanded} expansions", flush=True)
-    rows, per_problem = [], {}
-    optimum = None
-    for name, _ in rows_made:
-        res = results[name]
-        cost = np.array([r.cost for r in res])
-        if optimum is None:
-            optimum = cost
-        over = cost > args.eps * optimum * (1 + 1e-9) + 1e-9
-        if over.any():
-            raise AssertionError(f"{name} broke the eps bound on problem {int(np.flatnonzero(over)[0])}")
-        exp = np.array([r.expanded for r in res])
-        t = np.array([r.time_s for r in res])
-        per_problem[name] = {"expanded": exp.tolist(), "cost": cost.tolist(), "time_s": t.tolist()}
-        rows.append(
-            {
-                "heuristic": name,
-                "expanded_total": int(exp.sum()),
-                "expanded_median": float(np.median(exp)),
-                "cost_mean": float(np.mean(cost / optimum)),
-                "cost_max": float(np.max(cost / optimum)),
-                "optimal_pct": float(100 * np.mean(np.abs(cost - optimum) <= 1e-9 * (1 + optimum))),
-                "time_total_s": float(t.sum()),
-                "time_heuristic_s": float(sum(r.time_heuristic_s for r in res)),
-            }
-        )
+    problems = (di.sample_problem(scenario_rng(args.seed, i)) for i in range(args.problems))
+    results, graph_s, states, graph_mb = run_rows(di, problems, rows_made, warm=warm)
+    rows, per_problem = summarize(results, args.eps)
+    for r in rows:
         print(
-            f"{name:45s} {rows[-1]['expanded_total']:>10d} cost {rows[-1]['cost_mean']:.4f} "
-            f"time {rows[-1]['time_total_s']:.3f} s",
+            f"{r['heuristic']:45s} {r['expanded_total']:>10d} cost {r['cost_mean']:.4f} "
+            f"time {r['time_total_s']:.3f} s",
             flush=True,
         )
-    base = rows[0]
-    for r in rows:
-        r["expanded_ratio"] = r["expanded_total"] / base["expanded_total"]
-        r["time_ratio"] = r["time_total_s"] / base["time_total_s"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
@@ -207,7 +235,7 @@ def main(argv=None):
         "",
         f"`python benchmarks/di_benchmark.py {' '.join(sys.argv[1:] if argv is None else argv)}`",
         "",
-        f"{meta['states_per_problem']:,} lattice states per map; transition arrays "
+        f"{meta['states_per_problem']:,} lattice states per map; transition arrays and table positions "
         f"({meta['graph_mb_per_problem']:.1f} MB per map) built once per map before timing "
         f"({graph_s:.2f} s for all maps, not counted below). Times include every per-goal "
         "precomputation (forward pass, BFS, exhaustive search, tables).",

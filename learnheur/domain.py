@@ -63,6 +63,12 @@ class DomainSpecs:
         one involution the domain defines in :meth:`Domain.mirror_fields` and
         :meth:`Domain.mirror_context` commutes with it (``Highway-v0``: the order of the lanes), and
         training may augment with it. ``None``: no claim.
+    field_window
+        ``None``: a map-shaped model's forward pass covers the whole map. A margin of cells: searches
+        of this domain stay close to the box around start and goal, so
+        :class:`~learnheur.heuristics.LearnedHeuristic` (``window="auto"``, its default) runs the
+        model on that box grown by this margin (the field is the admissible base outside it). A hint
+        chosen by measurement; no guarantee depends on it.
     """
 
     reversible: bool = False
@@ -70,8 +76,12 @@ class DomainSpecs:
     map_shaped: bool = False
     state_dim: int = 1
     field_symmetry: str | None = None
+    field_window: int | None = None
 
     def __post_init__(self) -> None:
+        w = self.field_window
+        if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 0):
+            raise ValueError(f"DomainSpecs.field_window must be None or a margin of cells >= 0, got {w!r}")
         if self.field_symmetry not in FIELD_SYMMETRIES:
             raise ValueError(
                 f"DomainSpecs.field_symmetry must be one of {FIELD_SYMMETRIES}, got {self.field_symmetry!r}"

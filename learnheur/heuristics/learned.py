@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from learnheur._cache import CACHED_GOALS, per_goal
+from learnheur._cache import CACHED_GOALS, LRU, per_goal
 from learnheur.domain import D4, Domain, Problem, State, d4_transform, require_d4
 from learnheur.heuristics.base import BatchFn, Heuristic, NonFiniteHeuristicError, ZeroHeuristic, with_scalar
 
@@ -26,6 +26,9 @@ CLIPS = ("h_adm", "base")
 
 #: Maps larger than this (cells) are symmetrised one turn at a time rather than in one batch of 8.
 _SYMMETRIZE_BATCH_CELLS = 128 * 128
+#: A window's box is grown outward to multiples of this many cells (a U-Net's stride, and shared
+#: passes for nearby queries).
+_WINDOW_STEP = 16
 
 
 class LearnedHeuristic(Heuristic):
@@ -77,6 +80,19 @@ class LearnedHeuristic(Heuristic):
         map, each turned back (test-time augmentation: 8 maps in one batch, so about 8x the compute of
         one forward pass, still once per goal). Refused for per-state models and other domains.
 
+    window
+        ``"auto"`` (the default): the domain's hint, ``specs.field_window`` (``DoubleIntegrator-v0``:
+        32; grids: none). ``None``: a map-shaped model's forward pass covers the whole map. An integer
+        ``m >= 0``: it covers only the box around the query's start and goal, grown by ``m`` cells on
+        every side and outward to a multiple of 16 (so nearby queries share one pass); the field
+        outside the box is the model's base bound (:meth:`field_base`), admissible, so the clip and
+        every guarantee are unchanged and a search that leaves the box is still guided. On large maps
+        with short or direct queries the pass then costs a fraction of the whole map's (the forward
+        pass is the per-goal cost that decides wall-clock; see ``docs/studies/double-integrator.md``).
+        A query whose start or goal the field does not hold (a goal region) takes the whole map. The
+        values depend on the box, so on a shared problem cache each box of a goal is kept apart (the
+        four latest per goal).
+
     Loading checks the checkpoint against the domain it is bound to (id, encoder, input shape) and
     raises :class:`~learnheur.models.CheckpointError` saying what differs. A NaN or infinite output
     raises :class:`NonFiniteHeuristicError` naming the state.
@@ -97,12 +113,23 @@ class LearnedHeuristic(Heuristic):
         symmetrize: bool | None = None,
         cached_goals: int = CACHED_GOALS,
         clip: str = "auto",
+        window: int | str | None = "auto",
     ):
         from learnheur.models.training import load_model
+
+        if window not in (None, "auto") and (
+            isinstance(window, bool) or not isinstance(window, int) or window < 0
+        ):
+            raise ValueError(
+                f"window must be 'auto', None (the whole map) or a margin of cells >= 0, got {window!r}"
+            )
 
         if isinstance(cached_goals, bool) or not isinstance(cached_goals, int) or cached_goals < 1:
             raise ValueError(f"cached_goals must be a positive integer, got {cached_goals!r}")
         self.cached_goals = cached_goals
+        #: ``"auto"`` (the domain's ``specs.field_window``), ``None`` (the whole map) or the margin
+        #: (cells) around start and goal that a forward pass covers.
+        self.window = window
         self.checkpoint = str(checkpoint)
         self.model, self.metadata = load_model(checkpoint, device=device)
         self.device = next(self.model.parameters()).device
@@ -155,10 +182,14 @@ class LearnedHeuristic(Heuristic):
         #: The factor every value is multiplied by (1: the model's own estimate).
         self.inflation = float(inflation)
         self.symmetrize = bool(symmetrize)
+        if window not in (None, "auto") and self.kind != "field":
+            raise ValueError("window applies to map-shaped (field) models; this checkpoint is per-state")
         if self.symmetrize and self.kind != "field":
             raise ValueError("symmetrize applies to map-shaped (field) models; this checkpoint is per-state")
         if name is None and self.symmetrize:
             self.name = f"{self.name}-d4"
+        if name is None and window not in (None, "auto"):
+            self.name = f"{self.name}-w{window}"
         if name is None and self.inflation != 1.0:
             self.name = f"{self.name}x{self.inflation:g}"
 
@@ -179,7 +210,7 @@ class LearnedHeuristic(Heuristic):
         from learnheur.search.compiled import clipped_field_table, field_positions
 
         self.check(domain)
-        slot = self._slot(domain, problem)
+        slot = self._field_slot(domain, problem)
         key = ("clipped", id(graph), self.inflation, float(eps))
         table = slot.get(key)
         if table is None:
@@ -229,23 +260,78 @@ class LearnedHeuristic(Heuristic):
         """A map-shaped model's ``(V, H, W)`` field for ``problem``'s context and goal, before inflation.
 
         One forward pass, cached on the problem per goal: every query to that goal on that map
-        (problems made with ``Problem.with_endpoints`` share the cache) reuses it.
+        (problems made with ``Problem.with_endpoints`` share the cache) reuses it. With a ``window``,
+        the pass covers the query's box and the field outside it is the base bound; cached per box.
         """
         import torch
 
         slot = self._slot(domain, problem)
-        values = slot.get("field")
+        fslot = self._field_slot(domain, problem, slot)
+        values = fslot.get("field")
         if values is None:
-            x, h = (torch.from_numpy(a) for a in self._inputs(domain, problem, slot))
+            x, h = self._inputs(domain, problem, slot)
+            box = fslot.get("box")
+            if box is not None:
+                r0, r1, c0, c1 = box
+                x = np.ascontiguousarray(x[:, :, r0:r1, c0:c1])
+                h = np.ascontiguousarray(h[:, :, r0:r1, c0:c1])
+            x, h = torch.from_numpy(x), torch.from_numpy(h)
             with torch.no_grad():
                 if self.symmetrize:
                     values = self._symmetrized(domain, x, h)
                 else:
                     values = self._run(x, h)[0].double().cpu().contiguous().numpy()
                     self.forward_passes += 1
-            slot["field"] = values
-            slot.pop("inputs")  # the base stays (``base``); the encoder's image is not needed again
+            if box is not None:  # the base outside the box: admissible, the clip's own floor
+                inside = values
+                values = slot["base"].astype(np.float64)
+                values[:, r0:r1, c0:c1] = inside
+            fslot["field"] = values
+            if self._margin(domain) is None:
+                slot.pop("inputs")  # the base stays (``base``); the encoder's image is not needed again
         return values
+
+    def _field_slot(self, domain: Domain, problem: Problem, slot: dict | None = None) -> dict:
+        """The cache of what depends on the field for ``problem``: the goal's own (``_slot``) for a
+        whole-map pass; with a ``window``, one entry per box inside it (``fslot["box"]`` the box
+        ``(r0, r1, c0, c1)``, the four latest kept), or the goal's own where the box is the map."""
+        if slot is None:
+            slot = self._slot(domain, problem)
+        box = self.window_box(domain, problem)
+        if box is None:
+            return slot
+        boxes = slot.get("boxes")
+        if boxes is None:
+            boxes = slot["boxes"] = LRU(4)
+        fslot = boxes.entry(box)
+        fslot["box"] = box
+        return fslot
+
+    def _margin(self, domain: Domain) -> int | None:
+        """The window's margin on ``domain`` (``None``: the whole map)."""
+        if self.kind != "field":
+            return None
+        return getattr(domain.specs, "field_window", None) if self.window == "auto" else self.window
+
+    def window_box(self, domain: Domain, problem: Problem) -> tuple[int, int, int, int] | None:
+        """The box ``(r0, r1, c0, c1)`` (rows ``r0:r1``, columns ``c0:c1``) that the forward pass for
+        ``problem`` covers with this heuristic's ``window``; ``None`` where it covers the whole map (no
+        window, a box as large as the map, or a start or goal the field does not hold)."""
+        m = self._margin(domain)
+        if m is None or problem.start is None:
+            return None
+        slot = self._slot(domain, problem)
+        where = domain.field_index(domain.states_to_array([problem.start, problem.goal]))
+        k, r, c = (np.asarray(a, dtype=np.int64) for a in where)
+        if (k < 0).any():
+            return None
+        _, _, hh, ww = self._inputs(domain, problem, slot)[0].shape
+        q = _WINDOW_STEP
+        r0, c0 = max(0, (int(r.min()) - m) // q * q), max(0, (int(c.min()) - m) // q * q)
+        r1, c1 = min(hh, -(-(int(r.max()) + 1 + m) // q) * q), min(ww, -(-(int(c.max()) + 1 + m) // q) * q)
+        if (r0, r1, c0, c1) == (0, hh, 0, ww):
+            return None
+        return (r0, r1, c0, c1)
 
     def _inputs(self, domain: Domain, problem: Problem, slot: dict) -> tuple[np.ndarray, np.ndarray]:
         """``Domain.field_inputs`` for ``problem``'s map and goal, ``(1, C, H, W)`` and ``(1, V, H, W)``
@@ -385,7 +471,7 @@ class LearnedHeuristic(Heuristic):
         key = domain.key
         # Values live in the problem's cache: searches of one problem at several eps share them. The
         # cache is shared by every problem made with ``with_endpoints``, so it is kept per goal.
-        cache: dict[Any, float] = self._slot(domain, problem).setdefault(("values", self.inflation), {})
+        cache: dict[Any, float] = self._field_slot(domain, problem).setdefault(("values", self.inflation), {})
         if self.precompute is True and not cache:
             states = domain.enumerate_states(problem)
             cache.update(zip(map(key, states), self.predict(domain, problem, states).tolist()))
@@ -410,7 +496,7 @@ class LearnedHeuristic(Heuristic):
         from learnheur.search.compiled import TABLE, ArrayHeuristic, field_positions
 
         self.check(domain)
-        slot = self._slot(domain, problem)
+        slot = self._field_slot(domain, problem)
         key = ("table", id(graph), self.inflation)
         field = slot.get(key)
         if field is None:

@@ -152,7 +152,12 @@ class DoubleIntegrator(Domain):
     5.0
     """
 
-    specs = DomainSpecs(reversible=False, consistent_lower_bound=True, map_shaped=True, state_dim=4)
+    # field_window: on 256x256 rooms and bug traps (validation problems) a pass over the start-goal
+    # box grown by 32 cells expands as many states as the whole map's at 0.64x the time
+    # (docs/studies/double-integrator.md)
+    specs = DomainSpecs(
+        reversible=False, consistent_lower_bound=True, map_shaped=True, state_dim=4, field_window=32
+    )
 
     def __init__(
         self,
@@ -368,7 +373,7 @@ class DoubleIntegrator(Domain):
         graph = problem.cache.get(cache_key)
         if graph is not None:
             return graph
-        from learnheur.search.compiled import ArrayGraph
+        from learnheur.search.compiled import ArrayGraph, derived, field_positions
 
         h, w = self.size
         vm, nv = self.max_speed, self._nv
@@ -425,6 +430,10 @@ class DoubleIntegrator(Domain):
             return (int(cells[i, 0]), int(cells[i, 1]), *self._velocities[k])
 
         graph = ArrayGraph(indptr, indices, costs, coords, node_of, state_of)
+        # per-map positions every goal's tables gather from, made with the graph (like its arrays):
+        # h_adm's per-axis positions and a map-shaped model's field positions
+        derived(graph, "_di_axis_positions", lambda: self._axis_positions(coords))
+        field_positions(self, graph, (nv * nv, h, w))
         problem.cache[cache_key] = graph
         return graph
 

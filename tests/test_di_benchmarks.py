@@ -1,0 +1,58 @@
+"""The DoubleIntegrator-v0 benchmarks run end to end on small maps and check what they report.
+
+The benchmarks time and are run on demand (``benchmarks/``); these runs keep them working and
+check that their tables hold every heuristic with costs within the eps bound, on procedural maps and
+on windows of the shared MovingAI maps.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+import learnheur.pretrained
+
+pytest.importorskip("torch")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+PRETRAINED = str(learnheur.pretrained.path("double-integrator-30"))
+
+
+def test_di_benchmark_reports_every_heuristic_within_the_bound(tmp_path):
+    import di_benchmark
+
+    out = tmp_path / "di"
+    args = ["--checkpoint", PRETRAINED, "--size", "20", "--problems", "3", "--seed", "5"]
+    args += ["--clip", "base", "--windows", "map,auto,0", "--long", "1", "--out", str(out)]
+    assert di_benchmark.main(args) == 0
+    res = json.loads((out / "results.json").read_text())
+    names = [r["heuristic"] for r in res["rows"]]
+    assert names[0] == "h_adm" and names[-1].startswith("oracle")
+    assert sum("learned" in n for n in names) == 3 and any("window 0" in n for n in names)
+    for r in res["rows"]:
+        assert r["cost_mean"] >= 1.0 - 1e-12 and r["cost_max"] <= 2.0 + 1e-9
+    assert res["rows"][-1]["cost_max"] == 1.0  # the clipped oracle at eps 2 is optimal here
+    assert "Problems where h_adm expands" in (out / "results.md").read_text()
+
+
+def test_di_movingai_plans_on_windows_of_the_shared_maps(tmp_path):
+    import di_movingai
+
+    out = tmp_path / "mai"
+    args = ["--checkpoint", PRETRAINED, "--size", "32", "--crops", "1", "--problems", "2", "--no-oracle"]
+    args += ["--maps", "mapf/maze-32-32-2.map,mapf/room-32-32-4.map,dao/den312d.map", "--out", str(out)]
+    assert di_movingai.main(args) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert [m["map"] for m in res["maps"]] == [
+        "mapf/maze-32-32-2.map",
+        "mapf/room-32-32-4.map",
+        "dao/den312d.map",
+    ]
+    for m in res["maps"]:
+        assert len(m["per_problem"]["h_adm"]["cost"]) == 2
+        assert all(r["cost_max"] <= 2.0 + 1e-9 for r in m["rows"])
+    assert [s["heuristic"] for s in res["summary"]] == [r["heuristic"] for r in res["maps"][0]["rows"]]
+    assert "geomean expansions" in (out / "results.md").read_text()
