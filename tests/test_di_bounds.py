@@ -61,17 +61,25 @@ def test_king_distance_refuses_a_blocked_goal():
 
 @pytest.mark.parametrize("max_speed,max_accel", [(1, 1), (2, 1), (3, 1), (4, 1), (4, 2), (5, 3)])
 def test_stopping_table_extension_equals_value_iteration(max_speed, max_accel):
-    assert np.array_equal(
-        stopping_time_table(max_speed, max_accel, 2000), _value_iteration(max_speed, max_accel, 2000)
-    )
+    for end in range(max_speed + 1):
+        assert np.array_equal(
+            stopping_time_table(max_speed, max_accel, 2000, end),
+            _value_iteration(max_speed, max_accel, 2000, end),
+        )
 
 
-def test_stopping_table_is_the_exact_1d_minimum_time():
+def test_stopping_table_refuses_an_end_speed_out_of_range():
+    with pytest.raises(ValueError, match="end_speed"):
+        stopping_time_table(2, 1, 10, 3)
+
+
+@pytest.mark.parametrize("end", [0, 1, 2, 3])
+def test_stopping_table_is_the_exact_1d_minimum_time(end):
     # Independent reference: BFS over the 1-D states (remaining distance, speed) with exact moves.
     vm, am, reach = 3, 1, 40
-    t = stopping_time_table(vm, am, reach)
-    best = {(0, 0): 0}
-    q = deque([(0, 0)])
+    t = stopping_time_table(vm, am, reach, end)
+    best = {(0, end): 0}
+    q = deque([(0, end)])
     while q:  # backwards from (0, 0): predecessors (d, s) of (d2, s2) have d2 = max(0, d - s2)
         d2, s2 = q.popleft()
         for s in range(max(0, s2 - am), min(vm, s2 + am) + 1):
@@ -88,16 +96,27 @@ def _exact(di, p):
     return {k: back.g[k] for k in back.closed}, back
 
 
-@settings(max_examples=25, deadline=None)
+def _moving(di, p, rng):
+    """``p`` with its goal given a random velocity (a goal the trajectory must arrive at moving)."""
+    vm = di.max_speed
+    v = rng.integers(-vm, vm + 1, size=2)
+    return p.with_endpoints(p.start, (p.goal[0], p.goal[1], int(v[0]), int(v[1])))
+
+
+@settings(max_examples=40, deadline=None)
 @given(
     st.integers(0, 2**32 - 1),
     st.integers(5, 10),
     st.floats(0.0, 0.4),
     st.sampled_from([(1, 1), (2, 1), (3, 1), (2, 2)]),
+    st.booleans(),
 )
-def test_obstacle_aware_bound_is_admissible_and_consistent(seed, size, density, limits):
+def test_obstacle_aware_bound_is_admissible_and_consistent(seed, size, density, limits, moving):
     di = DoubleIntegrator(size=size, density=density, max_speed=limits[0], max_accel=limits[1])
-    p = di.sample_problem(np.random.default_rng(seed))
+    rng = np.random.default_rng(seed)
+    p = di.sample_problem(rng)
+    if moving:  # the bound counts the steps to arrive at the goal's own speed, not to stop
+        p = _moving(di, p, rng)
     bound = ObstacleAwareBound().bind(di, p)
     exact, back = _exact(di, p)
     states = [back.states[k] for k in exact]
@@ -160,3 +179,17 @@ def test_base_fields_are_the_obstacle_aware_bound_and_check_domain_checks_them()
     want = ObstacleAwareBound().bind(di, p)(states)
     assert np.allclose(base[slot, r, c], want)
     assert np.all(np.isfinite(base))
+
+
+def test_a_goal_in_motion_is_not_over_estimated():
+    """Found by a per-map trial that drew goals in motion: the at-rest table counted the steps to
+    stop (5 here) where the trajectory arrives moving in 3."""
+    di = DoubleIntegrator(size=16)
+    p = di.problem(np.zeros((16, 16), bool), (2, 2, 0, 2), (2, 8, 0, 2))
+    exact, _ = _exact(di, p)
+    assert exact[di.key(p.start)] == 3.0 == learnheur.astar(di, p).cost
+    assert ObstacleAwareBound().bind(di, p)([p.start])[0] == 3.0
+    ctx = {"occupancy": p.context["occupancy"][None]}
+    base = di.base_fields(ctx, di.states_to_array([p.goal]))[0]
+    slot, r, c = di.field_index(di.states_to_array([p.start]))
+    assert base[slot, r, c][0] == 3.0

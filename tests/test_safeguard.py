@@ -105,3 +105,25 @@ def test_with_inflation_shares_the_field(model):
     assert b.forward_passes == before  # served from the field the first one computed
     with pytest.raises(ValueError, match="inflation"):
         model.with_inflation(0.0)
+
+
+def test_a_field_on_its_base_falls_back_to_the_base_where_no_factor_pays():
+    """A model clipped to its base (the obstacle-aware bound on the double integrator) offers that
+    admissible bound as a candidate: where no factor keeps the cost budget, the map gets the base,
+    not the weaker h_adm."""
+    from learnheur.heuristics import LearnedHeuristic
+
+    di = learnheur.make("DoubleIntegrator-v0", size=48, family="rooms", density=0.2)
+    p = di.sample_problem(np.random.default_rng(0))
+    h = LearnedHeuristic(pretrained.path("double-integrator-30"), inflation=1.0, clip="base")
+    sg = Safeguarded(h, 2.0, factors=(4.0,), goals=6, starts=3)
+    d = sg.decision(di, p)
+    assert d["tried"]["base"]["mean_cost"] == 1.0 and d["tried"]["4"]["mean_cost"] > 1.01
+    assert d["factor"] is None and d["bound"] == "base" and d["expansion_ratio"] < 0.95
+    assert sg.settings()["base_bound"] is True
+    q = p
+    a, b = learnheur.astar(di, q, sg), learnheur.astar(di, q, h.base_bound())
+    assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost)
+    assert a.cost == learnheur.astar(di, q).cost  # admissible: optimal
+    # a grid model clipped to h_adm offers no base: its stored decisions keep their settings
+    assert "base_bound" not in Safeguarded(pretrained.load("gridworld-4"), 2.0).settings()

@@ -110,17 +110,22 @@ def test_each_box_of_a_goal_is_cached_apart():
     assert h.forward_passes == 2
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(
     seed=st.integers(0, 10_000),
     family=st.sampled_from(["random", "corridors", "rooms", "bugtraps"]),
     window=st.integers(0, 20),
     eps=st.sampled_from([1.0, 1.5, 2.0]),
     clip=st.sampled_from(["h_adm", "base"]),
+    moving=st.booleans(),
 )
-def test_a_windowed_field_keeps_the_eps_bound_and_both_engines_agree(seed, family, window, eps, clip):
+def test_a_windowed_field_keeps_the_eps_bound_and_both_engines_agree(seed, family, window, eps, clip, moving):
     di = learnheur.make("DoubleIntegrator-v0", size=48, family=family, density=0.25)
-    p = di.sample_problem(np.random.default_rng(seed))
+    rng = np.random.default_rng(seed)
+    p = di.sample_problem(rng)
+    if moving:  # a goal to arrive at in motion: the base must count no steps to stop
+        v = rng.integers(-2, 3, size=2)
+        p = p.with_endpoints(p.start, (p.goal[0], p.goal[1], int(v[0]), int(v[1])))
     optimum = learnheur.astar(di, p).cost
     h = LearnedHeuristic(PRETRAINED, inflation=1.3, window=window, clip=clip)
     bounded = BoundedHeuristic(h, eps)

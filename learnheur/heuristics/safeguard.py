@@ -5,8 +5,9 @@ a short trial the first time it meets a map: a few random queries of that map (d
 free, connected cells, seeded by the map's hash, never the user's queries), planned with ``h_adm``
 and with the learned field at each candidate inflation factor, at the same ``eps``. It keeps the
 factor with the fewest expansions whose mean cost stays within ``target_cost`` times optimal and
-whose expansions stay below ``max_ratio`` times ``h_adm``'s; where none does, it plans on that map
-with ``h_adm`` alone. The decision is recorded with the map's SHA-256 (in memory, and in a JSON file
+whose expansions stay below ``max_ratio`` times ``h_adm``'s. A model clipped to its own base bound
+(``clip="base"``) offers that bound as one more candidate, admissible and so optimal; where no
+candidate passes, it plans on that map with ``h_adm`` alone. The decision is recorded with the map's SHA-256 (in memory, and in a JSON file
 when ``store`` is given), so it is made once per map and applied automatically from then on.
 """
 
@@ -49,10 +50,11 @@ class Safeguarded(Heuristic):
 
     Guarantee
     ---------
-    On every map the heuristic is either ``clip(f * h_learned, h_adm, eps * h_adm)`` or ``h_adm``
-    itself, so every path costs at most ``eps`` times the optimum whatever the trial decided (pass it
-    to :func:`learnheur.astar` without ``eps``). The trial only chooses between the two; it bounds
-    expansions in the statistical sense of its queries, not per query.
+    On every map the heuristic is either the inner model eps-bounded (``clip(f * h_learned, lo, eps *
+    lo)``, ``lo`` its clip's lower bound: ``h_adm`` or its base), its admissible base bound, or
+    ``h_adm`` itself, so every path costs at most ``eps`` times the optimum whatever the trial
+    decided (pass it to :func:`learnheur.astar` without ``eps``). The trial only chooses among them;
+    it bounds expansions in the statistical sense of its queries, not per query.
 
     Parameters
     ----------
@@ -127,6 +129,8 @@ class Safeguarded(Heuristic):
         self.seed = int(seed)
         self.name = f"{getattr(inner, 'name', 'h')}@eps={self.eps:g}+safeguard"
         self._decisions: dict[str, dict[str, Any]] = {}
+        # the model's own admissible bound (its clip's base), a candidate of every trial, if any
+        self._base = inner.clip_bound() if hasattr(inner, "clip_bound") else None
         self._lock = threading.Lock()
         self._lower = AdmissibleHeuristic()
         self._bounded: dict[float, BoundedHeuristic] = {}
@@ -140,7 +144,7 @@ class Safeguarded(Heuristic):
             if model is not None and os.path.isdir(model):
                 model = os.path.join(model, "model.pt")
             self._model_sha256 = file_sha256(model) if model and os.path.isfile(model) else repr(self.inner)
-        return {
+        made = {
             "model_sha256": self._model_sha256,
             "symmetrize": bool(getattr(self.inner, "symmetrize", False)),
             "eps": self.eps,
@@ -152,10 +156,14 @@ class Safeguarded(Heuristic):
             "confidence": self.confidence,
             "seed": self.seed,
         }
+        if self._base is not None:  # only then: decisions stored before the base was a candidate stay valid
+            made["base_bound"] = True
+        return made
 
     def decision(self, domain: Domain, problem: Problem) -> dict[str, Any]:
         """The decision for ``problem``'s map (made now if this map is new): ``{"map_sha256",
-        "factor"`` (``None``: ``h_adm``), ``"expansion_ratio"``, ``"mean_cost"``, ``"queries"``, ...``}``."""
+        "factor"`` (``None``: no factor), ``"bound"`` (with no factor: ``"base"``, the model's base
+        bound, or ``"h_adm"``), ``"expansion_ratio"``, ``"mean_cost"``, ``"queries"``, ...``}``."""
         cached = problem.cache.get(("learnheur.safeguard", id(self)))
         if cached is not None:
             return cached
@@ -221,6 +229,7 @@ class Safeguarded(Heuristic):
         made: dict[str, Any] = {
             "map_sha256": digest,
             "factor": None,
+            "bound": "h_adm",
             "queries": len(queries),
             "expansion_ratio": 1.0,
             "mean_cost": 1.0,
@@ -241,8 +250,10 @@ class Safeguarded(Heuristic):
         )
         boot_base = np.maximum(np.bincount(goal_ids, weights=h_adm_exp)[draws].sum(axis=1), 1)
         best = None
-        for f in self.factors:
-            h = self._clipped(f)
+        candidates: list[tuple[Any, Heuristic]] = [(f, self._clipped(f)) for f in self.factors]
+        if self._base is not None:
+            candidates.append(("base", self._base))
+        for f, h in candidates:
             res = [astar(domain, q, h) for q in queries]
             exp = np.array([r.expanded for r in res], dtype=np.float64)
             ratio = float(exp.sum() / max(h_adm_total, 1))
@@ -251,7 +262,7 @@ class Safeguarded(Heuristic):
                 boot = np.bincount(goal_ids, weights=exp)[draws].sum(axis=1) / boot_base
                 upper = float(np.quantile(boot, self.confidence))
             mean_cost = float(np.mean([r.cost / c for r, c in zip(res, optimal)]))
-            made["tried"][f"{f:g}"] = {
+            made["tried"][f if f == "base" else f"{f:g}"] = {
                 "expansion_ratio": round(ratio, 4),
                 "expansion_ratio_upper": round(upper, 4),
                 "mean_cost": round(mean_cost, 5),
@@ -265,8 +276,10 @@ class Safeguarded(Heuristic):
                 + (f" (and < 1x at confidence {self.confidence:g})" if self.confidence is not None else "")
                 + ": h_adm"
             )
+        elif best[0] == "base":
+            made.update(bound="base", expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
         else:
-            made.update(factor=best[0], expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
+            made.update(factor=best[0], bound=None, expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
         return made
 
     def _clipped(self, factor: float) -> BoundedHeuristic:
@@ -276,8 +289,10 @@ class Safeguarded(Heuristic):
         return h
 
     def _chosen(self, domain: Domain, problem: Problem) -> Heuristic:
-        factor = self.decision(domain, problem)["factor"]
-        return self._lower if factor is None else self._clipped(float(factor))
+        made = self.decision(domain, problem)
+        if made["factor"] is not None:
+            return self._clipped(float(made["factor"]))
+        return self._base if made.get("bound") == "base" and self._base is not None else self._lower
 
     # ------------------------------------------------------------------ the Heuristic protocol
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:

@@ -12,10 +12,12 @@ step is not allowed) contain the step's Bresenham line, a king-move chain of ``|
 the old cell to the new one. So along any trajectory ``d8`` falls by at most ``|v_{k+1}|_inf`` per
 step, and ``s = |v|_inf`` changes by at most ``max_accel`` per step (``|a|_inf <= max_accel``). The
 1-D relaxation "remaining distance ``d``, speed ``s``; a step picks ``s'`` within ``max_accel`` of
-``s`` in ``[0, max_speed]`` and leaves ``d' >= d - s'``; done at ``d = 0, s = 0``" therefore contains
-the image of every trajectory, step for step, and its exact step count ``T(d, s)``
-(:func:`stopping_time_table`) is at most the number of steps of any trajectory that ends at rest on
-the goal. Every step costs at least 1, so ``T(d8(x), |v|_inf)`` is **admissible**; it is an exact
+``s`` in ``[0, max_speed]`` and leaves ``d' >= d - s'``; done at ``d = 0, s = e``", ``e`` the goal
+velocity's ``|v|_inf`` (0 for a goal at rest), therefore contains the image of every trajectory
+that ends on the goal, step for step, and its exact step count ``T(d, s)``
+(:func:`stopping_time_table` with ``end_speed=e``) is at most the number of steps of any such
+trajectory. (A goal in motion needs its own ``e``: the table for ``e = 0`` counts the steps to
+stop, which a trajectory that arrives moving does not take, and over-estimates it.) Every step costs at least 1, so ``T(d8(x), |v|_inf)`` is **admissible**; it is an exact
 distance of that relaxation, whose one-step images have cost 1 <= the real step's cost, so it is
 also **consistent**, and so is its maximum with ``h_adm`` (the maximum of consistent bounds is).
 The test suite checks both against exact backward Dijkstra on random maps.
@@ -100,12 +102,13 @@ def king_distance(occupancy: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     return _king_bfs_python(free, gr, gc)
 
 
-def stopping_time_table(max_speed: int, max_accel: int, reach: int) -> np.ndarray:
-    """``T[d, s]``: the least steps that cover distance ``d`` and stop, from speed ``s``.
+def stopping_time_table(max_speed: int, max_accel: int, reach: int, end_speed: int = 0) -> np.ndarray:
+    """``T[d, s]``: the least steps that cover distance ``d`` and end at speed ``end_speed`` (0: stop),
+    from speed ``s``.
 
     The 1-D relaxation of the module docstring: a step picks a speed ``s'`` with
     ``|s' - s| <= max_accel`` and ``0 <= s' <= max_speed`` and covers at most ``s'``; the motion ends
-    at distance 0 and speed 0. Shape ``(reach + 1, max_speed + 1)``, exact: value iteration over the
+    at distance 0 and speed ``end_speed``. Shape ``(reach + 1, max_speed + 1)``, exact: value iteration over the
     first ``4 * max_speed * (max_speed + 1)`` distances, then ``T[d] = T[d - max_speed] + 1`` (past the
     distance needed to reach top speed and stop, one more step at top speed is the cheapest way to
     cover ``max_speed`` more). The recurrence is checked on the computed prefix here, and against
@@ -116,9 +119,11 @@ def stopping_time_table(max_speed: int, max_accel: int, reach: int) -> np.ndarra
     """
     if max_speed < 1 or max_accel < 1 or reach < 0:
         raise ValueError("max_speed and max_accel must be >= 1 and reach >= 0")
+    if not 0 <= end_speed <= max_speed:
+        raise ValueError(f"end_speed must be in [0, max_speed={max_speed}], got {end_speed}")
     vm = int(max_speed)
     prefix = min(int(reach), 4 * vm * (vm + 1))
-    t = _value_iteration(vm, int(max_accel), max(prefix, 2 * vm))
+    t = _value_iteration(vm, int(max_accel), max(prefix, 2 * vm), int(end_speed))
     if reach + 1 <= len(t):
         return t[: reach + 1]
     tail = t[-vm:]
@@ -129,9 +134,9 @@ def stopping_time_table(max_speed: int, max_accel: int, reach: int) -> np.ndarra
     return np.concatenate([t, t[d - k * vm] + k[:, None]])
 
 
-def _value_iteration(max_speed: int, max_accel: int, reach: int) -> np.ndarray:
+def _value_iteration(max_speed: int, max_accel: int, reach: int, end_speed: int = 0) -> np.ndarray:
     t = np.full((reach + 1, max_speed + 1), np.inf)
-    t[0, 0] = 0.0
+    t[0, end_speed] = 0.0
     d = np.arange(reach + 1)
     while True:
         new = t.copy()

@@ -485,15 +485,16 @@ class DoubleIntegrator(Domain):
         return np.maximum(a, b)
 
     # ------------------------------------------------------------------ obstacle-aware bound
-    def stopping_table(self, reach: int) -> np.ndarray:
-        """:func:`~learnheur_kinodynamic.bounds.stopping_time_table` for this domain's limits, cached
-        and grown on demand."""
-        table = getattr(self, "_stop_table", None)
+    def stopping_table(self, reach: int, end_speed: int = 0) -> np.ndarray:
+        """:func:`~learnheur_kinodynamic.bounds.stopping_time_table` for this domain's limits and a
+        goal whose speed ``|v|_inf`` is ``end_speed`` (0: at rest), cached and grown on demand."""
+        tables = self.__dict__.setdefault("_stop_tables", {})
+        table = tables.get(end_speed)
         if table is None or len(table) <= reach:
             from learnheur_kinodynamic.bounds import stopping_time_table
 
-            table = stopping_time_table(self.max_speed, self.max_accel, max(int(reach), 64))
-            self._stop_table = table
+            table = stopping_time_table(self.max_speed, self.max_accel, max(int(reach), 64), int(end_speed))
+            tables[end_speed] = table
         return table
 
     def obstacle_bound_field(self, problem: Problem) -> np.ndarray:
@@ -523,13 +524,15 @@ class DoubleIntegrator(Domain):
         gl = np.asarray(goal, dtype=np.int64).reshape(len(occ), 4)
         return np.stack([king_distance(occ[i], gl[i, :2]) for i in range(len(occ))])
 
-    def _stopping_images(self, d8: np.ndarray, unreachable: float) -> np.ndarray:
+    def _stopping_images(self, d8: np.ndarray, unreachable: float, goal) -> np.ndarray:
         """``T(d8, s)`` for each speed ``s = 0..max_speed``, ``(n, S, H, W)`` float32, ``unreachable``
-        where ``d8 < 0``: the obstacle bound needs one image per speed, not one per velocity."""
-        table = self.stopping_table(int(d8.max(initial=0))).astype(np.float32)
-        by_speed = np.ascontiguousarray(table.T)  # (S, reach + 1)
-        out = np.empty((len(d8), by_speed.shape[0]) + d8.shape[1:], np.float32)
+        where ``d8 < 0``, the table of each row's goal speed ``|v|_inf``: the obstacle bound needs
+        one image per speed, not one per velocity."""
+        reach = int(d8.max(initial=0))
+        ends = np.abs(np.asarray(goal, dtype=np.int64).reshape(len(d8), 4)[:, 2:]).max(axis=1)
+        out = np.empty((len(d8), self.max_speed + 1) + d8.shape[1:], np.float32)
         for i in range(len(d8)):
+            by_speed = np.ascontiguousarray(self.stopping_table(reach, int(ends[i])).T.astype(np.float32))
             out[i] = by_speed[:, np.maximum(d8[i], 0)]
             out[i][:, d8[i] < 0] = unreachable
         return out
@@ -541,7 +544,7 @@ class DoubleIntegrator(Domain):
     def _obstacle_bound_images(self, context, goal, d8: np.ndarray | None = None) -> np.ndarray:
         """``T(d8, |v|_inf)`` per velocity slot, ``(n, V, H, W)`` float32, ``inf`` where unreachable."""
         d8 = self._king_images(context, goal) if d8 is None else d8
-        return self._stopping_images(d8, np.inf)[:, self._slot_speeds()]
+        return self._stopping_images(d8, np.inf, goal)[:, self._slot_speeds()]
 
     # ------------------------------------------------------------------ map-shaped models
     def field_encoder_info(self) -> dict[str, Any]:
@@ -578,7 +581,7 @@ class DoubleIntegrator(Domain):
         rest = self._nv * self.max_speed + self.max_speed  # the slot of velocity (0, 0)
         lower_rest = base[:, rest].copy()
         # where the goal is unreachable the bound is h_adm alone: T counts as 0 there (h_adm >= 0)
-        stopping = self._stopping_images(d8, 0.0)
+        stopping = self._stopping_images(d8, 0.0, goal)
         speeds = self._slot_speeds()
         for i in range(len(base)):  # in place, map by map: no second (V, H, W) array per map
             np.maximum(base[i], stopping[i][speeds], out=base[i])
@@ -610,7 +613,7 @@ class DoubleIntegrator(Domain):
         the held-out loss (5.70 against 5.07), so the encoder stays at these six."""
         d8 = self._king_images(context, goal)
         rest = self._bound_images(context, goal, np.zeros((1, 2), np.int64))[:, 0]
-        at_rest = self._stopping_images(d8, np.inf)[:, 0]  # speed 0
+        at_rest = self._stopping_images(d8, np.inf, goal)[:, 0]  # speed 0
         return self._encode(
             context, goal, d8, rest, np.where(np.isfinite(at_rest), np.maximum(at_rest, rest), rest)
         )
