@@ -20,11 +20,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 import learnheur
+from learnheur.heuristics import LearnedHeuristic, Safeguarded
 from learnheur_gridworld.maps import load_movingai_map
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -79,12 +81,24 @@ def main(argv=None):
         type=lambda t: [None if x == "map" else x if x == "auto" else int(x) for x in t.split(",")],
         default=["auto"],
     )
+    ap.add_argument(
+        "--safeguard",
+        type=lambda t: [float(x) for x in t.split(",")],
+        help="also each checkpoint behind a per-map safeguard (Safeguarded, clip base) trying these "
+        "factors; its trial runs once per window before timing and is reported apart",
+    )
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     args.clip = args.clip or ["base"]
 
     di = learnheur.make("DoubleIntegrator-v0", size=args.size, max_speed=args.max_speed)
     rows_made = [(name, make()) for name, make in _heuristics(args, args.eps)]
+    guards = []
+    for ck in args.checkpoint if args.safeguard else []:
+        inner = LearnedHeuristic(ck, inflation=1.0, clip="base")
+        guard = Safeguarded(inner, args.eps, factors=args.safeguard)
+        guards.append(guard)
+        rows_made.append((f"learned {Path(ck).name} + safeguard (factors {args.safeguard})", guard))
     rng = np.random.default_rng(args.seed)
     per_map, warm = [], di.sample_problem(np.random.default_rng(args.seed + 10**6))
     for m in args.maps.split(",") if args.maps else MAPS:
@@ -99,6 +113,22 @@ def main(argv=None):
             problems += made
             where += [at] * len(made)
         print(f"{m}: {len(problems)} problems", flush=True)
+        decisions = []
+        for guard in guards:  # each window's trial, once, before timing
+            for at in sorted(set(where)):
+                first = problems[where.index(at)]
+                t0 = time.perf_counter()
+                d = guard.decision(di, first)
+                decisions.append(
+                    {
+                        "heuristic": guard.name,
+                        "window": at,
+                        "choice": f"x{d['factor']:g}" if d["factor"] is not None else d["bound"],
+                        "trial_s": round(time.perf_counter() - t0, 2),
+                        "tried": d["tried"],
+                    }
+                )
+                print(f"  {guard.name} at {at}: {decisions[-1]['choice']} ({decisions[-1]['trial_s']} s)")
         results, _, states, _ = run_rows(di, problems, rows_made, warm=warm, log=lambda _: None)
         warm = None
         rows, per_problem = summarize(results, args.eps)
@@ -109,6 +139,7 @@ def main(argv=None):
                 "states": int(np.mean(states)),
                 "rows": rows,
                 "per_problem": per_problem,
+                "safeguard": decisions,
             }
         )
         for r in rows:
@@ -172,6 +203,13 @@ def main(argv=None):
             f"| {name} | " + " | ".join(cells) + f" | {s['expanded_geomean']:.3f} | "
             f"{s['time_geomean']:.2f} | {s['cost_mean_worst']:.4f} |"
         )
+    made = [(pm["map"], d) for pm in per_map for d in pm["safeguard"]]
+    if made:
+        lines += ["", "Safeguard decisions (one trial per window, before timing; not counted above):", ""]
+        lines += [
+            f"- {m} at {tuple(d['window'])}, {d['heuristic']}: {d['choice']} ({d['trial_s']} s)"
+            for m, d in made
+        ]
     (out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

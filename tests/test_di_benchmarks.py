@@ -43,6 +43,7 @@ def test_di_movingai_plans_on_windows_of_the_shared_maps(tmp_path):
 
     out = tmp_path / "mai"
     args = ["--checkpoint", PRETRAINED, "--size", "32", "--crops", "1", "--problems", "2", "--no-oracle"]
+    args += ["--safeguard", "1.0"]
     args += ["--maps", "mapf/maze-32-32-2.map,mapf/room-32-32-4.map,dao/den312d.map", "--out", str(out)]
     assert di_movingai.main(args) == 0
     res = json.loads((out / "results.json").read_text())
@@ -55,4 +56,6 @@ def test_di_movingai_plans_on_windows_of_the_shared_maps(tmp_path):
         assert len(m["per_problem"]["h_adm"]["cost"]) == 2
         assert all(r["cost_max"] <= 2.0 + 1e-9 for r in m["rows"])
     assert [s["heuristic"] for s in res["summary"]] == [r["heuristic"] for r in res["maps"][0]["rows"]]
-    assert "geomean expansions" in (out / "results.md").read_text()
+    assert all(len(m["safeguard"]) == 1 and m["safeguard"][0]["choice"] for m in res["maps"])
+    assert any("+ safeguard" in r["heuristic"] for r in res["maps"][0]["rows"])
+    assert "Safeguard decisions" in (out / "results.md").read_text()

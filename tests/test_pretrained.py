@@ -23,7 +23,8 @@ def fixed_set(name: str):
     """The domain and problems ``check.json`` of model ``name`` was measured on."""
     check = json.loads((pretrained.path(name) / "check.json").read_text())
     if check["kind"] in ("random", "double-integrator"):
-        domain = learnheur.make("GridWorld-v0" if check["kind"] == "random" else "DoubleIntegrator-v0")
+        kind = "GridWorld-v0" if check["kind"] == "random" else "DoubleIntegrator-v0"
+        domain = learnheur.make(kind, **check.get("params", {}))
         problems = [domain.sample_problem(scenario_rng(check["seed"], i)) for i in range(check["problems"])]
     else:
         domain = learnheur.make("GridWorld-v0", **MP)
@@ -38,6 +39,7 @@ def test_a_shipped_model_reproduces_its_recorded_expansions(name):
     domain, problems, check = fixed_set(name)
     h = pretrained.load(name)
     assert h.inflation == check["factor"] and h.symmetrize == check["symmetrize"]
+    assert h.clip == check.get("clip", "h_adm")
     base = [learnheur.astar(domain, p) for p in problems]
     mine = [learnheur.astar(domain, p, h, eps=check["eps"]) for p in problems]
     assert sum(b.expanded for b in base) == check["expanded_h_adm"]
@@ -49,6 +51,7 @@ def test_a_shipped_model_reproduces_its_recorded_expansions(name):
 
 def test_every_shipped_model_has_a_card_and_the_expected_names():
     assert pretrained.names() == [
+        "double-integrator-128",
         "double-integrator-30",
         "gridworld-4",
         "mp-forest",
