@@ -145,3 +145,15 @@ def test_a_bad_window_is_refused(bad):
 
 def test_the_window_is_in_the_name():
     assert LearnedHeuristic(PRETRAINED, inflation=1.0, window=32).name.endswith("-w32")
+
+
+def test_a_window_on_a_grid_with_the_map_turns_keeps_the_bound():
+    """gridworld-4 averages the field over the map's 8 turns; a box that is not square turns too."""
+    grid = learnheur.make("GridWorld-v0", size=64)
+    p = grid.problem(np.zeros((64, 64), bool), (3, 3), (20, 40))
+    h = learnheur.pretrained.load("gridworld-4", window=4, inflation=1.0)
+    assert h.symmetrize and h.window_box(grid, p) == (0, 32, 0, 48)
+    r = learnheur.astar(grid, p, h, eps=2)
+    assert r.cost == learnheur.astar(grid, p).cost == 17 + 37  # open ground: Manhattan is exact
+    field = h.field(grid, p)
+    np.testing.assert_array_equal(field[:, 32:, :], h.field_base(grid, p)[:, 32:, :])
