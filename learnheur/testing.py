@@ -72,7 +72,9 @@ def check_domain(
     encoder, if any, gives finite arrays of a fixed shape; and that the field encoder, if any
     (map-shaped models), gives ``(1, C, H, W)`` inputs with its declared channels and a ``lower_bound_fields``
     that equals ``lower_bound`` at every state's ``field_index``, and a ``base_fields`` at least as large
-    that never exceeds the exact cost-to-go.
+    that never exceeds the exact cost-to-go. The bounds are checked again for one more goal per
+    problem, a state near the sampled endpoints that the sampler would not draw (a goal in motion on
+    the double integrator), where ``validate_state`` accepts it as a goal.
 
     Returns a small report (counts of what was checked); raises :class:`DomainCheckError` listing every
     violation found.
@@ -234,9 +236,60 @@ def check_domain(
             encoder_shape = x.shape[1:]
         exact_states = [(exact.states[k], exact.g[k]) for k in exact.closed]
         _check_fields(domain, p, states, n, tol, fail, exact_states)
+        _check_other_goal(domain, p, list(seen.values()), n, tol, max_states, fail, seed)
     if failures:
         raise DomainCheckError(failures)
     return checked
+
+
+def _check_other_goal(
+    domain: Domain, p: Problem, near: list, n: int, tol: float, max_states: int, fail, seed
+) -> None:
+    """The bounds hold for goals the sampler does not draw: a state near the sampled endpoints taken as
+    the goal (on the double integrator, a goal in motion). Skipped where the domain refuses it."""
+    if len(near) < 2:
+        return
+    rng = np.random.default_rng([seed, n, 7])
+    key = domain.key
+    others = [s for s in near if key(s) != key(p.start) and key(s) != key(p.goal)]
+    if not others:
+        return
+    goal = others[int(rng.integers(len(others)))]
+    try:
+        domain.validate_state(p, goal, role="goal")
+    except ValueError:
+        return
+    q = p.with_endpoints(p.start, goal)
+    exact = best_first(
+        domain, q, ZeroHeuristic(), direction="backward", prolong=math.inf, max_expansions=max_states
+    )
+    bad = [
+        (exact.states[k], exact.g[k])
+        for k in exact.closed
+        if domain.lower_bound(q, exact.states[k], goal) > exact.g[k] + tol * (1 + exact.g[k])
+    ]
+    if bad:
+        fail(
+            "admissible lower_bound",
+            f"problem {n} with goal {goal!r}: lower_bound({bad[0][0]!r}, goal) exceeds the exact cost-to-go "
+            f"{bad[0][1]}",
+        )
+    try:
+        domain.field_encoder_info()
+    except NotImplementedError:
+        return
+    ctx = {k: np.asarray(v)[None] for k, v in q.context.items()}
+    g = domain.states_to_array([goal])
+    _check_base(
+        domain,
+        ctx,
+        g,
+        np.asarray(domain.lower_bound_fields(ctx, g)),
+        n,
+        tol,
+        fail,
+        [(exact.states[k], exact.g[k]) for k in exact.closed],
+    )
 
 
 def _check_fields(

@@ -193,3 +193,16 @@ def test_a_goal_in_motion_is_not_over_estimated():
     base = di.base_fields(ctx, di.states_to_array([p.goal]))[0]
     slot, r, c = di.field_index(di.states_to_array([p.start]))
     assert base[slot, r, c][0] == 3.0
+
+
+def test_check_domain_catches_a_base_that_over_estimates_goals_in_motion(monkeypatch):
+    """check_domain also takes a state near the sampled endpoints as the goal: the at-rest table's
+    error (the bug fixed above) is a contract violation it reports."""
+    from learnheur.testing import DomainCheckError, check_domain
+
+    di = DoubleIntegrator(size=12, density=0.1)
+    check_domain(di, problems=4, max_states=1500)  # the fixed domain passes
+    real = DoubleIntegrator.stopping_table
+    monkeypatch.setattr(DoubleIntegrator, "stopping_table", lambda self, reach, end_speed=0: real(self, reach))
+    with pytest.raises(DomainCheckError, match="base_fields exceeds the exact cost-to-go"):
+        check_domain(DoubleIntegrator(size=12, density=0.1), problems=4, max_states=1500)

@@ -345,3 +345,12 @@ def test_a_field_on_the_any_lane_bound_trains_from_the_same_data(tmp_path):
     on_base = learnheur.make("Highway-v0", **kw, field_base="any-lane")
     opt = learnheur.astar(hw, p).cost
     assert opt <= learnheur.astar(on_base, p, BoundedHeuristic(model, 2.0)).cost <= 2 * opt + 1e-9
+
+
+def test_a_state_is_refused_as_the_goal():
+    """Highway-v0's bounds measure the time to the goal region: a single state as the goal would make
+    them over-estimate, so it is refused, naming the region."""
+    hw = learnheur.make("Highway-v0", **SMALL)
+    p = hw.sample_problem(np.random.default_rng(0))
+    with pytest.raises(ValueError, match="goal must be GOAL"):
+        hw.validate_state(p, p.start, role="goal")

@@ -396,6 +396,11 @@ class Highway(Domain):
     def validate_state(self, problem: Problem, state: Any, *, role: str = "state") -> None:
         if state == GOAL:
             return
+        if role == "goal":  # the bounds and the field measure the cost to the region, not to a state
+            raise ValueError(
+                f"goal must be GOAL (the problem's goal region, learnheur_driving.GOAL), got {state!r}: "
+                "give a region with goal_cells and goal_window instead"
+            )
         if not (
             isinstance(state, tuple)
             and len(state) == 4
