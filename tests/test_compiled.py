@@ -567,3 +567,17 @@ def test_the_lean_query_refuses_bad_states_as_the_general_path_does():
         with pytest.raises(ValueError, match=message):
             learnheur.astar(grid, bad)
     assert learnheur.astar(grid, dataclasses.replace(good, start=(np.int64(0), np.int64(1)))).cost == 7.0
+
+
+@pytest.mark.parametrize("numba_on", [True, False])
+def test_max_of_takes_is_the_maximum_of_two_gathers(numba_on, monkeypatch):
+    from learnheur.search import compiled
+
+    monkeypatch.setattr(compiled, "_NUMBA", compiled._NUMBA and numba_on)
+    rng = np.random.default_rng(3)
+    a, b = rng.random((7, 5)), rng.random(11) * 2
+    ia = rng.integers(0, a.size, 1000).astype(np.int32)
+    ib = rng.integers(0, b.size, 1000).astype(np.int32)
+    got = compiled.max_of_takes(a, ia, b, ib)
+    np.testing.assert_array_equal(got, np.maximum(a.ravel().take(ia), b.take(ib)))
+    assert got.dtype == np.float64

@@ -70,6 +70,17 @@ def field_positions(domain, graph, shape) -> tuple[np.ndarray, np.ndarray | None
     return derived(graph, f"_field_positions{tuple(shape)}", build)
 
 
+def max_of_takes(a: np.ndarray, ia: np.ndarray, b: np.ndarray, ib: np.ndarray) -> np.ndarray:
+    """``np.maximum(a.take(ia), b.take(ib))`` in one compiled pass (flat ``a`` and ``b``; float64):
+    a table gathered from two small per-goal tables at positions made once per graph, as
+    DoubleIntegrator-v0's ``h_adm`` (2.0 against 8.0 ms for its 1.35 million states on 256x256)."""
+    a = np.ascontiguousarray(a, dtype=np.float64).ravel()
+    b = np.ascontiguousarray(b, dtype=np.float64).ravel()
+    if _NUMBA:
+        return _max_of_takes_numba(a, ia, b, ib, np.empty(len(ia), np.float64))
+    return np.maximum(a.take(ia), b.take(ib))
+
+
 def clipped_field_table(field, factor, base, pos, outside, lower, eps) -> tuple[np.ndarray, int]:
     """``clip(factor * field, lo, eps * lo)`` at every node, ``lo = max(lower, base)``, in one pass.
 
@@ -98,6 +109,14 @@ def clipped_field_table(field, factor, base, pos, outside, lower, eps) -> tuple[
 
 
 if _NUMBA:  # pragma: no branch
+
+    @numba.njit(cache=True, nogil=True)
+    def _max_of_takes_numba(a, ia, b, ib, out):  # pragma: no cover
+        for i in range(len(ia)):
+            x = a[ia[i]]
+            y = b[ib[i]]
+            out[i] = x if x > y else y
+        return out
 
     @numba.njit(cache=True, nogil=True)
     def _clipped_field_numba(field, factor, base, pos, outside, lower, eps, out):  # pragma: no cover

@@ -439,14 +439,14 @@ class DoubleIntegrator(Domain):
 
     def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
         """:meth:`lower_bound` to ``target`` (forward) or from it (backward) for every node, as a table."""
-        from learnheur.search.compiled import TABLE, ArrayHeuristic, derived
+        from learnheur.search.compiled import TABLE, ArrayHeuristic, derived, max_of_takes
 
         graph = self.array_graph(problem, direction=direction)
         # h_adm is max(T_row, T_col): per goal, two small tables over (cell row or column, speed),
         # gathered at each node's (row, v_row) and (col, v_col), positions made once per graph
         at_row, at_col = derived(graph, "_di_axis_positions", lambda: self._axis_positions(graph.coords))
         by_row, by_col = self._axis_tables(problem, target, direction)
-        return ArrayHeuristic(TABLE, table=np.maximum(by_row.ravel().take(at_row), by_col.ravel().take(at_col)))
+        return ArrayHeuristic(TABLE, table=max_of_takes(by_row, at_row, by_col, at_col))
 
     def _axis_positions(self, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s = np.asarray(coords).astype(np.int32)  # positions stay far below 2**31
