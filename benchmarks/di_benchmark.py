@@ -43,6 +43,7 @@ from learnheur.heuristics import (
     OracleHeuristic,
     WeightedHeuristic,
 )
+from learnheur.search.compiled import field_positions
 from learnheur_kinodynamic.bounds import ObstacleAwareBound
 
 
@@ -61,7 +62,9 @@ def _learned(ck: str, factor: float, clip: str, eps: float, window: int | str | 
     return BoundedHeuristic(h, eps, lower=h.base_bound() if clip == "base" else None)
 
 
-def _heuristics(args, eps: float):
+def heuristic_rows(args, eps: float):
+    """``(name, make)`` for every row: the baselines, each checkpoint's learned rows (per clip, factor
+    and window, from :func:`add_heuristic_args`'s options) and the oracle unless ``--no-oracle``."""
     rows = [
         ("h_adm", lambda: AdmissibleHeuristic()),
         (f"weighted A* (eps {eps:g})", lambda: WeightedHeuristic(eps)),
@@ -96,6 +99,34 @@ def _heuristics(args, eps: float):
     return rows
 
 
+def add_heuristic_args(ap: argparse.ArgumentParser) -> None:
+    """The options :func:`heuristic_rows` reads: checkpoints, eps, the oracle, clips, factors and windows
+    (``--clip`` is left ``None`` when not given: each benchmark picks its default)."""
+    ap.add_argument("--checkpoint", action="append", default=[])
+    ap.add_argument("--eps", type=float, default=2.0)
+    ap.add_argument("--no-oracle", action="store_true")
+    ap.add_argument(
+        "--clip",
+        action="append",
+        choices=("h_adm", "base"),
+        help="learned rows' clip: [h_adm, eps h_adm] and/or [base, eps base]",
+    )
+    ap.add_argument(
+        "--factors",
+        type=lambda t: [float(x) for x in t.split(",")],
+        default=[],
+        help="comma-separated inflation factors for the learned rows besides 1, chosen on validation",
+    )
+    ap.add_argument(
+        "--windows",
+        type=lambda t: [None if x == "map" else x if x == "auto" else int(x) for x in t.split(",")],
+        default=["auto"],
+        help="comma-separated forward-pass windows of the learned rows: 'auto' (the domain's "
+        "specs.field_window, LearnedHeuristic's default), 'map' (the whole map) or a margin in cells "
+        "around start and goal (LearnedHeuristic(window=))",
+    )
+
+
 def run_rows(di, problems, rows_made, *, warm=None, log=lambda m: print(m, flush=True)):
     """Every heuristic of ``rows_made`` (``(name, heuristic)`` pairs) on each problem, back to back.
 
@@ -111,6 +142,9 @@ def run_rows(di, problems, rows_made, *, warm=None, log=lambda m: print(m, flush
     for i, p in enumerate(problems):
         t0 = time.perf_counter()
         g = di.array_graph(p)
+        # the per-node positions of a (V, H, W) field, which every goal's field and obstacle-aware
+        # tables gather from: per map, like the graph, so no row pays them for the others
+        field_positions(di, g, ((2 * di.max_speed + 1) ** 2, *di.size))
         graph_s += time.perf_counter() - t0
         states.append(len(g.indptr) - 1)
         graph_mb.append(sum(a.nbytes for a in (g.indptr, g.indices, g.costs, g.coords)) / 2**20)
@@ -162,35 +196,13 @@ def summarize(results, eps: float):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", action="append", default=[])
     ap.add_argument("--size", type=int, default=30)
     ap.add_argument("--density", type=float, default=0.2)
     ap.add_argument("--family", default="random")
     ap.add_argument("--max-speed", type=int, default=2)
     ap.add_argument("--problems", type=int, default=100)
     ap.add_argument("--seed", type=int, default=5000, help="test seed: one no dataset or calibration used")
-    ap.add_argument("--eps", type=float, default=2.0)
-    ap.add_argument("--no-oracle", action="store_true")
-    ap.add_argument(
-        "--clip",
-        action="append",
-        choices=("h_adm", "base"),
-        help="learned rows' clip: [h_adm, eps h_adm] and/or [base, eps base] (default: both)",
-    )
-    ap.add_argument(
-        "--factors",
-        type=lambda t: [float(x) for x in t.split(",")],
-        default=[],
-        help="comma-separated inflation factors for the learned rows besides 1, chosen on validation",
-    )
-    ap.add_argument(
-        "--windows",
-        type=lambda t: [None if x == "map" else x if x == "auto" else int(x) for x in t.split(",")],
-        default=["auto"],
-        help="comma-separated forward-pass windows of the learned rows: 'auto' (the domain's "
-        "specs.field_window, LearnedHeuristic's default), 'map' (the whole map) or a margin in cells "
-        "around start and goal (LearnedHeuristic(window=))",
-    )
+    add_heuristic_args(ap)
     ap.add_argument(
         "--long", type=int, default=0, help="also report the problems where h_adm expands this many or more"
     )
@@ -202,7 +214,7 @@ def main(argv=None):
     if args.family != "random":
         params["family"] = args.family
     di = learnheur.make("DoubleIntegrator-v0", **params)
-    rows_made = [(name, make()) for name, make in _heuristics(args, args.eps)]
+    rows_made = [(name, make()) for name, make in heuristic_rows(args, args.eps)]
     warm = di.sample_problem(scenario_rng(args.seed + 10**6, 0))  # a map no timed problem uses
     problems = (di.sample_problem(scenario_rng(args.seed, i)) for i in range(args.problems))
     results, graph_s, states, graph_mb = run_rows(di, problems, rows_made, warm=warm)

@@ -31,7 +31,7 @@ from learnheur_gridworld.maps import load_movingai_map
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_search import DATA  # noqa: E402
-from di_benchmark import _heuristics, run_rows, summarize  # noqa: E402
+from di_benchmark import add_heuristic_args, heuristic_rows, run_rows, summarize  # noqa: E402
 
 #: Every shared MovingAI map, smallest first (by file size, then name).
 MAPS = [
@@ -65,22 +65,13 @@ def problems_on(di, occ: np.ndarray, count: int, rng: np.random.Generator, tries
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", action="append", default=[])
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--crops", type=int, default=2, help="windows per map larger than --size")
     ap.add_argument("--problems", type=int, default=20, help="problems per map, shared among its windows")
     ap.add_argument("--max-speed", type=int, default=2)
     ap.add_argument("--seed", type=int, default=7000)
-    ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--maps", help="comma-separated subset of the maps (paths under movingai/)")
-    ap.add_argument("--no-oracle", action="store_true")
-    ap.add_argument("--clip", action="append", choices=("h_adm", "base"))
-    ap.add_argument("--factors", type=lambda t: [float(x) for x in t.split(",")], default=[])
-    ap.add_argument(
-        "--windows",
-        type=lambda t: [None if x == "map" else x if x == "auto" else int(x) for x in t.split(",")],
-        default=["auto"],
-    )
+    add_heuristic_args(ap)
     ap.add_argument(
         "--safeguard",
         type=lambda t: [float(x) for x in t.split(",")],
@@ -92,7 +83,7 @@ def main(argv=None):
     args.clip = args.clip or ["base"]
 
     di = learnheur.make("DoubleIntegrator-v0", size=args.size, max_speed=args.max_speed)
-    rows_made = [(name, make()) for name, make in _heuristics(args, args.eps)]
+    rows_made = [(name, make()) for name, make in heuristic_rows(args, args.eps)]
     guards = []
     for ck in args.checkpoint if args.safeguard else []:
         inner = LearnedHeuristic(ck, inflation=1.0, clip="base")

@@ -194,19 +194,7 @@ def check_domain(
                 fail(
                     "reachable goal", f"problem {n}: goal {p.goal!r} is not reachable from start {p.start!r}"
                 )
-        for k in exact.closed:
-            s = exact.states[k]
-            h = domain.lower_bound(p, s, p.goal)
-            if not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h >= 0):
-                fail(
-                    "admissible lower_bound",
-                    f"problem {n}: lower_bound({s!r}, goal) = {h!r} is not a finite number >= 0",
-                )
-            elif h > exact.g[k] + tol * (1 + exact.g[k]):
-                fail(
-                    "admissible lower_bound",
-                    f"problem {n}: lower_bound({s!r}, goal) = {h} exceeds the exact cost-to-go {exact.g[k]}",
-                )
+        _check_admissible(domain, p, exact, f"problem {n}", tol, fail)
 
         states = list(seen.values())[:64]
         try:
@@ -242,19 +230,34 @@ def check_domain(
     return checked
 
 
+def _check_admissible(domain: Domain, p: Problem, exact, where: str, tol: float, fail) -> None:
+    """``lower_bound`` to ``p.goal`` is a finite number >= 0 at no more than the exact cost-to-go of
+    every state ``exact`` (a backward exhaustive search from ``p.goal``) closed."""
+    for k in exact.closed:
+        s = exact.states[k]
+        h = domain.lower_bound(p, s, p.goal)
+        if not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h >= 0):
+            fail(
+                "admissible lower_bound",
+                f"{where}: lower_bound({s!r}, goal) = {h!r} is not a finite number >= 0",
+            )
+        elif h > exact.g[k] + tol * (1 + exact.g[k]):
+            fail(
+                "admissible lower_bound",
+                f"{where}: lower_bound({s!r}, goal) = {h} exceeds the exact cost-to-go {exact.g[k]}",
+            )
+
+
 def _check_other_goal(
     domain: Domain, p: Problem, near: list, n: int, tol: float, max_states: int, fail, seed
 ) -> None:
     """The bounds hold for goals the sampler does not draw: a state near the sampled endpoints taken as
     the goal (on the double integrator, a goal in motion). Skipped where the domain refuses it."""
-    if len(near) < 2:
-        return
-    rng = np.random.default_rng([seed, n, 7])
     key = domain.key
     others = [s for s in near if key(s) != key(p.start) and key(s) != key(p.goal)]
     if not others:
         return
-    goal = others[int(rng.integers(len(others)))]
+    goal = others[int(np.random.default_rng([seed, n, 7]).integers(len(others)))]
     try:
         domain.validate_state(p, goal, role="goal")
     except ValueError:
@@ -263,33 +266,9 @@ def _check_other_goal(
     exact = best_first(
         domain, q, ZeroHeuristic(), direction="backward", prolong=math.inf, max_expansions=max_states
     )
-    bad = [
-        (exact.states[k], exact.g[k])
-        for k in exact.closed
-        if domain.lower_bound(q, exact.states[k], goal) > exact.g[k] + tol * (1 + exact.g[k])
-    ]
-    if bad:
-        fail(
-            "admissible lower_bound",
-            f"problem {n} with goal {goal!r}: lower_bound({bad[0][0]!r}, goal) exceeds the exact cost-to-go "
-            f"{bad[0][1]}",
-        )
-    try:
-        domain.field_encoder_info()
-    except NotImplementedError:
-        return
-    ctx = {k: np.asarray(v)[None] for k, v in q.context.items()}
-    g = domain.states_to_array([goal])
-    _check_base(
-        domain,
-        ctx,
-        g,
-        np.asarray(domain.lower_bound_fields(ctx, g)),
-        n,
-        tol,
-        fail,
-        [(exact.states[k], exact.g[k]) for k in exact.closed],
-    )
+    _check_admissible(domain, q, exact, f"problem {n} with goal {goal!r}", tol, fail)
+    states = [exact.states[k] for k in exact.closed]
+    _check_fields(domain, q, states, n, tol, fail, [(s, exact.g[k]) for s, k in zip(states, exact.closed)])
 
 
 def _check_fields(

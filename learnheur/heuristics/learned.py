@@ -297,7 +297,7 @@ class LearnedHeuristic(Heuristic):
         ``(r0, r1, c0, c1)``, the four latest kept), or the goal's own where the box is the map."""
         if slot is None:
             slot = self._slot(domain, problem)
-        box = self.window_box(domain, problem)
+        box = self._box(domain, problem, slot)
         if box is None:
             return slot
         boxes = slot.get("boxes")
@@ -317,10 +317,15 @@ class LearnedHeuristic(Heuristic):
         """The box ``(r0, r1, c0, c1)`` (rows ``r0:r1``, columns ``c0:c1``) that the forward pass for
         ``problem`` covers with this heuristic's ``window``; ``None`` where it covers the whole map (no
         window, a box as large as the map, or a start or goal the field does not hold)."""
+        return self._box(domain, problem, None)
+
+    def _box(self, domain: Domain, problem: Problem, slot: dict | None):
+        """:meth:`window_box`, the goal's cache ``slot`` given where the caller holds it."""
         m = self._margin(domain)
         if m is None or problem.start is None:
             return None
-        slot = self._slot(domain, problem)
+        if slot is None:
+            slot = self._slot(domain, problem)
         where = domain.field_index(domain.states_to_array([problem.start, problem.goal]))
         k, r, c = (np.asarray(a, dtype=np.int64) for a in where)
         if (k < 0).any():

@@ -373,7 +373,7 @@ class DoubleIntegrator(Domain):
         graph = problem.cache.get(cache_key)
         if graph is not None:
             return graph
-        from learnheur.search.compiled import ArrayGraph, derived, field_positions
+        from learnheur.search.compiled import ArrayGraph, derived
 
         h, w = self.size
         vm, nv = self.max_speed, self._nv
@@ -430,10 +430,9 @@ class DoubleIntegrator(Domain):
             return (int(cells[i, 0]), int(cells[i, 1]), *self._velocities[k])
 
         graph = ArrayGraph(indptr, indices, costs, coords, node_of, state_of)
-        # per-map positions every goal's tables gather from, made with the graph (like its arrays):
-        # h_adm's per-axis positions and a map-shaped model's field positions
+        # h_adm's per-axis positions, which every goal's h_adm table gathers from (and every
+        # compiled search with h_adm needs), made with the graph like its arrays
         derived(graph, "_di_axis_positions", lambda: self._axis_positions(coords))
-        field_positions(self, graph, (nv * nv, h, w))
         problem.cache[cache_key] = graph
         return graph
 
@@ -529,11 +528,13 @@ class DoubleIntegrator(Domain):
         where ``d8 < 0``, the table of each row's goal speed ``|v|_inf``: the obstacle bound needs
         one image per speed, not one per velocity."""
         reach = int(d8.max(initial=0))
-        ends = np.abs(np.asarray(goal, dtype=np.int64).reshape(len(d8), 4)[:, 2:]).max(axis=1)
+        ends = np.abs(np.asarray(goal, dtype=np.int64).reshape(len(d8), 4)[:, 2:]).max(axis=1).tolist()
+        by_speed = {  # (S, reach + 1) per goal speed in the batch
+            e: np.ascontiguousarray(self.stopping_table(reach, e).T.astype(np.float32)) for e in set(ends)
+        }
         out = np.empty((len(d8), self.max_speed + 1) + d8.shape[1:], np.float32)
         for i in range(len(d8)):
-            by_speed = np.ascontiguousarray(self.stopping_table(reach, int(ends[i])).T.astype(np.float32))
-            out[i] = by_speed[:, np.maximum(d8[i], 0)]
+            out[i] = by_speed[ends[i]][:, np.maximum(d8[i], 0)]
             out[i][:, d8[i] < 0] = unreachable
         return out
 
