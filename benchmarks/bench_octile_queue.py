@@ -45,7 +45,7 @@ def main(argv=None):
         queries = random_queries(grid, base, args.queries, 0)
         graph = grid.array_graph(base)
         lat = graph.lattice
-        ws, shared = lattice.workspace(graph)
+        ws = lattice.workspace(graph)
         ws.lock.release()
         pars = []
         for q in queries:

@@ -4,7 +4,8 @@ For each map the same 4-connected (or 8-connected octile, ``--connectivity 8``) 
 spread over the map's ``.scen`` file, plus as many random connected free-cell pairs) run through
 
 * learnheur's A*, one query per call (``learnheur.astar``, compiled engine, ``h_adm``);
-* learnheur's batch API, all queries of the map in one call (``learnheur.astar_many``);
+* learnheur's batch API, all queries of the map in one call (``learnheur.astar_many``), on one
+  thread and, as ``batch_threads``, split over ``--threads`` threads (0: not run);
 * ``nano-astar`` and ``pyastar2d`` (``pip install -e ".[bench]"``), given a prepared grid;
 * ``networkx.astar_path_length`` (graph built beforehand, not timed) and learnheur's Python engine,
   on the ``.scen`` queries only (they are slow);
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -170,7 +172,7 @@ def timed_rounds(fns, problems, repeat):
         order = list(fns) if r % 2 == 0 else list(fns)[::-1]
         for k in order:
             fn = fns[k]
-            if k == "batch":
+            if k.startswith("batch"):
                 # one untimed call first: the single-query loops run each query right after the
                 # same planner's previous one (warm code and data), so the batch call gets the same
                 res = fn(problems)
@@ -200,6 +202,7 @@ def main(argv=None):
     ap.add_argument("--k-expl", type=float, default=4.25)
     ap.add_argument("--connectivity", type=int, choices=[4, 8], default=4)
     ap.add_argument("--maps", help="comma-separated subset (paths under movingai/)")
+    ap.add_argument("--threads", type=int, default=2, help="threads of the batch_threads column (0: none)")
     args = ap.parse_args(argv)
     if not DATA.exists():
         sys.exit(f"shared data not found at {DATA}")
@@ -217,9 +220,13 @@ def main(argv=None):
         problems = scen_problems + random_queries(grid, base, args.queries, seed=len(rows))
         fns = planners(grid, eight, occ)
         fns["batch"] = lambda ps: learnheur.astar_many(grid, ps)
+        if args.threads:
+            fns["batch_threads"] = lambda ps: learnheur.astar_many(grid, ps, threads=args.threads)
         # JIT, graph and workspace warm-up, not timed
         learnheur.astar(grid, base, engine="compiled")
         learnheur.astar_many(grid, problems[:2])
+        if args.threads:
+            learnheur.astar_many(grid, problems, threads=args.threads)  # the threads' workspaces
         best, answers = timed_rounds(fns, problems, args.repeat)
         # every answer checked: learnheur's costs exact, every peer's equal to them
         ours = np.array(answers["learnheur"])
@@ -256,7 +263,11 @@ def main(argv=None):
             if peer in fns:
                 row[f"over_{peer}_total"] = round(row["learnheur_total_ms"] / row[f"{peer}_total_ms"], 3)
                 row[f"over_{peer}_median"] = round(row["learnheur_median_us"] / row[f"{peer}_median_us"], 3)
-                row[f"batch_over_{peer}_total"] = round(row["batch_total_ms"] / row[f"{peer}_total_ms"], 3)
+                for b in [k for k in fns if k.startswith("batch")]:
+                    row[f"{b}_over_{peer}_total"] = round(row[f"{b}_total_ms"] / row[f"{peer}_total_ms"], 3)
+                    # the issue's wording: the batch's time per query against the peer's median query
+                    per_query_us = 1e3 * row[f"{b}_total_ms"] / len(problems)
+                    row[f"{b}_over_{peer}_median"] = round(per_query_us / row[f"{peer}_median_us"], 3)
         row.update(slow_peers(grid, eight, scen_problems, args.k_expl))
         rows.append(row)
         print(json.dumps(row), flush=True)
@@ -312,11 +323,17 @@ def write(args, argv, eight, rows):
     stem = "search8" if eight else "search"
     (out / f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     peers = [k for k in ("nano_astar", "pyastar2d") if f"{k}_total_ms" in rows[0]]
-    cols = ["map", "queries", "expansions_per_query_mean", "learnheur_total_ms", "batch_total_ms"]
+    batches = [b for b in ("batch", "batch_threads") if f"{b}_total_ms" in rows[0]]
+    cols = ["map", "queries", "expansions_per_query_mean", "learnheur_total_ms"] + [f"{b}_total_ms" for b in batches]
     cols += [f"{k}_total_ms" for k in peers]
-    cols += ["learnheur_median_us", "batch_median_us"] + [f"{k}_median_us" for k in peers]
-    cols += ["learnheur_call_us", "batch_call_us"] + [f"{k}_call_us" for k in peers]
-    cols += [c for k in peers for c in (f"over_{k}_total", f"over_{k}_median", f"batch_over_{k}_total")]
+    cols += ["learnheur_median_us"] + [f"{b}_median_us" for b in batches] + [f"{k}_median_us" for k in peers]
+    cols += ["learnheur_call_us"] + [f"{b}_call_us" for b in batches] + [f"{k}_call_us" for k in peers]
+    cols += [
+        c
+        for k in peers
+        for c in [f"over_{k}_total", f"over_{k}_median"]
+        + [f"{b}_over_{k}_{w}" for b in batches for w in ("total", "median")]
+    ]
     cols += ["compiled_vs_python", "compiled_vs_networkx", "phs_samples_per_s_compiled"]
     lines = [
         f"Command: `{meta['command']}` ({meta['date']}, Python {meta['python']}, networkx {meta['networkx']})",
@@ -333,17 +350,21 @@ def write(args, argv, eight, rows):
             )
             + " |"
         )
-    tot = {k: sum(r[f"{k}_total_ms"] for r in rows) for k in ["learnheur", "batch", *peers]}
+    tot = {k: sum(r[f"{k}_total_ms"] for r in rows) for k in ["learnheur", *batches, *peers]}
     lines += ["", "Totals over all maps (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in tot.items()) + "."]
     for k in peers:
         lines.append(
-            f"learnheur / {k}: total {tot['learnheur'] / tot[k]:.2f}, batch {tot['batch'] / tot[k]:.2f}; "
+            f"learnheur / {k}: total {tot['learnheur'] / tot[k]:.2f}, "
+            + ", ".join(f"{b} {tot[b] / tot[k]:.2f}" for b in batches)
+            + "; "
             f"median over maps of the per-map median-query ratio {statistics.median(r[f'over_{k}_median'] for r in rows):.2f}."
         )
     lines.append(
         "Columns: *_total_ms = sum over the map's queries of each query's fastest round; *_median_us = the "
         "median query; *_call_us = a one-step query (the fixed cost of a call); batch = astar_many, all "
-        "queries of the map in one call (its per-query time is the call over the queries)."
+        "queries of the map in one call (its per-query time is the call over the queries; batch_over_*_median "
+        "compares that with the peer's median query); batch_threads = the same split over "
+        f"{args.threads} threads (this machine has {os.cpu_count()} cores)."
     )
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

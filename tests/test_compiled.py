@@ -273,7 +273,7 @@ def test_lattice_reruns_with_more_room_when_reopening_overflows(grid, monkeypatc
     from learnheur.search import lattice
 
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
-    ws, _ = lattice.workspace(grid.array_graph(q))
+    ws = lattice.workspace(grid.array_graph(q))
     ws.lock.release()
     ws._entries(8)  # far too small: the heap loop must report it, the workspace grow, the loop rerun
     same(best_first(grid, q, weight=1.5, engine="compiled"), best_first(grid, q, weight=1.5, engine="python"))
@@ -286,7 +286,7 @@ def test_single_query_entry_point_regrows_its_address_table(grid):
     from learnheur.search import lattice
 
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
-    ws, _ = lattice.workspace(grid.array_graph(q))
+    ws = lattice.workspace(grid.array_graph(q))
     ws.lock.release()
     ws._entries(8)
     old_table = ws.table.copy()
@@ -308,12 +308,20 @@ def test_lattice_workspace_is_reset_between_searches_and_busy_ones_are_not_share
     for goal in [(5, 5), (11, 0), (0, 11)]:
         learnheur.astar(grid, p.with_endpoints((0, 0), goal), engine="compiled", weight=1.3)
     same(first, learnheur.astar(grid, p, engine="compiled"))
-    ws, shared = lattice.workspace(grid.array_graph(p))
-    assert shared
-    other, shared2 = lattice.workspace(grid.array_graph(p))  # held: a second caller gets its own
-    assert not shared2 and other is not ws
-    same(first, learnheur.astar(grid, p, engine="compiled"))  # runs on a fresh workspace meanwhile
+    graph = grid.array_graph(p)
+    ws = lattice.workspace(graph)
+    assert graph._workspaces == [ws]
+    other = lattice.workspace(graph)  # held: a second caller gets its own, which the graph keeps
+    assert other is not ws and graph._workspaces == [ws, other]
+    other.lock.release()
+    same(first, learnheur.astar(grid, p, engine="compiled"))  # runs on the second meanwhile
     ws.lock.release()
+    assert lattice.workspace(graph) is ws  # the first free one
+    ws.lock.release()
+    held = [lattice.workspace(graph) for _ in range(lattice.MAX_KEPT_WORKSPACES + 2)]
+    assert len(graph._workspaces) == lattice.MAX_KEPT_WORKSPACES  # the extra ones are dropped after
+    for w in held:
+        w.lock.release()
     assert np.all(ws.gi == 2**31 - 1) and np.all(ws.parent == -1) and np.all(ws.last_close == -1)
     assert np.all(np.isinf(ws.g)) and np.all(ws.head == -1) and np.all(ws.pos == -1)
 
@@ -385,7 +393,7 @@ def test_float_bucket_queue_equals_heap_loop(seed, variant, size, density, h, pr
     p = grid.sample_problem(rng)
     graph = grid.array_graph(p)
     lat = graph.lattice
-    ws, _ = lattice.workspace(graph)
+    ws = lattice.workspace(graph)
     ws.lock.release()
     kind, k, xy = grid.lower_bound_batch(p, np.array([p.goal]))
     tx, ty = (float(x) for x in xy[0])
@@ -505,7 +513,7 @@ def test_a_lattice_with_more_moves_than_a_byte_of_masks_searches_the_same(connec
             a = lattice.run(graph, h, root, target, full=full, **kw)
             b = lattice.run(wide, h, root, target, full=full, **kw)
             assert a[:9] == b[:9] and np.array_equal(a[9], b[9]) and np.array_equal(a[10], b[10])
-        ws, _ = lattice.workspace(wide)
+        ws = lattice.workspace(wide)
         ws.lock.release()
         assert ws.lat_args[0].dtype == np.uint16 and not ws.one_ok
 

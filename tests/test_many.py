@@ -49,8 +49,9 @@ def queries(grid, occ, rng, n):
     density=st.floats(0.0, 0.5),
     limit=st.sampled_from([None, None, 0, 3, 30]),
     zero=st.booleans(),
+    threads=st.sampled_from([1, 1, 2, 3]),
 )
-def test_batch_equals_one_query_at_a_time(seed, variant, direction, weight, size, density, limit, zero):
+def test_batch_equals_one_query_at_a_time(seed, variant, direction, weight, size, density, limit, zero, threads):
     grid = learnheur.make("GridWorld-v0", **variant)
     rng = np.random.default_rng(seed)
     occ = rng.random((size, size + 1)) < density
@@ -60,10 +61,61 @@ def test_batch_equals_one_query_at_a_time(seed, variant, direction, weight, size
     kw = dict(
         direction=direction, weight=weight, max_expansions=limit, heuristic=ZeroHeuristic() if zero else None
     )
-    batch = learnheur.astar_many(grid, probs, **kw)
+    batch = learnheur.astar_many(grid, probs, threads=threads, **kw)
     if compiled.available():
         assert batch.engine == "batch"
     agree(batch, [learnheur.astar(grid, p, engine="python", **kw) for p in probs])
+
+
+@pytest.mark.skipif(not compiled.available(), reason="the threads split the compiled batch call")
+def test_threads_split_the_batch_and_keep_one_workspace_each(monkeypatch):
+    from learnheur.search import lattice
+
+    grid = learnheur.make("GridWorld-v0", connectivity=8)
+    scen = shared_file("movingai/mapf/maze-32-32-2-random-1.scen")
+    problems = grid.problems_from_scen(scen, shared_file("movingai/mapf/maze-32-32-2.map"))[::7]
+    one = learnheur.astar_many(grid, problems)
+    parts = []
+    run = lattice._batch_in_workspace
+
+    def spy(graph, par, roots, *rest):
+        parts.append(len(roots))
+        return run(graph, par, roots, *rest)
+
+    monkeypatch.setattr(lattice, "_batch_in_workspace", spy)
+    for threads in (2, 3, -1):
+        parts.clear()
+        many = learnheur.astar_many(grid, problems, threads=threads)
+        n = threads if threads > 0 else lattice.MAX_KEPT_WORKSPACES
+        assert sorted(parts) == sorted(len(range(i, len(problems), n)) for i in range(n))
+        agree(many, list(one))
+    graph = grid.array_graph(problems[0])
+    assert 2 <= len(graph._workspaces) <= lattice.MAX_KEPT_WORKSPACES
+    # a batch too small to share: one call, no thread
+    parts.clear()
+    learnheur.astar_many(grid, problems[:5], threads=2)
+    assert parts == [5]
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, True, "2", None])
+def test_threads_must_be_a_count(bad):
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.problem(np.zeros((3, 3), bool), (0, 0), (2, 2))
+    with pytest.raises(ValueError, match="threads must be a positive int or -1"):
+        learnheur.astar_many(grid, [p], threads=bad)
+
+
+def test_states_become_rows_only_when_they_are_integers():
+    from learnheur.search.many import _as_rows
+
+    np.testing.assert_array_equal(_as_rows([(1, 2), (3, 4)]), [[1, 2], [3, 4]])
+    np.testing.assert_array_equal(_as_rows([(np.int32(1), 2)]), [[1, 2]])
+    for bad in ([(1.5, 2)], [(2**70, 1)], [(1, 2), (3,)], [("1", 2)]):
+        assert _as_rows(bad) is None, bad
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.problem(np.zeros((3, 3), bool), (0, 0), (2, 2))
+    with pytest.raises(ValueError, match="query 0"):
+        learnheur.astar_many(grid, [p.with_endpoints((0.5, 0), (2, 2))])
 
 
 def test_batch_costs_are_exact_on_a_movingai_map():

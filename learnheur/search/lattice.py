@@ -17,7 +17,9 @@ same results to the bit), with three differences that are all about speed:
 from __future__ import annotations
 
 import dataclasses
+import os
 import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -202,19 +204,37 @@ def _fcap(lattice: Lattice, n_nodes: int) -> int:
     return 2 * span + int(np.ceil(lattice.costs.max(initial=1.0))) * (n_nodes + 1) + 1
 
 
-def workspace(graph):
-    """``(workspace, shared)``: the graph's shared workspace, its lock taken (release it after), or a
-    fresh one when another thread holds it."""
-    ws = graph.__dict__.get("_workspace")
-    if ws is None:
-        ws = graph.__dict__["_workspace"] = Workspace(graph.lattice, len(graph.indptr) - 1)
-    if ws.lock.acquire(blocking=False):
-        return ws, True
-    return Workspace(graph.lattice, len(graph.indptr) - 1), False
+#: Workspaces a graph keeps for searches running at the same time (threads); one beyond is made for
+#: its search and dropped after.
+MAX_KEPT_WORKSPACES = max(2, os.cpu_count() or 1)
+
+
+def workspace(graph) -> Workspace:
+    """A free workspace of the graph, its lock taken (release it after). The graph keeps one for each
+    search that has run at the same time as others (up to :data:`MAX_KEPT_WORKSPACES`), so a batch
+    split over n threads allocates n workspaces once, not on every call."""
+    kept = graph.__dict__.setdefault("_workspaces", [])
+    for ws in list(kept):
+        if ws.lock.acquire(blocking=False):
+            return ws
+    ws = Workspace(graph.lattice, len(graph.indptr) - 1)
+    ws.lock.acquire()
+    with _KEEP_LOCK:
+        if len(kept) < MAX_KEPT_WORKSPACES:
+            kept.append(ws)
+    return ws
+
+
+_KEEP_LOCK = threading.Lock()
 
 
 if _NUMBA:
     from learnheur.search.compiled import _before, _bucket_sort
+
+    #: The loops index their arrays with ``_u(i)``, an unsigned integer (``i`` is never negative
+    #: there): numba then leaves out the wrap-around of negative indices (a shift, a mask and an add
+    #: on every access). That cut the 8-connected float bucket loop's time by 12-15 % (maze-32-32-2).
+    _u = np.uint64
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def _hcell(hkind, hk, tx, ty, table, node_of_cell, r, c, v):
@@ -310,19 +330,19 @@ if _NUMBA:
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def _hput(hp, pos, i, f, g, pid, node):
-        hp[0, i] = f
-        hp[1, i] = g
-        hp[2, i] = pid
-        hp[3, i] = node
-        pos[node] = i
+        hp[0, _u(i)] = f
+        hp[1, _u(i)] = g
+        hp[2, _u(i)] = pid
+        hp[3, _u(i)] = node
+        pos[_u(node)] = i
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def _up(hp, pos, i, f, g, pid, node):
         """Sift the key ``(f, g, pid)`` of ``node`` up from slot ``i``; returns its final slot."""
         while i > 0:
             p = (i - 1) >> 2
-            if _before(f, g, pid, hp[0, p], hp[1, p], hp[2, p]):
-                _hput(hp, pos, i, hp[0, p], hp[1, p], hp[2, p], np.int64(hp[3, p]))
+            if _before(f, g, pid, hp[0, _u(p)], hp[1, _u(p)], hp[2, _u(p)]):
+                _hput(hp, pos, i, hp[0, _u(p)], hp[1, _u(p)], hp[2, _u(p)], np.int64(hp[3, _u(p)]))
                 i = p
             else:
                 break
@@ -338,10 +358,10 @@ if _NUMBA:
                 break
             end = c + 4 if c + 4 < size else size
             for c2 in range(c + 1, end):
-                if _before(hp[0, c2], hp[1, c2], hp[2, c2], hp[0, c], hp[1, c], hp[2, c]):
+                if _before(hp[0, _u(c2)], hp[1, _u(c2)], hp[2, _u(c2)], hp[0, _u(c)], hp[1, _u(c)], hp[2, _u(c)]):
                     c = c2
-            if _before(hp[0, c], hp[1, c], hp[2, c], f, g, pid):
-                _hput(hp, pos, i, hp[0, c], hp[1, c], hp[2, c], np.int64(hp[3, c]))
+            if _before(hp[0, _u(c)], hp[1, _u(c)], hp[2, _u(c)], f, g, pid):
+                _hput(hp, pos, i, hp[0, _u(c)], hp[1, _u(c)], hp[2, _u(c)], np.int64(hp[3, _u(c)]))
                 i = c
             else:
                 break
@@ -404,13 +424,13 @@ if _NUMBA:
         while size > 0:
             k = np.int64(hp[3, 0])
             gtop = hp[1, 0]
-            pos[k] = -1
+            pos[_u(k)] = -1
             size -= 1
             if size > 0:
-                _down(hp, pos, size, 0, hp[0, size], hp[1, size], hp[2, size], np.int64(hp[3, size]))
-            if last_close[k] >= 0:
+                _down(hp, pos, size, 0, hp[0, _u(size)], hp[1, _u(size)], hp[2, _u(size)], np.int64(hp[3, _u(size)]))
+            if last_close[_u(k)] >= 0:
                 continue
-            gk = g[k]
+            gk = g[_u(k)]
             if gtop > gk:
                 continue
             if expanded >= limit:
@@ -420,8 +440,8 @@ if _NUMBA:
             if n_events == cap:
                 status = OUT_OF_ROOM
                 break
-            close[n_events] = k
-            last_close[k] = n_events
+            close[_u(n_events)] = k
+            last_close[_u(k)] = n_events
             n_events += 1
             expanded += 1
             if k == target and closed_at_target < 0:
@@ -431,34 +451,34 @@ if _NUMBA:
                 break
             r = k // width - 1
             cc = k % width - 1
-            bits = np.int64(masks[k])
+            bits = np.int64(masks[_u(k)])
             for m in range(nm):
                 if (bits >> m) & 1 == 0:
                     continue
-                v = k + moves[0, m]
-                g2 = gk + costs[m]
-                old = g[v]
+                v = k + moves[0, _u(m)]
+                g2 = gk + costs[_u(m)]
+                old = g[_u(v)]
                 if old != np.inf:
                     if g2 >= old - rel * (1.0 + old):
                         continue
-                    if last_close[v] >= 0:
+                    if last_close[_u(v)] >= 0:
                         if not reopen:
                             continue
-                        last_close[v] = -1
+                        last_close[_u(v)] = -1
                         n_closed -= 1
                         reopened += 1
                 else:
-                    reach[n_reached] = v
+                    reach[_u(n_reached)] = v
                     n_reached += 1
-                g[v] = g2
-                parent[v] = k
+                g[_u(v)] = g2
+                parent[_u(v)] = k
                 if n_pushed == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, m], cc + moves[2, m], v)
+                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, _u(m)], cc + moves[2, _u(m)], v)
                 new = n_pushed
                 n_pushed += 1
-                pv = pos[v]
+                pv = pos[_u(v)]
                 if pv >= 0:  # open: its key changes in place, up (or, on an equal f, down)
                     if _up(hp, pos, pv, f, g2, float(new), v) == pv:
                         _down(hp, pos, size, pv, f, g2, float(new), v)
@@ -525,19 +545,19 @@ if _NUMBA:
         status = UNREACHABLE
         sorted_cur = -1
         while remaining > 0:
-            while head[cur] < 0:
+            while head[_u(cur)] < 0:
                 cur += 1
             if sorted_cur != cur:
                 _bucket_sort(head, cur, eg, nxt, keys, order, count)
                 sorted_cur = cur
-            top = head[cur]
-            head[cur] = nxt[top]
+            top = head[_u(cur)]
+            head[_u(cur)] = nxt[_u(top)]
             remaining -= 1
-            k = en[top]
-            if last_close[k] >= 0:
+            k = en[_u(top)]
+            if last_close[_u(k)] >= 0:
                 continue
-            gk = gi[k]
-            if eg[top] > gk:
+            gk = gi[_u(k)]
+            if eg[_u(top)] > gk:
                 continue
             if expanded >= limit:
                 status = NODE_LIMIT
@@ -545,8 +565,8 @@ if _NUMBA:
             if n_events == cap:
                 status = OUT_OF_ROOM
                 break
-            close[n_events] = k
-            last_close[k] = n_events
+            close[_u(n_events)] = k
+            last_close[_u(k)] = n_events
             n_events += 1
             expanded += 1
             if k == target and closed_at_target < 0:
@@ -556,55 +576,55 @@ if _NUMBA:
                 break
             r = k // width - 1
             c = k % width - 1
-            bits = np.int64(masks[k])
+            bits = np.int64(masks[_u(k)])
             for m in range(nm):
                 if (bits >> m) & 1 == 0:
                     continue
-                v = k + moves[0, m]
-                g2 = gk + icosts[m]
-                old = gi[v]
+                v = k + moves[0, _u(m)]
+                g2 = gk + icosts[_u(m)]
+                old = gi[_u(v)]
                 if old != BIG:
                     if g2 >= old:
                         continue
-                    if last_close[v] >= 0:
+                    if last_close[_u(v)] >= 0:
                         status = HAND_OVER
                         break
                 else:
-                    reach[n_reached] = v
+                    reach[_u(n_reached)] = v
                     n_reached += 1
-                gi[v] = g2
-                parent[v] = k
+                gi[_u(v)] = g2
+                parent[_u(v)] = k
                 if n_entries == cap:
                     status = OUT_OF_ROOM
                     break
                 if hkind == ZERO:
                     f = g2
                 else:
-                    f = g2 + abs(r + dr[m] - tx) + abs(c + dc[m] - ty)
+                    f = g2 + abs(r + dr[_u(m)] - tx) + abs(c + dc[_u(m)] - ty)
                 if f < cur or f >= fcap:
                     status = HAND_OVER
                     break
                 new = n_entries
                 n_entries += 1
-                eg[new] = g2
-                en[new] = v
+                eg[_u(new)] = g2
+                en[_u(new)] = v
                 remaining += 1
                 if f > fmax:
                     fmax = f
                 if f != cur:
-                    nxt[new] = head[f]
-                    head[f] = new
+                    nxt[_u(new)] = head[_u(f)]
+                    head[_u(f)] = new
                     continue
                 prev = np.int32(-1)
-                e2 = head[f]
-                while e2 >= 0 and eg[e2] > g2:
+                e2 = head[_u(f)]
+                while e2 >= 0 and eg[_u(e2)] > g2:
                     prev = e2
-                    e2 = nxt[e2]
-                nxt[new] = e2
+                    e2 = nxt[_u(e2)]
+                nxt[_u(new)] = e2
                 if prev < 0:
-                    head[f] = new
+                    head[_u(f)] = new
                 else:
-                    nxt[prev] = new
+                    nxt[_u(prev)] = new
             if status >= OUT_OF_ROOM:
                 break
         status, n_out, m, length, tcost, buf, gvals = _wrap_up(
@@ -614,28 +634,32 @@ if _NUMBA:
             head[f] = -1
         return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
 
-    @numba.njit(cache=True, nogil=True)
+    @numba.njit(cache=True, nogil=True, inline="always")
     def _fsort(ring, slot, ef, egf, nxt, order, scratch):
         """Order bucket ``slot``'s list by the heap's key: f ascending, then g descending, then the
         later push (entry ids are push ids). Insertion sort for a short list, else a bottom-up merge
-        sort; the key is a strict total order, so neither needs to be stable."""
+        sort; the key is a strict total order, so neither needs to be stable. Inlined into the loop: a
+        call passed its seven arrays on the stack, about 3 % of the 8-connected loop's time."""
         m = 0
-        e = ring[slot]
+        e = ring[_u(slot)]
         while e >= 0:
-            order[m] = e
+            order[_u(m)] = e
             m += 1
-            e = nxt[e]
+            e = nxt[_u(e)]
         if m < 2:
             return
         src = order
         if m <= 32:
             for i in range(1, m):
-                x = order[i]
+                x = order[_u(i)]
                 j = i - 1
-                while j >= 0 and _before(ef[x], egf[x], x, ef[order[j]], egf[order[j]], order[j]):
-                    order[j + 1] = order[j]
+                while j >= 0:
+                    y = order[_u(j)]
+                    if not _before(ef[_u(x)], egf[_u(x)], x, ef[_u(y)], egf[_u(y)], y):
+                        break
+                    order[_u(j + 1)] = y
                     j -= 1
-                order[j + 1] = x
+                order[_u(j + 1)] = x
         else:
             dst = scratch
             width = 1
@@ -646,29 +670,29 @@ if _NUMBA:
                     hi = min(lo + 2 * width, m)
                     a, b, k = lo, mid, lo
                     while a < mid and b < hi:
-                        x, y = src[a], src[b]
-                        if _before(ef[y], egf[y], y, ef[x], egf[x], x):
-                            dst[k] = y
+                        x, y = src[_u(a)], src[_u(b)]
+                        if _before(ef[_u(y)], egf[_u(y)], y, ef[_u(x)], egf[_u(x)], x):
+                            dst[_u(k)] = y
                             b += 1
                         else:
-                            dst[k] = x
+                            dst[_u(k)] = x
                             a += 1
                         k += 1
                     while a < mid:
-                        dst[k] = src[a]
+                        dst[_u(k)] = src[_u(a)]
                         a += 1
                         k += 1
                     while b < hi:
-                        dst[k] = src[b]
+                        dst[_u(k)] = src[_u(b)]
                         b += 1
                         k += 1
                     lo += 2 * width
                 src, dst = dst, src
                 width *= 2
         for i in range(m - 1):
-            nxt[src[i]] = src[i + 1]
-        nxt[src[m - 1]] = -1
-        ring[slot] = src[0]
+            nxt[src[_u(i)]] = src[_u(i + 1)]
+        nxt[src[_u(m - 1)]] = -1
+        ring[_u(slot)] = src[_u(0)]
 
     @numba.njit(cache=True, nogil=True)
     def _fbucket(lat, ws, par, table, ring):
@@ -719,22 +743,22 @@ if _NUMBA:
         status = UNREACHABLE
         sorted_cur = np.int64(-1)
         while remaining > 0:
-            while ring[cur & mask] < 0:
+            while ring[_u(cur & mask)] < 0:
                 cur += 1
             slot = cur & mask
-            top = ring[slot]
+            top = ring[_u(slot)]
             if sorted_cur != cur:
-                if nxt[top] >= 0:  # two or more entries: sort them (one needs no call)
+                if nxt[_u(top)] >= 0:  # two or more entries: sort them (one needs no call)
                     _fsort(ring, slot, ef, egf, nxt, order, scratch)
-                    top = ring[slot]
+                    top = ring[_u(slot)]
                 sorted_cur = cur
-            ring[slot] = nxt[top]
+            ring[_u(slot)] = nxt[_u(top)]
             remaining -= 1
-            k = np.int64(en[top])
-            if last_close[k] >= 0:
+            k = np.int64(en[_u(top)])
+            if last_close[_u(k)] >= 0:
                 continue
-            gk = g[k]
-            if egf[top] > gk:
+            gk = g[_u(k)]
+            if egf[_u(top)] > gk:
                 continue
             if expanded >= limit:
                 status = NODE_LIMIT
@@ -742,8 +766,8 @@ if _NUMBA:
             if n_events == cap:
                 status = OUT_OF_ROOM
                 break
-            close[n_events] = k
-            last_close[k] = n_events
+            close[_u(n_events)] = k
+            last_close[_u(k)] = n_events
             n_events += 1
             expanded += 1
             if k == target and closed_at_target < 0:
@@ -753,55 +777,55 @@ if _NUMBA:
                 break
             r = k // width - 1
             cc = k % width - 1
-            bits = np.int64(masks[k])
+            bits = np.int64(masks[_u(k)])
             for m in range(nm):
                 if (bits >> m) & 1 == 0:
                     continue
-                v = k + moves[0, m]
-                g2 = gk + costs[m]
-                old = g[v]
+                v = k + moves[0, _u(m)]
+                g2 = gk + costs[_u(m)]
+                old = g[_u(v)]
                 if old != np.inf:
                     if g2 >= old - rel * (1.0 + old):
                         continue
-                    if last_close[v] >= 0:
+                    if last_close[_u(v)] >= 0:
                         status = HAND_OVER  # a closed node got cheaper: the heap loop re-opens
                         break
                 else:
-                    reach[n_reached] = v
+                    reach[_u(n_reached)] = v
                     n_reached += 1
-                g[v] = g2
-                parent[v] = k
+                g[_u(v)] = g2
+                parent[_u(v)] = k
                 if n_entries == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, m], cc + moves[2, m], v)
+                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, _u(m)], cc + moves[2, _u(m)], v)
                 b = np.int64(f * FSCALE)
                 if b >= cur + nw:
                     status = HAND_OVER  # beyond the ring: not a consistent search
                     break
                 new = n_entries
                 n_entries += 1
-                ef[new] = f
-                egf[new] = g2
-                en[new] = v
+                ef[_u(new)] = f
+                egf[_u(new)] = g2
+                en[_u(new)] = v
                 remaining += 1
                 if b > cur:  # a later bucket: sorted when it becomes current
                     s2 = b & mask
-                    nxt[new] = ring[s2]
-                    ring[s2] = new
+                    nxt[_u(new)] = ring[_u(s2)]
+                    ring[_u(s2)] = new
                     continue
                 # the current bucket (or below it, which still comes before everything left): at its
                 # place in the sorted list
                 prev = np.int32(-1)
-                e2 = ring[slot]
-                while e2 >= 0 and _before(ef[e2], egf[e2], e2, f, g2, new):
+                e2 = ring[_u(slot)]
+                while e2 >= 0 and _before(ef[_u(e2)], egf[_u(e2)], e2, f, g2, new):
                     prev = e2
-                    e2 = nxt[e2]
-                nxt[new] = e2
+                    e2 = nxt[_u(e2)]
+                nxt[_u(new)] = e2
                 if prev < 0:
-                    ring[slot] = new
+                    ring[_u(slot)] = new
                 else:
-                    nxt[prev] = new
+                    nxt[_u(prev)] = new
             if status >= OUT_OF_ROOM:
                 break
         status, n_out, m, length, tcost, buf, gvals = _wrap_up(
@@ -973,7 +997,7 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
     tx, ty = (0.0, 0.0) if kind == ZERO else (float(heuristic.target[0]), float(heuristic.target[1]))
     k, weight = float(heuristic.k), float(weight)
     table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
-    ws, shared = workspace(graph)
+    ws = workspace(graph)
     try:
         # the path alone: the single-query entry point, one address table for all the arrays; it
         # maps node ids to cells itself, the other loops take cells
@@ -1015,19 +1039,19 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
                 return out
             ws.grow()
     finally:
-        if shared:
-            ws.lock.release()
+        ws.lock.release()
 
 
 _NO_TABLE = np.zeros(1)
 _NO_G = np.zeros(0)
 
 
-def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol):
-    """Many queries of one lattice in one compiled call (see ``_batch``): ``roots``/``goals`` node
-    ids, ``targets`` an ``(m, 2)`` array of the closed-form heuristic's target per query. Returns
-    ``(status int8[m], counts int64[m, 3] (expanded, generated, reopened), cost float64[m], path_ptr,
-    path_nodes)``."""
+def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol, threads=1):
+    """Many queries of one lattice in compiled calls (see ``_batch``): ``roots``/``goals`` node ids,
+    ``targets`` an ``(m, 2)`` array of the closed-form heuristic's target per query. ``threads > 1``
+    deals the queries round-robin to that many threads, each with its own workspace (the loops
+    release the GIL); each query's answer is the same. Returns ``(status int8[m], counts int64[m, 3]
+    (expanded, generated, reopened), cost float64[m], path_ptr, path_nodes)``."""
     lat = graph.lattice
     targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
     roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
@@ -1047,7 +1071,50 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         float(rel_tol),
         0,
     )
-    ws, shared = workspace(graph)
+    m = len(roots)
+    parts = max(1, min(int(threads), m // MIN_QUERIES_PER_THREAD))
+    if parts == 1:
+        return _batch_in_workspace(graph, par, roots, goals, targets)
+    # round-robin, not in blocks: a .scen file lists its queries by length
+    deals = [np.arange(i, m, parts) for i in range(parts)]
+    jobs = [_pool().submit(_batch_in_workspace, graph, par, roots[d], goals[d], targets[d]) for d in deals[1:]]
+    outs = [_batch_in_workspace(graph, par, roots[deals[0]], goals[deals[0]], targets[deals[0]])]
+    outs += [job.result() for job in jobs]
+    status = np.empty(m, np.int8)
+    counts = np.empty((m, 3), np.int64)
+    cost = np.empty(m)
+    lengths = np.empty(m, np.int64)
+    for d, (st, cnt, cst, ptr, _nodes) in zip(deals, outs):
+        status[d], counts[d], cost[d], lengths[d] = st, cnt, cst, np.diff(ptr)
+    path_ptr = np.zeros(m + 1, np.int64)
+    np.cumsum(lengths, out=path_ptr[1:])
+    nodes = np.empty(path_ptr[-1], np.int32)
+    for d, (_st, _cnt, _cst, ptr, part_nodes) in zip(deals, outs):
+        # each node of this part's CSR goes to its query's place in the merged one
+        shift = np.repeat(path_ptr[d] - ptr[:-1], np.diff(ptr))
+        nodes[np.arange(len(part_nodes)) + shift] = part_nodes
+    return status, counts, cost, path_ptr, nodes
+
+
+#: ``batch`` gives each thread at least this many queries (fewer: fewer threads); a thread's start
+#: costs about as much as a few short searches.
+MIN_QUERIES_PER_THREAD = 4
+
+_POOL: list = []
+
+
+def _pool() -> ThreadPoolExecutor:
+    """The threads ``batch`` hands its extra parts to, made on first use."""
+    if not _POOL:
+        with _KEEP_LOCK:
+            if not _POOL:
+                _POOL.append(ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="learnheur"))
+    return _POOL[0]
+
+
+def _batch_in_workspace(graph, par, roots, goals, targets):
+    """``_batch`` on cells, in a workspace of the graph (grown and run again if it runs out of room)."""
+    ws = workspace(graph)
     try:
         while True:
             out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None, ws.ring)
@@ -1055,5 +1122,4 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
                 return out
             ws.grow()
     finally:
-        if shared:
-            ws.lock.release()
+        ws.lock.release()

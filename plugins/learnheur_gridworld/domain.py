@@ -472,6 +472,8 @@ class GridWorld(Domain):
         def nodes_of(cells: np.ndarray) -> np.ndarray:
             """Node ids of an ``(m, 2)`` integer array of cells; -1 for a blocked or outside cell."""
             r, c = cells[:, 0], cells[:, 1]
+            if len(cells) and cells.min() >= 0 and r.max() < h and c.max() < w:
+                return inner_ids[r, c].astype(np.int64, copy=False)  # all inside: no masks
             inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
             out = np.full(len(cells), -1, dtype=np.int64)
             out[inside] = inner_ids[r[inside], c[inside]]
