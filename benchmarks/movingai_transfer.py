@@ -8,7 +8,8 @@ safeguard ever sees them), 4-connected, A* in the compiled engine with
 * ``weighted``: weighted A* with weight ``eps`` (the practitioner's baseline at the same bound);
 * ``learned``: ``clip(s * field, h_adm, eps * h_adm)``, ``s`` the model's recorded inflation;
 * ``safeguard``: :class:`learnheur.heuristics.Safeguarded` at ``eps``: a trial of random queries of
-  the map (seeded by its hash) picks the inflation or falls back to Manhattan; its time is reported.
+  the map (seeded by its hash) picks the inflation, a weighted Manhattan (``--weights``) or Manhattan
+  itself; its time is reported.
 
 Every cost is checked to be within eps of the optimum. Ratios are total expansions over Manhattan's
 on the same queries; the last rows are geometric means over the maps.
@@ -33,6 +34,7 @@ import numpy as np
 
 import learnheur
 from learnheur.heuristics import LearnedHeuristic, Safeguarded
+from learnheur.heuristics.safeguard import DEFAULT_WEIGHTS
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -74,11 +76,18 @@ def main(argv=None):
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--target-cost", type=float, default=1.01, help="the safeguard's mean-cost budget")
     ap.add_argument("--maps", help="comma-separated subset (paths under movingai/)")
+    ap.add_argument(
+        "--weights",
+        default=",".join(f"{w:g}" for w in DEFAULT_WEIGHTS),
+        help="weights of weighted Manhattan the safeguard's trial also tries ('' for none)",
+    )
+    ap.add_argument("--tag", default="", help="suffix of the output files")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     grid = learnheur.make("GridWorld-v0")
     learned = load(args.checkpoint)
-    guard = Safeguarded(learned, args.eps, target_cost=args.target_cost)
+    weights = tuple(float(w) for w in args.weights.split(",") if w.strip())
+    guard = Safeguarded(learned, args.eps, target_cost=args.target_cost, weights=weights)
     bounded = learned.bounded(args.eps)
     rows = []
     for m in args.maps.split(",") if args.maps else MAPS:
@@ -108,6 +117,7 @@ def main(argv=None):
             row[f"{name}_cost_mean"] = float(ratio.mean())
             row[f"{name}_cost_max"] = float(ratio.max())
         row["safeguard_factor"] = decision["factor"]
+        row["safeguard_weight"] = decision.get("weight")
         row["safeguard_trial_ratio"] = decision["expansion_ratio"]
         row["safeguard_trial_s"] = round(trial_s, 2)
         rows.append(row)
@@ -116,7 +126,7 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/movingai_transfer.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    tag = Path(args.checkpoint.split(":", 1)[-1]).name
+    tag = Path(args.checkpoint.split(":", 1)[-1]).name + (f"-{args.tag}" if args.tag else "")
     meta = {
         "command": cmd,
         "eps": args.eps,
@@ -141,6 +151,8 @@ def main(argv=None):
 
     for r in rows:
         choice = "h_adm" if r["safeguard_factor"] is None else f"x{r['safeguard_factor']:g}"
+        if r.get("safeguard_weight") is not None:
+            choice = f"h_adm w{r['safeguard_weight']:g}"
         lines.append(
             f"| {r['map']} | {r['size'][0]}x{r['size'][1]} | {r['manhattan_expanded_mean']:,.0f} | {cell(r, 'weighted')} "
             f"| {cell(r, 'learned')} | {cell(r, 'safeguard')} | {choice} ({r['safeguard_trial_ratio']:.3f}, {r['safeguard_trial_s']:.1f}) |"

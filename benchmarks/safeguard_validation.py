@@ -34,11 +34,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from movingai_transfer import load  # noqa: E402
 
 FINE = (1.0, 1.05, 1.1, 1.15, 1.2, 1.3, 1.5, 2.0)
+#: Named settings. The first four predate the weighted candidates and keep their meaning (no weights).
 SETTINGS = {
-    "8 goals, point estimate": dict(goals=8, starts=4, confidence=None),
-    "12 goals, 90 % bootstrap bound": dict(goals=12, starts=4, confidence=0.9),
-    "finer factors": dict(goals=12, starts=4, confidence=0.9, factors=FINE),
-    "finer factors, cost 1.015": dict(goals=12, starts=4, confidence=0.9, factors=FINE, target_cost=1.015),
+    "8 goals, point estimate": dict(goals=8, starts=4, confidence=None, weights=()),
+    "12 goals, 90 % bootstrap bound": dict(goals=12, starts=4, confidence=0.9, weights=()),
+    "finer factors": dict(goals=12, starts=4, confidence=0.9, factors=FINE, weights=()),
+    "finer factors, cost 1.015": dict(
+        goals=12, starts=4, confidence=0.9, factors=FINE, target_cost=1.015, weights=()
+    ),
+    "12 goals, 90 %, weighted Manhattan": dict(goals=12, starts=4, confidence=0.9, weights=(1.05, 1.1, 1.2)),
+    "12 goals, 90 %, weighted Manhattan 1.05-1.1": dict(goals=12, starts=4, confidence=0.9, weights=(1.05, 1.1)),
+    "12 goals, 90 %, weighted Manhattan 1.02-1.2": dict(
+        goals=12, starts=4, confidence=0.9, weights=(1.02, 1.05, 1.1, 1.2)
+    ),
 }
 #: The settings run when ``--settings`` is not given (the two the first study compared).
 DEFAULT_SETTINGS = "8 goals, point estimate;12 goals, 90 % bootstrap bound"
@@ -88,6 +96,7 @@ def main(argv=None):
                 cost = float(np.mean([r.cost / c for r, c in zip(res, man.cost)]))
                 row[name] = {
                     "factor": d["factor"],
+                    "weight": d.get("weight"),
                     "ratio": round(float(ratio), 4),
                     "cost": round(cost, 5),
                     "trial_ratio": d["expansion_ratio"],
@@ -123,6 +132,8 @@ def main(argv=None):
         for n in names:
             c = r[n]
             choice = "h_adm" if c["factor"] is None else f"x{c['factor']:g}"
+            if c.get("weight") is not None:
+                choice = f"h_adm w{c['weight']:g}"
             cells.append(f"{choice}, {c['ratio']:.3f} @ {c['cost']:.4f}")
         lines.append(f"| {r['family']} | {r['map']} | " + " | ".join(cells) + " |")
     lines += [

@@ -88,6 +88,9 @@ def test_bad_arguments_name_the_problem(model, tmp_path):
         Safeguarded(model, 2, factors=[1.2, 0])
     with pytest.raises(TypeError, match="LearnedHeuristic"):
         Safeguarded(learnheur.heuristics.AdmissibleHeuristic(), 2)
+    for weights in ([1.0], [float("nan")], [0.9]):
+        with pytest.raises(ValueError, match="weights"):
+            Safeguarded(model, 2, weights=weights)
     bad = tmp_path / "broken.json"
     bad.write_text("{not json")
     grid = learnheur.make("GridWorld-v0")
@@ -116,7 +119,7 @@ def test_a_field_on_its_base_falls_back_to_the_base_where_no_factor_pays():
     di = learnheur.make("DoubleIntegrator-v0", size=48, family="rooms", density=0.2)
     p = di.sample_problem(np.random.default_rng(0))
     h = LearnedHeuristic(pretrained.path("double-integrator-30"), inflation=1.0, clip="base")
-    sg = Safeguarded(h, 2.0, factors=(4.0,), goals=6, starts=3)
+    sg = Safeguarded(h, 2.0, factors=(4.0,), weights=(), goals=6, starts=3)
     d = sg.decision(di, p)
     assert d["tried"]["base"]["mean_cost"] == 1.0 and d["tried"]["4"]["mean_cost"] > 1.01
     assert d["factor"] is None and d["bound"] == "base" and d["expansion_ratio"] < 0.95
@@ -127,3 +130,40 @@ def test_a_field_on_its_base_falls_back_to_the_base_where_no_factor_pays():
     assert a.cost == learnheur.astar(di, q).cost  # admissible: optimal
     # a grid model clipped to h_adm offers no base: its stored decisions keep their settings
     assert "base_bound" not in Safeguarded(pretrained.load("gridworld-4"), 2.0).settings()
+
+
+class _Blind:
+    """A stand-in for a learned model that knows nothing: 0 everywhere, which the clip raises to
+    h_adm, so no factor can save a state."""
+
+    name = "blind"
+
+    def with_inflation(self, factor):
+        return learnheur.heuristics.FunctionHeuristic(lambda state: 0.0)
+
+
+def test_where_no_factor_pays_a_weighted_bound_can():
+    """The trial also tries weighted A* on the admissible bound: on a map where the field saves
+    nothing, a slightly weighted Manhattan still does, within its own weight of the optimum."""
+    from learnheur.heuristics import WeightedHeuristic
+
+    grid, problems = movingai("mapf/room-32-32-4.map", n=12)
+    sg = Safeguarded(_Blind(), 2.0, weights=(1.05, 1.1, 1.2))
+    d = sg.decision(grid, problems[0])
+    assert all(d["tried"][f"{f:g}"]["expansion_ratio"] == 1.0 for f in sg.factors)
+    assert d["factor"] is None and d["bound"] == "h_adm" and d["weight"] in sg.weights
+    assert d["expansion_ratio"] < 0.95 and d["mean_cost"] <= 1.01
+    assert d["expansion_ratio"] == min(d["tried"][f"w{w:g}"]["expansion_ratio"] for w in sg.weights
+                                       if d["tried"][f"w{w:g}"]["mean_cost"] <= 1.01)
+    occ = problems[0].context["occupancy"]
+    for q in problems:
+        a, b = learnheur.astar(grid, q, sg), learnheur.astar(grid, q, WeightedHeuristic(d["weight"]))
+        assert (a.path, a.expanded) == (b.path, b.expanded)
+        exact = bfs_distances(occ, q.start)[q.goal]
+        assert exact <= a.cost <= d["weight"] * exact
+    assert sg.settings()["weights"] == list(sg.weights)
+    # no weights: the old candidates only, and h_adm here; weights above eps are left out
+    plain = Safeguarded(_Blind(), 2.0, weights=())
+    assert plain.decision(grid, problems[0])["weight"] is None and "weights" not in plain.settings()
+    assert Safeguarded(_Blind(), 1.08).weights == (1.05,)
+    assert Safeguarded(_Blind(), 2.0, weights=(1.1, 3.0)).weights == (1.1,)

@@ -6,9 +6,12 @@ free, connected cells, seeded by the map's hash, never the user's queries), plan
 and with the learned field at each candidate inflation factor, at the same ``eps``. It keeps the
 factor with the fewest expansions whose mean cost stays within ``target_cost`` times optimal and
 whose expansions stay below ``max_ratio`` times ``h_adm``'s. A model clipped to its own base bound
-(``clip="base"``) offers that bound as one more candidate, admissible and so optimal; where no
-candidate passes, it plans on that map with ``h_adm`` alone. The decision is recorded with the map's SHA-256 (in memory, and in a JSON file
-when ``store`` is given), so it is made once per map and applied automatically from then on.
+(``clip="base"``) offers that bound as one more candidate, admissible and so optimal, and the trial
+also tries weighted A* on the strongest admissible bound (that base, else ``h_adm``) at each of
+``weights``: on a map where the field does not help, a slightly weighted bound often still does.
+Where no candidate passes, it plans on that map with ``h_adm`` alone. The decision is recorded with
+the map's SHA-256 (in memory, and in a JSON file when ``store`` is given), so it is made once per map
+and applied automatically from then on.
 """
 
 from __future__ import annotations
@@ -26,12 +29,21 @@ import numpy as np
 
 from learnheur._io import file_sha256, read_json, write_json_atomic
 from learnheur.domain import Domain, Problem
-from learnheur.heuristics.base import AdmissibleHeuristic, BatchFn, BoundedHeuristic, Heuristic
+from learnheur.heuristics.base import (
+    AdmissibleHeuristic,
+    BatchFn,
+    BoundedHeuristic,
+    Heuristic,
+    WeightedHeuristic,
+)
 
-__all__ = ["DEFAULT_FACTORS", "Safeguarded", "map_sha256"]
+__all__ = ["DEFAULT_FACTORS", "DEFAULT_WEIGHTS", "Safeguarded", "map_sha256"]
 
 #: The inflation factors a trial tries (1: the model's own values).
 DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.5, 2.0)
+
+#: The weights of weighted A* on the admissible bound that a trial also tries.
+DEFAULT_WEIGHTS = (1.05, 1.1)
 
 
 def map_sha256(domain: Domain, problem: Problem) -> str:
@@ -51,8 +63,9 @@ class Safeguarded(Heuristic):
     Guarantee
     ---------
     On every map the heuristic is either the inner model eps-bounded (``clip(f * h_learned, lo, eps *
-    lo)``, ``lo`` its clip's lower bound: ``h_adm`` or its base), its admissible base bound, or
-    ``h_adm`` itself, so every path costs at most ``eps`` times the optimum whatever the trial
+    lo)``, ``lo`` its clip's lower bound: ``h_adm`` or its base), its admissible base bound, ``w``
+    times that bound or ``h_adm`` for a ``w <= eps`` of ``weights`` (within ``w`` times the optimum),
+    or ``h_adm`` itself, so every path costs at most ``eps`` times the optimum whatever the trial
     decided (pass it to :func:`learnheur.astar` without ``eps``). The trial only chooses among them;
     it bounds expansions in the statistical sense of its queries, not per query.
 
@@ -67,6 +80,9 @@ class Safeguarded(Heuristic):
         the goal (one field per goal, so the trial costs ``goals`` forward passes).
     factors
         Inflation factors to try (:data:`DEFAULT_FACTORS`).
+    weights
+        Weights of weighted A* on the admissible bound to try as well (:data:`DEFAULT_WEIGHTS`);
+        those above ``eps`` are left out, ``()`` tries none.
     target_cost
         Largest mean cost / optimal the trial accepts (default 1.01).
     max_ratio
@@ -99,6 +115,7 @@ class Safeguarded(Heuristic):
         goals: int = 12,
         starts: int = 4,
         factors: Sequence[float] = DEFAULT_FACTORS,
+        weights: Sequence[float] = DEFAULT_WEIGHTS,
         target_cost: float = 1.01,
         max_ratio: float = 0.95,
         confidence: float | None = 0.9,
@@ -112,6 +129,9 @@ class Safeguarded(Heuristic):
         factors = tuple(float(f) for f in factors)
         if not factors or any(not (math.isfinite(f) and f > 0) for f in factors):
             raise ValueError(f"factors must be finite numbers > 0, got {factors!r}")
+        weights = tuple(float(w) for w in weights)
+        if any(not (math.isfinite(w) and w > 1.0) for w in weights):
+            raise ValueError(f"weights must be finite numbers > 1, got {weights!r}")
         if int(goals) < 1 or int(starts) < 1:
             raise ValueError("goals and starts must be >= 1")
         if not target_cost >= 1.0 or not max_ratio > 0:
@@ -123,6 +143,7 @@ class Safeguarded(Heuristic):
         self.eps = float(eps)
         self.goals, self.starts = int(goals), int(starts)
         self.factors = factors
+        self.weights = tuple(w for w in weights if w <= self.eps)
         self.target_cost = float(target_cost)
         self.max_ratio = float(max_ratio)
         self.store = None if store is None else Path(store)
@@ -133,7 +154,7 @@ class Safeguarded(Heuristic):
         self._base = inner.clip_bound() if hasattr(inner, "clip_bound") else None
         self._lock = threading.Lock()
         self._lower = AdmissibleHeuristic()
-        self._bounded: dict[float, BoundedHeuristic] = {}
+        self._bounded: dict[Any, Heuristic] = {}
         self._model_sha256: str | None = None
 
     # ------------------------------------------------------------------ the decision
@@ -158,12 +179,15 @@ class Safeguarded(Heuristic):
         }
         if self._base is not None:  # only then: decisions stored before the base was a candidate stay valid
             made["base_bound"] = True
+        if self.weights:  # likewise
+            made["weights"] = list(self.weights)
         return made
 
     def decision(self, domain: Domain, problem: Problem) -> dict[str, Any]:
         """The decision for ``problem``'s map (made now if this map is new): ``{"map_sha256",
         "factor"`` (``None``: no factor), ``"bound"`` (with no factor: ``"base"``, the model's base
-        bound, or ``"h_adm"``), ``"expansion_ratio"``, ``"mean_cost"``, ``"queries"``, ...``}``."""
+        bound, or ``"h_adm"``), ``"weight"`` (``None``, or weighted A*'s weight on that bound),
+        ``"expansion_ratio"``, ``"mean_cost"``, ``"queries"``, ...``}``."""
         cached = problem.cache.get(("learnheur.safeguard", id(self)))
         if cached is not None:
             return cached
@@ -230,6 +254,7 @@ class Safeguarded(Heuristic):
             "map_sha256": digest,
             "factor": None,
             "bound": "h_adm",
+            "weight": None,
             "queries": len(queries),
             "expansion_ratio": 1.0,
             "mean_cost": 1.0,
@@ -253,6 +278,8 @@ class Safeguarded(Heuristic):
         candidates: list[tuple[Any, Heuristic]] = [(f, self._clipped(f)) for f in self.factors]
         if self._base is not None:
             candidates.append(("base", self._base))
+        bound = self._base if self._base is not None else self._lower
+        candidates += [(f"w{w:g}", self._weighted(w)) for w in self.weights]
         for f, h in candidates:
             res = [astar(domain, q, h) for q in queries]
             exp = np.array([r.expanded for r in res], dtype=np.float64)
@@ -262,7 +289,7 @@ class Safeguarded(Heuristic):
                 boot = np.bincount(goal_ids, weights=exp)[draws].sum(axis=1) / boot_base
                 upper = float(np.quantile(boot, self.confidence))
             mean_cost = float(np.mean([r.cost / c for r, c in zip(res, optimal)]))
-            made["tried"][f if f == "base" else f"{f:g}"] = {
+            made["tried"][f if isinstance(f, str) else f"{f:g}"] = {
                 "expansion_ratio": round(ratio, 4),
                 "expansion_ratio_upper": round(upper, 4),
                 "mean_cost": round(mean_cost, 5),
@@ -278,6 +305,13 @@ class Safeguarded(Heuristic):
             )
         elif best[0] == "base":
             made.update(bound="base", expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
+        elif isinstance(best[0], str):  # "w<weight>": weighted A* on the bound
+            made.update(
+                bound="base" if bound is self._base else "h_adm",
+                weight=float(best[0][1:]),
+                expansion_ratio=round(best[1], 4),
+                mean_cost=round(best[2], 5),
+            )
         else:
             made.update(factor=best[0], bound=None, expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
         return made
@@ -288,10 +322,19 @@ class Safeguarded(Heuristic):
             h = self._bounded[factor] = BoundedHeuristic(self.inner.with_inflation(factor), self.eps)
         return h
 
+    def _weighted(self, weight: float) -> WeightedHeuristic:
+        h = self._bounded.get(("w", weight))
+        if h is None:
+            bound = self._base if self._base is not None else self._lower
+            h = self._bounded[("w", weight)] = WeightedHeuristic(weight, bound)
+        return h
+
     def _chosen(self, domain: Domain, problem: Problem) -> Heuristic:
         made = self.decision(domain, problem)
         if made["factor"] is not None:
             return self._clipped(float(made["factor"]))
+        if made.get("weight") is not None:
+            return self._weighted(float(made["weight"]))
         return self._base if made.get("bound") == "base" and self._base is not None else self._lower
 
     # ------------------------------------------------------------------ the Heuristic protocol
