@@ -1049,8 +1049,9 @@ _NO_G = np.zeros(0)
 def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol, threads=1):
     """Many queries of one lattice in compiled calls (see ``_batch``): ``roots``/``goals`` node ids,
     ``targets`` an ``(m, 2)`` array of the closed-form heuristic's target per query. ``threads > 1``
-    deals the queries round-robin to that many threads, each with its own workspace (the loops
-    release the GIL); each query's answer is the same. Returns ``(status int8[m], counts int64[m, 3]
+    deals the queries round-robin to that many threads (at most one a core, and each with at least
+    :data:`MIN_QUERIES_PER_THREAD` queries), each with its own workspace (the loops release the
+    GIL); each query's answer is the same. Returns ``(status int8[m], counts int64[m, 3]
     (expanded, generated, reopened), cost float64[m], path_ptr, path_nodes)``."""
     lat = graph.lattice
     targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
@@ -1072,7 +1073,7 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         0,
     )
     m = len(roots)
-    parts = max(1, min(int(threads), m // MIN_QUERIES_PER_THREAD))
+    parts = max(1, min(int(threads), os.cpu_count() or 1, m // MIN_QUERIES_PER_THREAD))
     if parts == 1:
         return _batch_in_workspace(graph, par, roots, goals, targets)
     # round-robin, not in blocks: a .scen file lists its queries by length

@@ -142,9 +142,10 @@ def astar_many(
     per-call cost of Python; any other query runs through ``astar`` one by one.
 
     ``threads`` (an int, or -1 for every core) splits each map's compiled call over that many
-    threads; the compiled loops release the GIL, so on n free cores the batch takes about 1/n of
-    the time. Each thread keeps a workspace of the map's size with the graph. The answers do not
-    depend on it; queries that run one by one ignore it.
+    threads, at most one a core; the compiled loops release the GIL, so on n free cores a batch
+    of long searches takes about 1/n of the time (on a batch that takes about a millisecond, waking
+    the threads costs about as much as it saves). Each thread keeps a workspace of the map's size
+    with the graph. The answers do not depend on it; queries that run one by one ignore it.
 
     Raises :class:`ValueError` naming the query for a blocked or out-of-range start or goal, and for
     a ``threads`` that is neither a positive int nor -1.
