@@ -292,6 +292,21 @@ class Domain(ABC):
         """
         raise NotImplementedError(f"{type(self).__name__} cannot enumerate its states")
 
+    def sample_state(self, problem: Problem, rng: np.random.Generator, *, role: str = "state") -> State | None:
+        """A random state of ``problem``'s map, drawn as :meth:`sample_problem` draws its ``role``
+        (``"start"`` or ``"goal"``), or ``None`` when the map has none. Per-map trials (the safeguard
+        of a learned heuristic) plan random queries drawn with it, checked with ``connected`` where
+        the domain has one.
+
+        The default draws uniformly from :meth:`enumerate_states`, enumerated once per map and kept
+        in ``problem.cache``. A domain whose sampler draws from a narrower set (goals at rest, say), or
+        whose state space is too large to list, overrides it. Optional.
+        """
+        states = problem.cache.get("learnheur.states")
+        if states is None:
+            states = problem.cache["learnheur.states"] = self.enumerate_states(problem)
+        return states[int(rng.integers(len(states)))] if states else None
+
     def encoder_info(self) -> dict[str, Any]:
         """Name, version and shape of :meth:`encode`'s output; checkpoints record and check it."""
         raise NotImplementedError(f"{type(self).__name__} does not define an encoder")

@@ -329,3 +329,24 @@ def test_learning_pipeline_runs_unchanged(tmp_path, capsys):
         json.loads((tmp_path / "own" / "results.json").read_text())["meta"]["domain"]["params"]["density"]
         == 0.3
     )
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31), density=st.sampled_from([0.2, 0.4]))
+def test_random_states_are_at_rest_and_connected_is_exact_between_them(seed, density):
+    """``sample_state`` draws what ``sample_problem`` draws (a free cell at rest); ``connected``
+    answers exactly whether an exact search reaches one such state from another."""
+    di = learnheur.make("DoubleIntegrator-v0", size=10, family="rooms", density=density)
+    p = di.sample_problem(np.random.default_rng(seed))
+    occ = p.context["occupancy"]
+    rng = np.random.default_rng(seed + 1)
+    for _ in range(6):
+        a, b = (di.sample_state(p, rng, role=r) for r in ("start", "goal"))
+        assert a[2:] == (0, 0) and b[2:] == (0, 0) and not occ[a[:2]] and not occ[b[:2]]
+        reached = best_first(di, p.with_endpoints(a, b), ZeroHeuristic()).found
+        assert di.connected(p, a, b) == reached
+    empty = di.problem(np.ones((10, 10), bool) & ~np.eye(10, dtype=bool), (0, 0, 0, 0), (0, 0, 0, 0))
+    assert di.connected(empty, (0, 0, 0, 0), (0, 0, 0, 0))
+    diagonal = empty.with_endpoints((0, 0, 0, 0), (1, 1, 0, 0))  # cells meeting at a corner only
+    assert not di.connected(empty, diagonal.start, diagonal.goal)
+    assert not best_first(di, diagonal, ZeroHeuristic()).found

@@ -167,3 +167,21 @@ def test_where_no_factor_pays_a_weighted_bound_can():
     assert plain.decision(grid, problems[0])["weight"] is None and "weights" not in plain.settings()
     assert Safeguarded(_Blind(), 1.08).weights == (1.05,)
     assert Safeguarded(_Blind(), 2.0, weights=(1.1, 3.0)).weights == (1.1,)
+
+
+def test_trial_queries_are_drawn_as_the_domain_draws_its_endpoints():
+    """The trial draws its queries with ``Domain.sample_state``: on a grid, uniformly over the free
+    cells (the same draws as listing them and indexing); on the double integrator, free cells at
+    rest, as ``sample_problem`` draws them, and connected."""
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(3))
+    states = grid.enumerate_states(p)
+    a, b = np.random.default_rng(9), np.random.default_rng(9)
+    assert [grid.sample_state(p, a) for _ in range(20)] == [states[int(b.integers(len(states)))] for _ in range(20)]
+    di = learnheur.make("DoubleIntegrator-v0", size=24, family="rooms", density=0.2)
+    dp = di.sample_problem(np.random.default_rng(1))
+    sg = Safeguarded(_Blind(), 2.0, goals=3, starts=2)
+    queries = sg._queries(di, dp, map_sha256(di, dp))
+    assert len(queries) == 6
+    for q in queries:
+        assert q.start[2:] == (0, 0) and q.goal[2:] == (0, 0) and di.connected(dp, q.start, q.goal)

@@ -1,8 +1,9 @@
 """A per-map safeguard: check a learned heuristic on a map once, then use it there only if it helps.
 
 A model trained on some maps can make search slower on a map unlike them. :class:`Safeguarded` runs
-a short trial the first time it meets a map: a few random queries of that map (drawn from its own
-free, connected cells, seeded by the map's hash, never the user's queries), planned with ``h_adm``
+a short trial the first time it meets a map: a few random queries of that map (drawn by the domain's
+``sample_state`` as its sampler draws endpoints, connected, seeded by the map's hash, never the
+user's queries), planned with ``h_adm``
 and with the learned field at each candidate inflation factor, at the same ``eps``. It keeps the
 factor with the fewest expansions whose mean cost stays within ``target_cost`` times optimal and
 whose expansions stay below ``max_ratio`` times ``h_adm``'s. A model clipped to its own base bound
@@ -225,18 +226,20 @@ class Safeguarded(Heuristic):
         write_json_atomic(self.store, record)
 
     def _queries(self, domain: Domain, problem: Problem, digest: str) -> list[Problem]:
+        """The trial's queries: ``goals`` goals, ``starts`` starts each, drawn by the domain's
+        ``sample_state`` (as its sampler draws them) and kept where ``connected`` (if the domain has
+        it) says the goal is reachable."""
         rng = np.random.default_rng([self.seed, int(digest[:15], 16)])
-        states = domain.enumerate_states(problem)
-        if len(states) < 2:
-            return []
         connected = getattr(domain, "connected", None)
         out: list[Problem] = []
         for _gi in range(self.goals):
-            goal = states[int(rng.integers(len(states)))]
+            goal = domain.sample_state(problem, rng, role="goal")
+            if goal is None:
+                return []
             found, tries = 0, 0
             while found < self.starts and tries < 50 * self.starts:
                 tries += 1
-                start = states[int(rng.integers(len(states)))]
+                start = domain.sample_state(problem, rng, role="start")
                 if start == goal or (connected is not None and not connected(problem, start, goal)):
                     continue
                 out.append(problem.with_endpoints(start, goal))

@@ -233,7 +233,8 @@ if _NUMBA:
 
     #: The loops index their arrays with ``_u(i)``, an unsigned integer (``i`` is never negative
     #: there): numba then leaves out the wrap-around of negative indices (a shift, a mask and an add
-    #: on every access). That cut the 8-connected float bucket loop's time by 12-15 % (maze-32-32-2).
+    #: on every access). That took 7-9 % off the 8-connected loops' time and 15-25 % off the
+    #: 4-connected ones (A/B on the 32x32 MAPF maps and den312d).
     _u = np.uint64
 
     @numba.njit(cache=True, nogil=True, inline="always")

@@ -258,6 +258,27 @@ class DoubleIntegrator(Domain):
             f"(size {self.size}, density {self.density})"
         )
 
+    def sample_state(self, problem: Problem, rng: np.random.Generator, *, role: str = "state") -> State | None:
+        """A free cell at rest, uniformly: where :meth:`sample_problem` puts its start and goal
+        (one draw of ``rng``, without listing the 1.35 million states of a 256x256 map)."""
+        free = problem.cache.get("doubleintegrator.free")
+        if free is None:
+            free = problem.cache["doubleintegrator.free"] = np.flatnonzero(~problem.context["occupancy"].ravel())
+        if not len(free):
+            return None
+        w = problem.context["occupancy"].shape[1]
+        i = int(free[int(rng.integers(len(free)))])
+        return (i // w, i % w, 0, 0)
+
+    def connected(self, problem: Problem, a: State, b: State) -> bool:
+        """Whether the cells of ``a`` and ``b`` are 4-connected on the map: exactly whether ``b`` is
+        reachable from ``a`` when both are at rest (see :meth:`sample_problem`); for a state in
+        motion, a necessary condition. Component labels are computed once per map."""
+        labels = problem.cache.get("doubleintegrator.components")
+        if labels is None:
+            labels = problem.cache["doubleintegrator.components"] = _components4(problem.context["occupancy"])
+        return bool(labels[a[0], a[1]] == labels[b[0], b[1]] >= 0)
+
     # ------------------------------------------------------------------ model
     def _motion_ok(self, problem: Problem) -> list:
         """``ok[r][c][k]``: the step with velocity ``velocities[k]`` from cell ``(r, c)`` stays free.
@@ -684,6 +705,30 @@ class DoubleIntegrator(Domain):
             np.broadcast_to(np.asarray(problem.goal), (n, 4)),
             self.states_to_array(states) if n else np.zeros((0, 4), np.int32),
         )
+
+
+def _components4(occ: np.ndarray) -> np.ndarray:
+    """4-connected component label of every free cell (``-1`` for a blocked one)."""
+    h, w = occ.shape
+    labels = np.full((h, w), -1, dtype=np.int64)
+    blocked = occ.tolist()
+    lab = labels.tolist()  # Python lists: a breadth-first search reads them faster than an array
+    n = 0
+    for r0 in range(h):
+        for c0 in range(w):
+            if blocked[r0][c0] or lab[r0][c0] >= 0:
+                continue
+            lab[r0][c0] = n
+            frontier = deque([(r0, c0)])
+            while frontier:
+                r, c = frontier.popleft()
+                for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                    if 0 <= nr < h and 0 <= nc < w and not blocked[nr][nc] and lab[nr][nc] < 0:
+                        lab[nr][nc] = n
+                        frontier.append((nr, nc))
+            n += 1
+    labels[:] = lab
+    return labels
 
 
 def _connected4(occ: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
