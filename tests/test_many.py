@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -85,7 +83,7 @@ def test_threads_split_the_batch_and_keep_one_workspace_each(monkeypatch):
         return run(graph, par, roots, *rest)
 
     monkeypatch.setattr(lattice, "_batch_in_workspace", spy)
-    monkeypatch.setattr(lattice.os, "cpu_count", lambda: 4)  # at most one thread a core
+    monkeypatch.setattr(lattice, "CORES", 4)  # at most one thread a core
     for threads, n in ((2, 2), (3, 3), (9, 4)):
         parts.clear()
         many = learnheur.astar_many(grid, problems, threads=threads)
@@ -93,7 +91,7 @@ def test_threads_split_the_batch_and_keep_one_workspace_each(monkeypatch):
         agree(many, list(one))
     parts.clear()
     agree(learnheur.astar_many(grid, problems, threads=-1), list(one))  # every core
-    assert len(parts) == min(4, os.cpu_count() or 1)
+    assert len(parts) == 4
     graph = grid.array_graph(problems[0])
     assert 2 <= len(graph._workspaces) <= lattice.MAX_KEPT_WORKSPACES
     # a batch too small to share: one call, no thread

@@ -204,9 +204,12 @@ def _fcap(lattice: Lattice, n_nodes: int) -> int:
     return 2 * span + int(np.ceil(lattice.costs.max(initial=1.0))) * (n_nodes + 1) + 1
 
 
+#: The cores of this machine (``os.cpu_count()`` costs about 8 us a call).
+CORES = os.cpu_count() or 1
+
 #: Workspaces a graph keeps for searches running at the same time (threads); one beyond is made for
 #: its search and dropped after.
-MAX_KEPT_WORKSPACES = max(2, os.cpu_count() or 1)
+MAX_KEPT_WORKSPACES = max(2, CORES)
 
 
 def workspace(graph) -> Workspace:
@@ -1074,7 +1077,7 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
         0,
     )
     m = len(roots)
-    parts = max(1, min(int(threads), os.cpu_count() or 1, m // MIN_QUERIES_PER_THREAD))
+    parts = 1 if threads <= 1 else max(1, min(int(threads), CORES, m // MIN_QUERIES_PER_THREAD))
     if parts == 1:
         return _batch_in_workspace(graph, par, roots, goals, targets)
     # round-robin, not in blocks: a .scen file lists its queries by length
@@ -1110,7 +1113,7 @@ def _pool() -> ThreadPoolExecutor:
     if not _POOL:
         with _KEEP_LOCK:
             if not _POOL:
-                _POOL.append(ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="learnheur"))
+                _POOL.append(ThreadPoolExecutor(max_workers=CORES, thread_name_prefix="learnheur"))
     return _POOL[0]
 
 

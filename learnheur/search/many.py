@@ -13,7 +13,6 @@ import array
 import dataclasses
 import itertools
 import math
-import os
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -221,7 +220,10 @@ def _by_map(problems: list[Problem]) -> list:
     """The queries grouped by map, as lists of indices (a ``range`` when all share one): problems
     sharing a cache share the domain's graph."""
     first = problems[0].cache
-    if all(p.cache is first for p in problems):
+    for p in problems:  # a plain loop: half the time of all() over a generator
+        if p.cache is not first:
+            break
+    else:
         return [range(len(problems))]
     groups: dict[int, list[int]] = {}
     for i, p in enumerate(problems):
@@ -234,7 +236,13 @@ def _threads(threads) -> int:
     whole = isinstance(threads, (int, np.integer)) and not isinstance(threads, (bool, np.bool_))
     if not whole or not (threads >= 1 or threads == -1):
         raise ValueError(f"threads must be a positive int or -1 (every core), got {threads!r}")
-    return int(threads) if threads != -1 else max(1, os.cpu_count() or 1)
+    return int(threads) if threads != -1 else _cores()
+
+
+def _cores() -> int:
+    from learnheur.search.lattice import CORES
+
+    return CORES
 
 
 def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, threads, out) -> bool:
