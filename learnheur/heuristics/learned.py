@@ -251,7 +251,8 @@ class LearnedHeuristic(Heuristic):
     def safeguarded(self, eps: float, **kwargs: Any):
         """This model behind a per-map safeguard at ``eps``
         (:class:`~learnheur.heuristics.safeguard.Safeguarded`): on each new map a short trial decides
-        the inflation, or ``h_adm`` where the field does not help; every path stays within ``eps``."""
+        the inflation, or the admissible bound, weighted a little or not at all, where the field does
+        not help; every path stays within ``eps``."""
         from learnheur.heuristics.safeguard import Safeguarded
 
         return Safeguarded(self, eps, **kwargs)
