@@ -277,13 +277,16 @@ class Safeguarded(Heuristic):
             0, goal_ids.max() + 1, size=(1000, goal_ids.max() + 1)
         )
         boot_base = np.maximum(np.bincount(goal_ids, weights=h_adm_exp)[draws].sum(axis=1), 1)
-        best = None
-        candidates: list[tuple[Any, Heuristic]] = [(f, self._clipped(f)) for f in self.factors]
+        # (name in "tried", heuristic, what the decision records if it wins)
+        bound_name = "h_adm" if self._base is None else "base"
+        candidates: list[tuple[str, Heuristic, dict[str, Any]]] = [
+            (f"{f:g}", self._clipped(f), {"factor": f, "bound": None}) for f in self.factors
+        ]
         if self._base is not None:
-            candidates.append(("base", self._base))
-        bound = self._base if self._base is not None else self._lower
-        candidates += [(f"w{w:g}", self._weighted(w)) for w in self.weights]
-        for f, h in candidates:
+            candidates.append(("base", self._base, {"bound": "base"}))
+        candidates += [(f"w{w:g}", self._weighted(w), {"bound": bound_name, "weight": w}) for w in self.weights]
+        best = None
+        for name, h, fields in candidates:
             res = [astar(domain, q, h) for q in queries]
             exp = np.array([r.expanded for r in res], dtype=np.float64)
             ratio = float(exp.sum() / max(h_adm_total, 1))
@@ -292,31 +295,22 @@ class Safeguarded(Heuristic):
                 boot = np.bincount(goal_ids, weights=exp)[draws].sum(axis=1) / boot_base
                 upper = float(np.quantile(boot, self.confidence))
             mean_cost = float(np.mean([r.cost / c for r, c in zip(res, optimal)]))
-            made["tried"][f if isinstance(f, str) else f"{f:g}"] = {
+            made["tried"][name] = {
                 "expansion_ratio": round(ratio, 4),
                 "expansion_ratio_upper": round(upper, 4),
                 "mean_cost": round(mean_cost, 5),
             }
             ok = mean_cost <= self.target_cost + 1e-12 and ratio < self.max_ratio and upper < 1.0
-            if ok and (best is None or ratio < best[1]):
-                best = (f, ratio, mean_cost)
+            if ok and (best is None or ratio < best[0]):
+                best = (ratio, mean_cost, fields)
         if best is None:
             made["why"] = (
                 f"no factor kept mean cost <= {self.target_cost:g} with expansions < {self.max_ratio:g}x h_adm's"
                 + (f" (and < 1x at confidence {self.confidence:g})" if self.confidence is not None else "")
                 + ": h_adm"
             )
-        elif best[0] == "base":
-            made.update(bound="base", expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
-        elif isinstance(best[0], str):  # "w<weight>": weighted A* on the bound
-            made.update(
-                bound="base" if bound is self._base else "h_adm",
-                weight=float(best[0][1:]),
-                expansion_ratio=round(best[1], 4),
-                mean_cost=round(best[2], 5),
-            )
         else:
-            made.update(factor=best[0], bound=None, expansion_ratio=round(best[1], 4), mean_cost=round(best[2], 5))
+            made.update(best[2], expansion_ratio=round(best[0], 4), mean_cost=round(best[1], 5))
         return made
 
     def _clipped(self, factor: float) -> BoundedHeuristic:
@@ -326,6 +320,7 @@ class Safeguarded(Heuristic):
         return h
 
     def _weighted(self, weight: float) -> WeightedHeuristic:
+        """Weighted A* on the strongest admissible bound: the model's base, else ``h_adm``."""
         h = self._bounded.get(("w", weight))
         if h is None:
             bound = self._base if self._base is not None else self._lower

@@ -216,8 +216,10 @@ def workspace(graph) -> Workspace:
     """A free workspace of the graph, its lock taken (release it after). The graph keeps one for each
     search that has run at the same time as others (up to :data:`MAX_KEPT_WORKSPACES`), so a batch
     split over n threads allocates n workspaces once, not on every call."""
-    kept = graph.__dict__.setdefault("_workspaces", [])
-    for ws in list(kept):
+    kept = graph.__dict__.get("_workspaces")
+    if kept is None:
+        kept = graph.__dict__.setdefault("_workspaces", [])
+    for ws in kept:  # another thread may append meanwhile: a list iterates over that safely
         if ws.lock.acquire(blocking=False):
             return ws
     ws = Workspace(graph.lattice, len(graph.indptr) - 1)

@@ -707,46 +707,41 @@ class DoubleIntegrator(Domain):
         )
 
 
-def _components4(occ: np.ndarray) -> np.ndarray:
-    """4-connected component label of every free cell (``-1`` for a blocked one)."""
-    h, w = occ.shape
-    labels = np.full((h, w), -1, dtype=np.int64)
-    blocked = occ.tolist()
-    lab = labels.tolist()  # Python lists: a breadth-first search reads them faster than an array
-    n = 0
-    for r0 in range(h):
-        for c0 in range(w):
-            if blocked[r0][c0] or lab[r0][c0] >= 0:
-                continue
-            lab[r0][c0] = n
-            frontier = deque([(r0, c0)])
-            while frontier:
-                r, c = frontier.popleft()
-                for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-                    if 0 <= nr < h and 0 <= nc < w and not blocked[nr][nc] and lab[nr][nc] < 0:
-                        lab[nr][nc] = n
-                        frontier.append((nr, nc))
-            n += 1
-    labels[:] = lab
-    return labels
-
-
-def _connected4(occ: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
-    if a == b:
+def _flood4(blocked: list, lab: list, start: tuple[int, int], n: int, target=None) -> bool:
+    """Label ``n`` every free cell 4-connected to ``start`` that has no label yet (``blocked`` and
+    ``lab`` are row lists; -1: none). Stops as soon as ``target`` is labelled: returns whether it was."""
+    h, w = len(blocked), len(blocked[0])
+    lab[start[0]][start[1]] = n
+    if start == target:
         return True
-    h, w = occ.shape
-    seen = np.zeros_like(occ)
-    seen[a] = True
-    frontier = deque([a])
+    frontier = deque([start])
     while frontier:
         r, c = frontier.popleft()
         for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= nr < h and 0 <= nc < w and not occ[nr, nc] and not seen[nr, nc]:
-                if (nr, nc) == b:
+            if 0 <= nr < h and 0 <= nc < w and not blocked[nr][nc] and lab[nr][nc] < 0:
+                lab[nr][nc] = n
+                if (nr, nc) == target:
                     return True
-                seen[nr, nc] = True
                 frontier.append((nr, nc))
     return False
+
+
+def _components4(occ: np.ndarray) -> np.ndarray:
+    """4-connected component label of every free cell (``-1`` for a blocked one)."""
+    blocked = occ.tolist()  # Python lists: a breadth-first search reads them faster than an array
+    lab = np.full(occ.shape, -1, dtype=np.int64).tolist()
+    n = 0
+    for r0, row in enumerate(blocked):
+        for c0, b in enumerate(row):
+            if not b and lab[r0][c0] < 0:
+                _flood4(blocked, lab, (r0, c0), n)
+                n += 1
+    return np.array(lab, dtype=np.int64)
+
+
+def _connected4(occ: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether free cells ``a`` and ``b`` are 4-connected (a search from ``a`` that stops at ``b``)."""
+    return _flood4(occ.tolist(), np.full(occ.shape, -1, dtype=np.int64).tolist(), tuple(a), 0, tuple(b))
 
 
 def _parse_size(size: int | Sequence[int]) -> tuple[int, int]:
