@@ -7,6 +7,7 @@ exact search for the eps guarantee, and through calibration and training, which 
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -36,7 +37,7 @@ def test_the_base_bound_is_the_obstacle_aware_bound_at_every_node(field, seed, f
     p = di.sample_problem(np.random.default_rng(seed))
     graph = di.array_graph(p)
     base = field.base_bound()
-    table = base.array_form(di, p, graph).table
+    table = base.array_form(di, p, graph).values(graph.coords)
     oa = ObstacleAwareBound().array_form(di, p, graph).table
     cut_off = np.isinf(oa)  # cells the goal cannot be reached from: the base is h_adm there (finite)
     np.testing.assert_array_equal(table[~cut_off], oa[~cut_off])
@@ -188,9 +189,9 @@ def test_the_one_pass_table_equals_the_clip_array_by_array(field, seed, eps, inf
     p = di.sample_problem(np.random.default_rng(seed))
     graph = di.array_graph(p)
     h = field.with_inflation(inflation)
-    fused = BoundedHeuristic(h, eps, lower=h.base_bound()).array_form(di, p, graph).table
+    fused = BoundedHeuristic(h, eps, lower=h.base_bound()).array_form(di, p, graph).values(graph.coords)
     inner = h.array_form(di, p, graph).table
-    lo = h.base_bound().array_form(di, p, graph).table
+    lo = h.base_bound().array_form(di, p, graph).values(graph.coords)
     np.testing.assert_array_equal(fused, np.minimum(np.maximum(inner, lo), eps * lo))
     # and the numpy fallback gives the same values as the compiled kernel
     values, base = h.field(di, p), h.field_base(di, p)
@@ -206,6 +207,42 @@ def test_the_one_pass_table_equals_the_clip_array_by_array(field, seed, eps, inf
     np.testing.assert_array_equal(slow, fused)
 
 
+@settings(max_examples=8, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    eps=st.sampled_from([1.5, 2.0]),
+    inflation=st.sampled_from([0.8, 1.0, 1.3]),
+    window=st.sampled_from([None, 0, 8]),
+)
+def test_the_clip_in_the_fields_layout_is_the_clip_at_every_node(seed, eps, inflation, window):
+    # every DoubleIntegrator-v0 node has a field slot: the clip runs over (V, H, W) from the pass's box,
+    # read at node positions (INDEXED); it must equal the per-node clip of the assembled field
+    from learnheur.search import compiled
+
+    di = learnheur.make("DoubleIntegrator-v0", size=48, family="rooms", density=0.2)
+    p = di.sample_problem(np.random.default_rng(seed))
+    graph = di.array_graph(p)
+    h = LearnedHeuristic(PRETRAINED, inflation=inflation, clip="base", window=window)
+    form = BoundedHeuristic(h, eps).array_form(di, p, graph)
+    assert form.kind == compiled.INDEXED
+    values, base = h.field(di, p), h.field_base(di, p)
+    pos, outside = compiled.field_positions(di, graph, values.shape)
+    assert outside is None
+    lower = di.lower_bound_array(p, p.goal).table
+    ref, bad = compiled.clipped_field_table(values.ravel(), inflation, base.ravel(), pos, None, lower, eps)
+    assert bad == -1
+    np.testing.assert_array_equal(form.values(graph.coords), ref)
+    assert h.forward_passes == 1 and BoundedHeuristic(h, eps).array_form(di, p, graph).table is form.table
+    saved = compiled._NUMBA
+    try:  # the numpy fallback
+        compiled._NUMBA = False
+        slow, bad = compiled.clipped_field(h._pass(di, p, h._slot(di, p), h._field_slot(di, p)), h.window_box(di, p), base, inflation, eps)
+    finally:
+        compiled._NUMBA = saved
+    assert bad == -1
+    np.testing.assert_array_equal(slow, form.table)
+
+
 @pytest.mark.parametrize("numba", [True, False])
 def test_the_one_pass_table_names_a_non_finite_value(field, numba, monkeypatch):
     from learnheur.heuristics import NonFiniteHeuristicError
@@ -216,7 +253,16 @@ def test_the_one_pass_table_names_a_non_finite_value(field, numba, monkeypatch):
     monkeypatch.setattr(compiled, "_NUMBA", numba and compiled.available())
     di = learnheur.make("DoubleIntegrator-v0", size=12, density=0.2)
     p = di.sample_problem(np.random.default_rng(5))
+    r, c = map(int, np.argwhere(~p.context["occupancy"])[7])
     h = LearnedHeuristic(PRETRAINED, inflation=1.0, clip="base")
-    h.field(di, p)[3, 4, 5] = np.nan  # as if the network had returned it
-    with pytest.raises(NonFiniteHeuristicError, match="returned nan for state"):
+    run = h._run
+
+    def broken(x, hb):  # as if the network had returned a NaN for slot 3 of a free cell
+        out = run(x, hb)
+        out[0, 3, r, c] = float("nan")
+        return out
+
+    monkeypatch.setattr(h, "_run", broken)
+    state = (r, c, *di._velocities[3])
+    with pytest.raises(NonFiniteHeuristicError, match=rf"returned nan for state {re.escape(repr(state))}"):
         BoundedHeuristic(h, 2).array_form(di, p, di.array_graph(p))

@@ -256,6 +256,7 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
         tx,
         ty,
         np.zeros(1),
+        compiled._NO_INDEX,
         root,
         target,
         1.0,
@@ -589,3 +590,39 @@ def test_max_of_takes_is_the_maximum_of_two_gathers(numba_on, monkeypatch):
     got = compiled.max_of_takes(a, ia, b, ib)
     np.testing.assert_array_equal(got, np.maximum(a.ravel().take(ia), b.take(ib)))
     assert got.dtype == np.float64
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(1, 40),
+    m=st.integers(1, 12),
+    weight=st.sampled_from([1.0, 1.5]),
+    reopen=st.booleans(),
+)
+def test_an_indexed_table_searches_as_its_gathered_table(seed, n, m, weight, reopen):
+    # INDEXED reads table[index[node]] where the loop generates a node; it must equal TABLE over the
+    # gathered values in every array, shared positions (several nodes, one value) included
+    rng = np.random.default_rng(seed)
+    graph = _random_int_graph(rng, n, zero_costs=False)
+    values = rng.integers(0, 6, m).astype(np.float64) * rng.choice([0.5, 1.0])
+    index = rng.integers(0, m, n).astype(np.int64)
+    indexed = compiled.ArrayHeuristic(compiled.INDEXED, table=values, index=index)
+    gathered = indexed.as_table()
+    assert gathered.kind == compiled.TABLE
+    np.testing.assert_array_equal(gathered.table, values[index])
+    np.testing.assert_array_equal(indexed.values(graph.coords), values[index])
+    root, target = (int(x) for x in rng.integers(0, n, 2))
+    kw = dict(weight=weight, prolong=1.0, limit=np.inf, reopen=reopen, rel_tol=0.0)
+    a = compiled.run_csr(graph, indexed, root, target, **kw)
+    b = compiled.run_csr(graph, gathered, root, target, **kw)
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_an_indexed_heuristic_needs_its_index():
+    with pytest.raises(ValueError, match="INDEXED"):
+        compiled.ArrayHeuristic(compiled.INDEXED, table=np.zeros(3))
+    with pytest.raises(ValueError, match="INDEXED"):
+        compiled.ArrayHeuristic(compiled.TABLE, table=np.zeros(3), index=np.zeros(3, np.int64))

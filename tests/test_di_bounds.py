@@ -206,3 +206,35 @@ def test_check_domain_catches_a_base_that_over_estimates_goals_in_motion(monkeyp
     monkeypatch.setattr(DoubleIntegrator, "stopping_table", lambda self, reach, end_speed=0: real(self, reach))
     with pytest.raises(DomainCheckError, match="base_fields exceeds the exact cost-to-go"):
         check_domain(DoubleIntegrator(size=12, density=0.1), problems=4, max_states=1500)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    family=st.sampled_from(["random", "rooms", "bugtraps", "corridors"]),
+    size=st.sampled_from([12, 33, 64]),
+    max_speed=st.sampled_from([1, 2, 3]),
+    moving=st.booleans(),
+)
+def test_the_compiled_base_is_the_numpy_base(seed, family, size, max_speed, moving):
+    # field_inputs' one-pass kernel against its numpy path: the same float32 inputs and base, goals in
+    # motion and cells the goal cannot be reached from included
+    import learnheur_kinodynamic.bounds as bounds
+
+    if bounds._base_numba is None:
+        pytest.skip("numba is not installed")
+    di = DoubleIntegrator(size=size, family=family, density=0.3, max_speed=max_speed)
+    p = di.sample_problem(np.random.default_rng(seed))
+    goal = (*p.goal[:2], max_speed, -1) if moving else p.goal
+    ctx = {"occupancy": np.asarray(p.context["occupancy"])[None]}
+    g = di.states_to_array([goal])
+    x, base = di.field_inputs(ctx, g)
+    kernel = bounds._base_numba
+    try:
+        bounds._base_numba = None
+        x_np, base_np = di.field_inputs(ctx, g)
+    finally:
+        bounds._base_numba = kernel
+    assert base.dtype == base_np.dtype == np.float32
+    np.testing.assert_array_equal(base, base_np)
+    np.testing.assert_array_equal(x, x_np)

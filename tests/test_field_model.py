@@ -773,3 +773,24 @@ def test_queries_sharing_a_map_cache_each_get_their_own_goals_field(run, engine)
             b = learnheur.astar(grid, alone, heuristic=BoundedHeuristic(fresh, 3.0), engine=engine)
             assert (a.expanded, a.cost, a.path) == (b.expanded, b.cost, b.path)
             assert shared.bind(grid, q)([g])[0] == pytest.approx(fresh.bind(grid, alone)([g])[0])
+
+
+@pytest.mark.parametrize("param", ["factor", "ratio", "absolute"])
+@pytest.mark.parametrize("channels_last", [False, True])
+def test_the_inference_output_is_the_training_output(param, channels_last):
+    # without autograd the parametrised output takes a faster path (layout, in-place arithmetic); it
+    # must give the same floats as the path training differentiates, non-finite bounds included
+    torch.manual_seed(3)
+    model = FieldUNet(6, 5, width=4, param=param).eval()
+    x = torch.rand(2, 6, 19, 22)
+    h = torch.rand(2, 5, 19, 22) * 20
+    h[0, 1, 3, 4], h[1, 2, 5, 6], h[1, 0, 0, 0] = float("inf"), float("nan"), -float("inf")
+    if channels_last:
+        model = model.to(memory_format=torch.channels_last)
+        x = x.contiguous(memory_format=torch.channels_last)
+    with torch.enable_grad():
+        slow = model(x, h).detach()
+    with torch.no_grad():
+        fast = model(x, h)
+    assert torch.equal(fast, slow)
+    assert torch.isfinite(fast).all()

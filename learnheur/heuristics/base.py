@@ -235,14 +235,12 @@ class BoundedHeuristic(Heuristic):
         are the same objects: every further search to the same goal with a cached learned field then
         costs the search alone.
         """
-        fused = getattr(self.inner, "clipped_table", None)
+        fused = getattr(self.inner, "clipped_form", None)
         if fused is not None and self.eps != 1.0 and direction == "forward":
             # a learned field clipped to its own base: one pass, cached by the model (learned.py)
-            table = fused(domain, problem, graph, self.lower, self.eps)
-            if table is not None:
-                from learnheur.search.compiled import TABLE, ArrayHeuristic
-
-                return ArrayHeuristic(TABLE, table=table)
+            form = fused(domain, problem, graph, self.lower, self.eps)
+            if form is not None:
+                return form
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
         if lo_form is None or self.eps == 1.0:
             return lo_form
@@ -271,7 +269,7 @@ def _same_form(a, b) -> bool:
     if a.kind != b.kind:
         return False
     if a.table is not None or b.table is not None:
-        return a.table is b.table
+        return a.table is b.table and a.index is b.index
     return a.k == b.k and tuple(a.target) == tuple(b.target)
 
 

@@ -197,29 +197,59 @@ class LearnedHeuristic(Heuristic):
         """:class:`FieldBaseBound` with ``clip="base"``, else ``None`` (``h_adm``)."""
         return FieldBaseBound(self) if self.clip == "base" else None
 
-    def clipped_table(self, domain, problem, graph, lower, eps) -> np.ndarray | None:
-        """The table of ``BoundedHeuristic(self, eps, lower)`` over ``graph``'s nodes in one pass, when
-        ``lower`` is this model's own :class:`FieldBaseBound`; ``None`` otherwise (the general path
-        gives the same values array by array). Cached with the field."""
+    def clipped_form(self, domain, problem, graph, lower, eps):
+        """The array form of ``BoundedHeuristic(self, eps, lower)`` over ``graph``, made in one pass,
+        when ``lower`` is this model's own :class:`FieldBaseBound`; ``None`` otherwise (the general
+        path gives the same values array by array). Cached with the field.
+
+        Where every node of ``graph`` has a slot in the field (``DoubleIntegrator-v0``, grids), the
+        clip runs in the field's own ``(V, H, W)`` layout, from the forward pass's box and the base
+        outside it, and the search reads it at each node's position (``INDEXED``): nothing is gathered
+        over every node per goal, and no full-map copy of the field is made. Else one table per node.
+        """
         if (
             self.kind != "field"
             or not isinstance(lower, FieldBaseBound)
             or lower.learned._token is not self._token
         ):
             return None
-        from learnheur.search.compiled import clipped_field_table, field_positions
+        from learnheur.search.compiled import (
+            INDEXED,
+            TABLE,
+            ArrayHeuristic,
+            clipped_field,
+            clipped_field_table,
+            field_positions,
+        )
 
         self.check(domain)
-        slot = self._field_slot(domain, problem)
+        slot = self._slot(domain, problem)
+        fslot = self._field_slot(domain, problem, slot)
+        base = self.field_base(domain, problem)
+        pos, outside = field_positions(domain, graph, base.shape)
+        if outside is None:
+            key = ("clipped-field", self.inflation, float(eps))
+            table = fslot.get(key)
+            if table is None:
+                out = self._pass(domain, problem, slot, fslot)
+                table, bad = clipped_field(out, fslot.get("box"), base, self.inflation, eps)
+                if bad >= 0:
+                    k, r, c = np.unravel_index(bad, base.shape)
+                    r0, _, c0, _ = fslot.get("box") or (0, 0, 0, 0)
+                    nodes = np.flatnonzero(pos == bad)
+                    where = f"state {graph.state_of(int(nodes[0]))!r}" if len(nodes) else f"field slot {(k, r, c)}"
+                    raise NonFiniteHeuristicError(
+                        f"model {self.name!r} returned {out[k, r - r0, c - c0] * self.inflation} for {where}"
+                    )
+                fslot[key] = table
+            return ArrayHeuristic(INDEXED, table=table, index=pos)
         key = ("clipped", id(graph), self.inflation, float(eps))
-        table = slot.get(key)
+        table = fslot.get(key)
         if table is None:
             h_adm = domain.lower_bound_array(problem, problem.goal, direction="forward")
             if h_adm is None:
                 return None
             values = self.field(domain, problem)
-            base = self.field_base(domain, problem)
-            pos, outside = field_positions(domain, graph, values.shape)
             table, bad = clipped_field_table(
                 values.ravel(), self.inflation, base.ravel(), pos, outside, h_adm.values(graph.coords), eps
             )
@@ -228,8 +258,8 @@ class LearnedHeuristic(Heuristic):
                     f"model {self.name!r} returned {values.ravel()[pos[bad]] * self.inflation} for state "
                     f"{graph.state_of(bad)!r}"
                 )
-            slot[key] = table
-        return table
+            fslot[key] = table
+        return ArrayHeuristic(TABLE, table=table)
 
     def with_inflation(self, factor: float) -> LearnedHeuristic:
         """The same model at another inflation factor, sharing this one's fields (no new forward pass
@@ -264,12 +294,28 @@ class LearnedHeuristic(Heuristic):
         (problems made with ``Problem.with_endpoints`` share the cache) reuses it. With a ``window``,
         the pass covers the query's box and the field outside it is the base bound; cached per box.
         """
-        import torch
-
         slot = self._slot(domain, problem)
         fslot = self._field_slot(domain, problem, slot)
         values = fslot.get("field")
         if values is None:
+            out = self._pass(domain, problem, slot, fslot)
+            box = fslot.get("box")
+            if box is None:
+                values = out.astype(np.float64)
+            else:  # the base outside the box: admissible, the clip's own floor
+                r0, r1, c0, c1 = box
+                values = slot["base"].astype(np.float64)
+                values[:, r0:r1, c0:c1] = out
+            fslot["field"] = values
+        return values
+
+    def _pass(self, domain: Domain, problem: Problem, slot: dict, fslot: dict) -> np.ndarray:
+        """The forward pass behind :meth:`field`: the model's output over the box ``fslot["box"]``
+        (or the whole map), ``(V, h, w)``, float32 (float64 when symmetrized), cached in ``fslot``."""
+        import torch
+
+        out = fslot.get("out")
+        if out is None:
             x, h = self._inputs(domain, problem, slot)
             box = fslot.get("box")
             if box is not None:
@@ -279,18 +325,14 @@ class LearnedHeuristic(Heuristic):
             x, h = torch.from_numpy(x), torch.from_numpy(h)
             with torch.no_grad():
                 if self.symmetrize:
-                    values = self._symmetrized(domain, x, h)
+                    out = self._symmetrized(domain, x, h)
                 else:
-                    values = self._run(x, h)[0].double().cpu().contiguous().numpy()
+                    out = self._run(x, h)[0].cpu().contiguous().numpy()
                     self.forward_passes += 1
-            if box is not None:  # the base outside the box: admissible, the clip's own floor
-                inside = values
-                values = slot["base"].astype(np.float64)
-                values[:, r0:r1, c0:c1] = inside
-            fslot["field"] = values
+            fslot["out"] = out
             if self._margin(domain) is None:
                 slot.pop("inputs")  # the base stays (``base``); the encoder's image is not needed again
-        return values
+        return out
 
     def _field_slot(self, domain: Domain, problem: Problem, slot: dict | None = None) -> dict:
         """The cache of what depends on the field for ``problem``: the goal's own (``_slot``) for a
@@ -522,7 +564,7 @@ class LearnedHeuristic(Heuristic):
 
 
 class FieldBaseBound(Heuristic):
-    """``max(h_adm, base)``: the admissible bound a map-shaped model's field multiplies.
+    """The admissible bound a map-shaped model's field multiplies, as a heuristic.
 
     ``base`` is the domain's :meth:`~learnheur.domain.Domain.base_fields` for the map and goal (for
     ``DoubleIntegrator-v0`` the obstacle-aware bound ``max(h_adm, T(d8, |v|))``, for grids ``h_adm``
@@ -531,14 +573,14 @@ class FieldBaseBound(Heuristic):
 
     Guarantee
     ---------
-    **Admissible**: ``base`` never exceeds the exact cost-to-go (the contract of ``base_fields``,
-    checked by :func:`~learnheur.testing.check_domain`), nor does ``h_adm``, so their maximum does not
-    either. As the ``lower`` of :class:`~learnheur.heuristics.BoundedHeuristic` it gives the clip
+    **Admissible**: ``base`` never exceeds the exact cost-to-go and is at least ``h_adm`` (the
+    contract of ``base_fields``, checked by :func:`~learnheur.testing.check_domain`). As the
+    ``lower`` of :class:`~learnheur.heuristics.BoundedHeuristic` it gives the clip
     ``[base, eps * base]``, within ``eps`` of the optimum like ``[h_adm, eps * h_adm]`` and with a higher
     ceiling where ``base`` is the stronger bound, which is where ``h_adm``'s ceiling holds the field back
     (long detours: the exact cost-to-go far above ``eps * h_adm``). Consistency is not claimed. The
-    base is float32: on a domain with non-integer costs it can exceed the exact value by a rounding
-    error (about 1e-7 relative).
+    base is float32: on a domain with non-integer costs it can differ from the exact value by a
+    rounding error (about 1e-7 relative), above or below.
 
     Parameters
     ----------
@@ -564,33 +606,38 @@ class FieldBaseBound(Heuristic):
         def values(states: Sequence[State]) -> list[float]:
             if len(states) == 0:
                 return []
-            slot, r, c = domain.field_index(domain.states_to_array(states))
+            slot, r, c = (np.asarray(a) for a in domain.field_index(domain.states_to_array(states)))
             out = base[slot, r, c].astype(np.float64)
-            out[np.asarray(slot) < 0] = 0.0
-            return np.maximum(out, [lower(s) for s in states]).tolist()
+            for i in np.flatnonzero(slot < 0).tolist():  # not in the field: h_adm
+                out[i] = lower(states[i])
+            return out.tolist()
 
         return with_scalar(values, lambda s: values([s])[0])
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
-        """The bound over every node of ``graph``, cached with the model's field for that goal."""
+        """The bound over every node of ``graph``, cached with the model's field for that goal: the
+        base itself, read at each node's position (``INDEXED``), where every node has a slot."""
         if direction != "forward":
             return None
-        from learnheur.search.compiled import TABLE, ArrayHeuristic, field_positions
+        from learnheur.search.compiled import INDEXED, TABLE, ArrayHeuristic, field_positions
 
         self.learned.check(domain)
         slot = self.learned._slot(domain, problem)
+        base = self.learned.field_base(domain, problem)
+        pos, outside = field_positions(domain, graph, base.shape)
+        if outside is None:
+            table = slot.get("base-field")
+            if table is None:
+                table = slot["base-field"] = base.astype(np.float64).ravel()
+            return ArrayHeuristic(INDEXED, table=table, index=pos)
         key = ("base-table", id(graph))
         table = slot.get(key)
         if table is None:
             lower = domain.lower_bound_array(problem, problem.goal, direction="forward")
             if lower is None:
                 return None  # no array form of h_adm: the Python engine's batches
-            base = self.learned.field_base(domain, problem)
-            pos, outside = field_positions(domain, graph, base.shape)
             table = base.ravel().take(pos).astype(np.float64)
-            if outside is not None:
-                table[outside] = 0.0
-            np.maximum(table, lower.values(graph.coords), out=table)
+            table[outside] = lower.values(graph.coords)[outside]
             slot[key] = table
         return ArrayHeuristic(TABLE, table=table)
 

@@ -30,7 +30,7 @@ except ImportError:  # pragma: no cover
     _NUMBA = False
 
 #: Heuristic kinds understood by the compiled loop.
-ZERO, OCTILE, TABLE = 0, 1, 2
+ZERO, OCTILE, TABLE, INDEXED = 0, 1, 2, 3
 
 #: Status codes the compiled loops return: the target was closed; the reachable space was exhausted;
 #: the node limit was reached; an array ran out of room (the caller retries with more); the bucket
@@ -82,14 +82,15 @@ def max_of_takes(a: np.ndarray, ia: np.ndarray, b: np.ndarray, ib: np.ndarray) -
 
 
 def clipped_field_table(field, factor, base, pos, outside, lower, eps) -> tuple[np.ndarray, int]:
-    """``clip(factor * field, lo, eps * lo)`` at every node, ``lo = max(lower, base)``, in one pass.
+    """``clip(factor * field, lo, eps * lo)`` at every node, ``lo`` the base (``lower``, the ``h_adm``
+    table over the nodes, at the nodes in ``outside``), in one pass.
 
     ``field`` and ``base`` are flat fields, read at each node's position ``pos`` (from
-    :func:`field_positions`; nodes in ``outside`` take 0 from both); ``lower`` is the ``h_adm``
-    table over the nodes. The same values as taking, inflating and clipping array by array (tested),
-    with one read of each array instead of about ten passes over the nodes: the 1.35 million
-    lattice states of a 256x256 DoubleIntegrator-v0 map in 7.3 ms instead of 16.6. Returns ``(table, bad)``, ``bad`` the first
-    node whose inflated field value is not finite (``-1`` if none), for the caller to name.
+    :func:`field_positions`; nodes in ``outside`` read 0 from the field). The same values as taking,
+    inflating and clipping array by array (tested), with one read of each array instead of about ten
+    passes over the nodes. For graphs with nodes outside the field; :func:`clipped_field` serves the
+    others. Returns ``(table, bad)``, ``bad`` the first node whose inflated field value is not finite
+    (``-1`` if none), for the caller to name.
     """
     n = len(pos)
     out = np.empty(n, np.float64)
@@ -98,14 +99,42 @@ def clipped_field_table(field, factor, base, pos, outside, lower, eps) -> tuple[
         bad = _clipped_field_numba(field, float(factor), base, pos, mask, lower, float(eps), out)
         return out, int(bad)
     val = field.take(pos) * factor
-    b = base.take(pos).astype(np.float64)
     val[mask] = 0.0
-    b[mask] = 0.0
-    lo = np.maximum(lower, b)
+    lo = base.take(pos).astype(np.float64)
+    lo[mask] = np.asarray(lower, dtype=np.float64)[mask]
     broken = ~np.isfinite(val)
     bad = int(np.flatnonzero(broken)[0]) if broken.any() else -1
     np.minimum(np.maximum(val, lo), eps * lo, out=out)
     return out, bad
+
+
+def clipped_field(out, box, base, factor, eps) -> tuple[np.ndarray, int]:
+    """A learned field clipped to its base in the field's own layout: ``clip(factor * f, b, eps * b)``
+    at every ``(slot, row, column)``, flat float64, for an ``INDEXED`` heuristic.
+
+    ``base`` is the ``(V, H, W)`` base; ``out`` the model's output, ``(V, H, W)`` or, with ``box =
+    (r0, r1, c0, c1)``, over those rows and columns only, the field being the base outside them (so
+    there the value is ``clip(factor * b, b, eps * b)``). One pass over the field's cells, with no
+    full-map copy of the field and no gather at every node: 2.6 ms for the 1.6 million slots of a
+    256x256 ``DoubleIntegrator-v0`` map. Returns ``(table, bad)``, ``bad`` the flat position of the
+    first non-finite inflated value (``-1`` if none).
+    """
+    base = np.ascontiguousarray(base)
+    v, h, w = base.shape
+    r0, r1, c0, c1 = (0, h, 0, w) if box is None else (int(b) for b in box)
+    if out.shape != (v, r1 - r0, c1 - c0):
+        raise ValueError(f"the model's output has shape {out.shape}, not the box's {(v, r1 - r0, c1 - c0)}")
+    table = np.empty(v * h * w, np.float64)
+    if _NUMBA:
+        bad = _clipped_box_numba(np.ascontiguousarray(out), r0, r1, c0, c1, base, float(factor), float(eps), table)
+        return table, int(bad)
+    val = base.astype(np.float64) * factor
+    val[:, r0:r1, c0:c1] = out * np.float64(factor)
+    lo = base.astype(np.float64)
+    broken = ~np.isfinite(val)
+    bad = int(np.flatnonzero(broken.ravel())[0]) if broken.any() else -1
+    np.minimum(np.maximum(val, lo), eps * lo, out=table.reshape(v, h, w))
+    return table, bad
 
 
 if _NUMBA:  # pragma: no branch
@@ -123,18 +152,40 @@ if _NUMBA:  # pragma: no branch
         bad = -1
         for i in range(len(pos)):
             if outside[i]:
-                v, b = 0.0, 0.0
+                v, lo = 0.0, lower[i]
             else:
                 j = pos[i]
                 v = field[j] * factor
-                b = np.float64(base[j])
+                lo = np.float64(base[j])
             if not np.isfinite(v):
                 if bad < 0:
                     bad = i
                 v = 0.0
-            lo = lower[i] if lower[i] > b else b
             hi = eps * lo
             out[i] = hi if v > hi else (lo if v < lo else v)
+        return bad
+
+    @numba.njit(cache=True, nogil=True)
+    def _clipped_box_numba(out, r0, r1, c0, c1, base, factor, eps, table):  # pragma: no cover
+        nv, h, w = base.shape
+        bad = -1
+        i = 0
+        for k in range(nv):
+            for r in range(h):
+                inside_row = r0 <= r < r1
+                for c in range(w):
+                    lo = np.float64(base[k, r, c])
+                    if inside_row and c0 <= c < c1:
+                        v = np.float64(out[k, r - r0, c - c0]) * factor
+                        if not np.isfinite(v):
+                            if bad < 0:
+                                bad = i
+                            v = 0.0
+                    else:
+                        v = lo * factor
+                    hi = eps * lo
+                    table[i] = hi if v > hi else (lo if v < lo else v)
+                    i += 1
         return bad
 
 
@@ -179,13 +230,22 @@ class ArrayHeuristic:
 
     ``kind == ZERO``: 0. ``kind == OCTILE``: ``dx + dy + k * min(dx, dy)`` between a node's first
     two coordinates and ``target`` (``k = 0`` Manhattan, ``k = sqrt(2) - 2`` octile, ``k = -1``
-    Chebyshev). ``kind == TABLE``: ``table[node]``.
+    Chebyshev). ``kind == TABLE``: ``table[node]``. ``kind == INDEXED``: ``table[index[node]]``, a
+    table over another index space that several nodes, or none, may share, read at positions
+    ``index`` made once per graph: a map-shaped field clipped in its own ``(V, H, W)`` layout, which
+    then needs no gather over every node per goal (the CSR loop reads it where it generates a node;
+    the lattice and batch loops take :meth:`as_table`).
     """
 
     kind: int
     k: float = 0.0
     target: tuple[float, float] = (0.0, 0.0)
     table: np.ndarray | None = None
+    index: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if (self.kind == INDEXED) != (self.index is not None):
+            raise ValueError("an INDEXED heuristic takes an index, and only it does")
 
     def values(self, coords: np.ndarray) -> np.ndarray:
         """The heuristic for every node at once (vectorised)."""
@@ -193,9 +253,18 @@ class ArrayHeuristic:
             return np.zeros(len(coords))
         if self.kind == TABLE:
             return np.asarray(self.table, dtype=np.float64)
+        if self.kind == INDEXED:
+            return np.asarray(self.table, dtype=np.float64).take(self.index)
         dx = np.abs(coords[:, 0] - self.target[0])
         dy = np.abs(coords[:, 1] - self.target[1])
         return dx + dy + self.k * np.minimum(dx, dy)
+
+    def as_table(self) -> ArrayHeuristic:
+        """This heuristic with an ``INDEXED`` table gathered to one value per node (``TABLE``); any
+        other kind as it is."""
+        if self.kind != INDEXED:
+            return self
+        return ArrayHeuristic(TABLE, table=np.asarray(self.table, dtype=np.float64).take(self.index))
 
 
 def closed_form(forms) -> tuple | None:
@@ -212,11 +281,13 @@ def closed_form(forms) -> tuple | None:
 if _NUMBA:
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def _h(hkind, hk, tx, ty, table, coords, v):
+    def _h(hkind, hk, tx, ty, table, index, coords, v):
         if hkind == ZERO:
             return 0.0
         if hkind == TABLE:
             return table[v]
+        if hkind == INDEXED:
+            return table[index[v]]
         dx = abs(coords[v, 0] - tx)
         dy = abs(coords[v, 1] - ty)
         return dx + dy + hk * (dx if dx < dy else dy)
@@ -245,6 +316,7 @@ if _NUMBA:
         tx,
         ty,
         table,
+        index,
         root,
         target,
         weight,
@@ -269,7 +341,7 @@ if _NUMBA:
         hp = np.empty((cap, 4))  # one row per heap slot: f, g, push id, node (ids exact in float64)
 
         n_pushed = 1
-        _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, coords, root), 0.0, 0, root)
+        _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, index, coords, root), 0.0, 0, root)
         size = 1
         g[root] = 0.0
         reach_list[0] = root
@@ -348,7 +420,7 @@ if _NUMBA:
                 if n_pushed == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _h(hkind, hk, tx, ty, table, coords, v)
+                f = g2 + weight * _h(hkind, hk, tx, ty, table, index, coords, v)
                 new = n_pushed
                 n_pushed += 1
                 i = size
@@ -702,6 +774,7 @@ def run(
     prolong = float(prolong) if math.isfinite(prolong) else np.inf
     n = len(graph.indptr) - 1
     if graph.lattice is not None:
+        heuristic = heuristic.as_table()
         st, ex, ge, ro, at, nr, m, length, cost, buf, g = lattice.run(
             graph,
             heuristic,
@@ -804,6 +877,7 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
             float(heuristic.target[0]),
             float(heuristic.target[1]),
             np.asarray(table, dtype=np.float64),
+            heuristic.index if heuristic.kind == INDEXED else _NO_INDEX,
             int(root),
             int(target),
             float(weight),
@@ -817,6 +891,8 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
             return out
         cap *= 4
 
+
+_NO_INDEX = np.zeros(1, np.int64)
 
 from learnheur.search import lattice  # noqa: E402  (it imports this module's constants)
 

@@ -58,8 +58,29 @@ try:  # pragma: no cover - exercised when numba is installed
                         tail += 1
         return dist
 
+    @numba.njit(cache=True, nogil=True)
+    def _base_numba(by_row, by_col, d8, stop, speeds, out):  # pragma: no cover - compiled
+        # out[k, r, c] = max(float32(max(by_row[k, r], by_col[k, c])), T), T = stop[speeds[k], d8[r, c]]
+        # (0 where d8 < 0): h_adm and the obstacle-aware bound of every slot in one pass
+        nv, h, w = out.shape
+        for k in range(nv):
+            sk = speeds[k]
+            for r in range(h):
+                a = by_row[k, r]
+                for c in range(w):
+                    b = by_col[k, c]
+                    m = np.float32(a if a > b else b)
+                    d = d8[r, c]
+                    if d >= 0:
+                        t = stop[sk, d]
+                        if t > m:
+                            m = t
+                    out[k, r, c] = m
+        return out
+
 except ImportError:  # pragma: no cover
     _king_bfs_numba = None
+    _base_numba = None
 
 
 def _king_bfs_python(free: np.ndarray, gr: int, gc: int) -> np.ndarray:
