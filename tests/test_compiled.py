@@ -203,8 +203,9 @@ def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypat
     caps = []
 
     def spy(*args):
-        caps.append(args[-1])
-        return real(*args[:-1], 8 if len(caps) == 1 else args[-1])
+        at = 17  # the capacity's position, before the workspace's five arrays
+        caps.append(args[at])
+        return real(*args[:at], 8 if len(caps) == 1 else args[at], *args[at + 1 :])
 
     monkeypatch.setattr(compiled, "_loop", spy)
     # Weight 1.5 keeps the bucket queue out (it serves weight 1 only): this exercises the heap loop.
@@ -265,6 +266,7 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
         True,
         0.0,
         len(graph.indices) + n + 1,
+        *(lambda ws: (ws.g, ws.parent, ws.closed, ws.last_close, ws.reach))(compiled.CSRWorkspace(n)),
     )
     for a, b in zip(fast, ref):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
@@ -626,3 +628,43 @@ def test_an_indexed_heuristic_needs_its_index():
         compiled.ArrayHeuristic(compiled.INDEXED, table=np.zeros(3))
     with pytest.raises(ValueError, match="INDEXED"):
         compiled.ArrayHeuristic(compiled.TABLE, table=np.zeros(3), index=np.zeros(3, np.int64))
+
+
+def test_the_csr_workspace_is_clean_after_every_search(grid, csr_only, monkeypatch):
+    # the heap loop's per-node arrays are kept with the graph: every search must leave them as a new
+    # workspace is, whatever it did (found, unreachable, node limit, re-opening, a rerun with more room)
+    q = grid.problem(np.zeros((20, 20), bool), (0, 0), (19, 19))
+    walled = np.zeros((20, 20), bool)
+    walled[:, 10] = True
+    cut = grid.problem(walled, (0, 0), (19, 19))
+    rng = np.random.default_rng(0)
+    table = {(r, c): float(rng.uniform(0, 40)) for r in range(20) for c in range(20)}
+
+    class Table(FunctionHeuristic):  # inconsistent: re-opens
+        def array_form(self, domain, problem, graph, *, direction="forward"):
+            return compiled.ArrayHeuristic(
+                compiled.TABLE, table=np.array([table[graph.state_of(v)] for v in range(len(graph.indptr) - 1)])
+            )
+
+    noisy = BoundedHeuristic(Table(table.__getitem__), eps=3.0)
+    real = compiled._loop
+    calls = []
+
+    def small_first(*args):  # the first search of the reopening case runs out of room once
+        calls.append(1)
+        return real(*args[:17], 8 if len(calls) == 1 else args[17], *args[18:])
+
+    cases = [(q, noisy, {}, True), (q, None, {"weight": 1.5}, False), (cut, None, {"weight": 1.5}, False)]
+    cases += [(q, noisy, {"max_expansions": 5}, False)]
+    for problem, h, kw, rerun in cases:
+        calls.clear()
+        monkeypatch.setattr(compiled, "_loop", small_first if rerun else real)
+        r = learnheur.astar(grid, problem, h, engine="compiled", **kw)
+        assert r.engine == "compiled" and (not rerun or len(calls) == 2)
+        graph = grid.array_graph(problem)
+        fresh = compiled.CSRWorkspace(len(graph.indptr) - 1)
+        (ws,) = graph.__dict__["_csr_workspaces"]
+        for name in ("g", "parent", "closed", "last_close"):
+            np.testing.assert_array_equal(getattr(ws, name), getattr(fresh, name))
+        ref = learnheur.astar(grid, problem, h, engine="python", **kw)
+        assert (r.cost, r.expanded, r.path, r.reopened) == (ref.cost, ref.expanded, ref.path, ref.reopened)

@@ -325,13 +325,14 @@ if _NUMBA:
         reopen,
         rel,
         cap,
+        g,
+        parent,
+        closed,
+        last_close,
+        reach_list,
     ):
-        n = len(indptr) - 1
-        g = np.full(n, np.inf)
-        parent = np.full(n, -1, np.int32)
-        closed = np.zeros(n, np.bool_)
-        last_close = np.full(n, -1, np.int32)
-        reach_list = np.empty(n, np.int32)
+        # g, parent, closed and last_close come clean (inf, -1, False, -1: a CSRWorkspace), reach_list
+        # with room for every node; the caller resets the entries of the nodes reached afterwards
         close_list = np.empty(cap, np.int32)
         # The binary heap holds its keys inline (f, g, push id) next to the node, so a sift reads
         # neighbouring memory instead of following entry ids. Push ids grow with every push, so "pushed
@@ -804,45 +805,89 @@ def run(
             n,
             cost,
         )
-    status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
-        run_csr(
-            graph,
-            heuristic,
-            root,
-            target,
-            weight=weight,
-            prolong=prolong,
-            limit=limit,
-            reopen=reopen,
-            rel_tol=rel_tol,
+    pool = graph.__dict__.setdefault("_csr_workspaces", [])
+    try:
+        ws = pool.pop()  # atomic: a search running beside this one has taken another, or makes its own
+    except IndexError:
+        ws = CSRWorkspace(n)
+    try:
+        status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
+            run_csr(
+                graph,
+                heuristic,
+                root,
+                target,
+                weight=weight,
+                prolong=prolong,
+                limit=limit,
+                reopen=reopen,
+                rel_tol=rel_tol,
+                workspace=ws,
+            )
         )
-    )
-    path = np.empty(0, np.int32)
-    if status == FOUND:
-        chain = [int(target)]
-        v = int(target)
-        while v != int(root):
-            v = int(parent[v])
-            chain.append(v)
-        path = np.asarray(chain[::-1], dtype=np.int32)
-    return Outcome(
-        int(status),
-        int(expanded),
-        int(generated),
-        int(reopened),
-        int(at_target),
-        reached,
-        g[reached],
-        closed[reached],
-        final_close_order(events, last_close, closed),
-        path,
-        n,
-        float(g[target]) if status == FOUND else math.inf,
-    )
+        path = np.empty(0, np.int32)
+        if status == FOUND:
+            chain = [int(target)]
+            v = int(target)
+            while v != int(root):
+                v = int(parent[v])
+                chain.append(v)
+            path = np.asarray(chain[::-1], dtype=np.int32)
+        reached = reached.copy()  # a view of the workspace's list otherwise
+        outcome = Outcome(
+            int(status),
+            int(expanded),
+            int(generated),
+            int(reopened),
+            int(at_target),
+            reached,
+            g[reached],
+            closed[reached],
+            final_close_order(events, last_close, closed),
+            path,
+            n,
+            float(g[target]) if status == FOUND else math.inf,
+        )
+        ws.reset(reached)
+    except BaseException:
+        ws = None  # its state is unknown: dropped
+        raise
+    finally:
+        if ws is not None and len(pool) < lattice.MAX_KEPT_WORKSPACES:
+            pool.append(ws)
+    return outcome
 
 
-def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, rel_tol):
-    """The CSR loops (bucket queue where it serves, else the heap); returns their raw arrays."""
+class CSRWorkspace:
+    """The per-node arrays of the CSR heap loop, kept with a graph between searches: allocating and
+    filling them costs about 1.4 ms a search on the 1.35 million states of a 256x256
+    ``DoubleIntegrator-v0`` map, more than many whole searches. Clean between searches (``g = inf``,
+    ``parent = last_close = -1``, ``closed = False``): :meth:`reset` restores the entries a search
+    reached. A graph keeps up to :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`; searches
+    running at the same time each take their own."""
+
+    __slots__ = ("g", "parent", "closed", "last_close", "reach")
+
+    def __init__(self, n: int):
+        self.g = np.full(n, np.inf)
+        self.parent = np.full(n, -1, np.int32)
+        self.closed = np.zeros(n, np.bool_)
+        self.last_close = np.full(n, -1, np.int32)
+        self.reach = np.empty(n, np.int32)
+
+    def reset(self, reached: np.ndarray) -> None:
+        """Clean the entries of ``reached`` (every node a search wrote to) again."""
+        self.g[reached] = np.inf
+        self.parent[reached] = -1
+        self.closed[reached] = False
+        self.last_close[reached] = -1
+
+
+def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, rel_tol, workspace=None):
+    """The CSR loops (bucket queue where it serves, else the heap); returns their raw arrays, the heap
+    loop's in ``workspace`` (a clean :class:`CSRWorkspace`; a new one by default), which the caller
+    resets."""
+    ws = CSRWorkspace(len(graph.indptr) - 1) if workspace is None else workspace
     table = heuristic.table if heuristic.table is not None else np.zeros(1)
     # Without re-opening a node is pushed at most once per incoming edge and closed once.
     cap = len(graph.indices) + len(graph.indptr) + 1
@@ -886,9 +931,15 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
             bool(reopen),
             float(rel_tol),
             cap,
+            ws.g,
+            ws.parent,
+            ws.closed,
+            ws.last_close,
+            ws.reach,
         )
         if out[0] != OUT_OF_ROOM:
             return out
+        ws.reset(out[4])  # the nodes it reached, before the run with more room
         cap *= 4
 
 
