@@ -38,7 +38,7 @@ def test_the_base_bound_is_the_obstacle_aware_bound_at_every_node(field, seed, f
     graph = di.array_graph(p)
     base = field.base_bound()
     table = base.array_form(di, p, graph).values(graph.coords)
-    oa = ObstacleAwareBound().array_form(di, p, graph).table
+    oa = ObstacleAwareBound().array_form(di, p, graph).values(graph.coords)
     cut_off = np.isinf(oa)  # cells the goal cannot be reached from: the base is h_adm there (finite)
     np.testing.assert_array_equal(table[~cut_off], oa[~cut_off])
     np.testing.assert_array_equal(table[cut_off], di.lower_bound_array(p, p.goal).table[cut_off])

@@ -128,9 +128,9 @@ def test_obstacle_aware_bound_is_admissible_and_consistent(seed, size, density, 
             assert v <= c + bound([t])[0] + 1e-9
     # and the compiled table agrees with the Python values on every node
     graph = di.array_graph(p)
-    table = ObstacleAwareBound().array_form(di, p, graph).table
+    table = ObstacleAwareBound().array_form(di, p, graph).values(graph.coords)
     nodes = [graph.node_of(s) for s in states]
-    assert np.allclose(table[nodes], values)
+    np.testing.assert_array_equal(table[nodes], values)
 
 
 def test_obstacle_aware_bound_is_strictly_stronger_behind_a_wall():
@@ -160,6 +160,21 @@ def test_weighted_heuristic_keeps_the_eps_bound_and_matches_the_weight(seed, eps
     same = learnheur.astar(di, p, WeightedHeuristic(eps), engine="python")
     other = learnheur.astar(di, p, None, weight=eps, engine="python")
     assert (same.cost, same.expanded) == (other.cost, other.expanded)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([1.0, 1.1, 2.0]), st.sampled_from(["rooms", "bugtraps"]))
+def test_the_obstacle_aware_bound_and_its_weighted_form_agree_in_both_engines(seed, eps, family):
+    # the compiled engine reads both in the field's layout (INDEXED): the same searches as Python's
+    di = DoubleIntegrator(size=20, family=family, density=0.25)
+    p = di.sample_problem(np.random.default_rng(seed))
+    opt = learnheur.astar(di, p).cost
+    for h in (ObstacleAwareBound(), WeightedHeuristic(eps, ObstacleAwareBound())):
+        a = learnheur.astar(di, p, h, engine="compiled")
+        b = learnheur.astar(di, p, h, engine="python")
+        assert a.engine == "compiled"
+        assert (a.cost, a.expanded, a.path) == (b.cost, b.expanded, b.path)
+        assert a.cost <= eps * opt + 1e-9
 
 
 def test_weighted_heuristic_refuses_eps_below_one():
@@ -229,12 +244,17 @@ def test_the_compiled_base_is_the_numpy_base(seed, family, size, max_speed, movi
     ctx = {"occupancy": np.asarray(p.context["occupancy"])[None]}
     g = di.states_to_array([goal])
     x, base = di.field_inputs(ctx, g)
+    q = p.with_endpoints(p.start, goal)
+    slots = di.obstacle_bound_slots(q)
     kernel = bounds._base_numba
     try:
         bounds._base_numba = None
         x_np, base_np = di.field_inputs(ctx, g)
+        q.cache.clear()
+        slots_np = di.obstacle_bound_slots(q)
     finally:
         bounds._base_numba = kernel
+    np.testing.assert_array_equal(slots, slots_np)
     assert base.dtype == base_np.dtype == np.float32
     np.testing.assert_array_equal(base, base_np)
     np.testing.assert_array_equal(x, x_np)

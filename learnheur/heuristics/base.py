@@ -326,8 +326,10 @@ class WeightedHeuristic(Heuristic):
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
         if lo_form is None or self.eps == 1.0:
             return lo_form
-        from learnheur.search.compiled import TABLE, ArrayHeuristic
+        from learnheur.search.compiled import INDEXED, TABLE, ArrayHeuristic
 
+        if lo_form.kind == INDEXED:  # weighted where it is kept: the same positions
+            return ArrayHeuristic(INDEXED, table=self.eps * lo_form.table, index=lo_form.index)
         return ArrayHeuristic(TABLE, table=self.eps * lo_form.values(graph.coords))
 
     def __repr__(self) -> str:

@@ -59,9 +59,9 @@ try:  # pragma: no cover - exercised when numba is installed
         return dist
 
     @numba.njit(cache=True, nogil=True)
-    def _base_numba(by_row, by_col, d8, stop, speeds, out):  # pragma: no cover - compiled
+    def _base_numba(by_row, by_col, d8, stop, speeds, unreachable, out):  # pragma: no cover - compiled
         # out[k, r, c] = max(float32(max(by_row[k, r], by_col[k, c])), T), T = stop[speeds[k], d8[r, c]]
-        # (0 where d8 < 0): h_adm and the obstacle-aware bound of every slot in one pass
+        # (``unreachable`` where d8 < 0): h_adm and the obstacle-aware bound of every slot in one pass
         nv, h, w = out.shape
         for k in range(nv):
             sk = speeds[k]
@@ -71,11 +71,8 @@ try:  # pragma: no cover - exercised when numba is installed
                     b = by_col[k, c]
                     m = np.float32(a if a > b else b)
                     d = d8[r, c]
-                    if d >= 0:
-                        t = stop[sk, d]
-                        if t > m:
-                            m = t
-                    out[k, r, c] = m
+                    t = stop[sk, d] if d >= 0 else unreachable
+                    out[k, r, c] = t if t > m else m
         return out
 
 except ImportError:  # pragma: no cover
@@ -210,12 +207,12 @@ class ObstacleAwareBound(Heuristic):
     def array_form(self, domain, problem, graph, *, direction="forward"):
         if direction != "forward":
             return None
-        from learnheur.search.compiled import TABLE, ArrayHeuristic, field_positions
+        from learnheur.search.compiled import INDEXED, ArrayHeuristic, field_positions
 
-        field = domain.obstacle_bound_field(problem)
-        pos, _ = field_positions(domain, graph, field.shape)
-        lower = domain.lower_bound_array(problem, problem.goal).table
-        return ArrayHeuristic(TABLE, table=np.maximum(lower, field.ravel().take(pos)))
+        # max(h_adm, T) per (velocity slot, cell), read at each node's slot: no gather over the nodes
+        table = domain.obstacle_bound_slots(problem)
+        pos, _ = field_positions(domain, graph, (len(domain._velocities), *domain.size))
+        return ArrayHeuristic(INDEXED, table=table, index=pos)
 
     def __repr__(self) -> str:
         return "ObstacleAwareBound()"

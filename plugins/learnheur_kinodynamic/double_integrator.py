@@ -536,6 +536,28 @@ class DoubleIntegrator(Domain):
             slot["field"] = field
         return field
 
+    def obstacle_bound_slots(self, problem: Problem) -> np.ndarray:
+        """``max(h_adm, T(d8, |v|_inf))`` to ``problem.goal`` for every (velocity slot, cell), flat
+        float64 in the ``(V, H, W)`` layout of :meth:`field_index`: the whole
+        :class:`~learnheur_kinodynamic.bounds.ObstacleAwareBound`, ``inf`` where the goal cannot be
+        reached. One breadth-first search and one compiled pass per goal (numpy without numba),
+        cached on the problem for the latest goals."""
+        from learnheur._cache import per_goal
+        from learnheur_kinodynamic.bounds import _base_numba
+
+        slot = per_goal(problem.cache, "double_integrator.obstacle-bound", self.key(problem.goal))
+        table = slot.get("slots")
+        if table is None:
+            ctx = {"occupancy": np.asarray(problem.context["occupancy"])[None]}
+            goal = self.states_to_array([problem.goal])
+            if _base_numba is not None:
+                d8 = self._king_images(ctx, goal)
+                base = self._base_images_compiled(ctx, goal, d8, np.inf)[0][0]
+            else:
+                base = np.maximum(self.lower_bound_fields(ctx, goal)[0], self.obstacle_bound_field(problem))
+            table = slot["slots"] = base.astype(np.float64).ravel()
+        return table
+
     def _king_images(self, context, goal) -> np.ndarray:
         """``d8`` from each row's goal cell, ``(n, H, W)`` int64, ``-1`` where unreachable."""
         from learnheur_kinodynamic.bounds import king_distance
@@ -614,10 +636,14 @@ class DoubleIntegrator(Domain):
             np.maximum(base[i], stopping[i][speeds], out=base[i])
         return self._encode(context, goal, d8, lower_rest, base[:, rest]), base
 
-    def _base_images_compiled(self, context, goal, d8: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _base_images_compiled(
+        self, context, goal, d8: np.ndarray, unreachable: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The base fields ``(n, V, H, W)`` and ``h_adm`` at rest ``(n, H, W)`` in one compiled pass
         per map: the same float32 values as the numpy path of :meth:`field_inputs` (tested), 1.5
-        against 5.5 ms on 256x256, without its ``(V, H, W)`` intermediates."""
+        against 5.5 ms on 256x256, without its ``(V, H, W)`` intermediates. ``T`` is ``unreachable``
+        on the cells the goal cannot be reached from (0: the base is ``h_adm`` there; ``inf``: the
+        obstacle-aware bound of :meth:`obstacle_bound_slots`)."""
         from learnheur_kinodynamic.bounds import _base_numba
 
         n, h, w = d8.shape
@@ -635,7 +661,7 @@ class DoubleIntegrator(Domain):
             by_col = np.ascontiguousarray(tab[gl[i, 3] + vm, np.arange(w)[None, :] - gl[i, 1] + big, vel[:, 1:] + vm])
             end = int(np.abs(gl[i, 2:]).max())
             stop = np.ascontiguousarray(self.stopping_table(reach, end).T.astype(np.float32))
-            _base_numba(by_row, by_col, np.ascontiguousarray(d8[i]), stop, speeds, base[i])
+            _base_numba(by_row, by_col, np.ascontiguousarray(d8[i]), stop, speeds, np.float32(unreachable), base[i])
             lower_rest[i] = np.maximum(by_row[rest][:, None], by_col[rest][None, :])
         return base, lower_rest
 
