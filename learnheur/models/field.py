@@ -148,7 +148,7 @@ def _output(model: nn.Module, z: torch.Tensor, h_adm: torch.Tensor) -> torch.Ten
     Without autograd (inference) the same values come from fewer passes over the ``(n, V, H, W)``
     output: ``z`` in the layout of ``h_adm`` (a channels-last head against a contiguous bound made
     every elementwise operation a strided one), one ``nan_to_num`` for the ``where`` over
-    ``isfinite``, and in-place arithmetic. 2.1x faster on a 208x256 box of 25 slots, the same floats.
+    ``isfinite``, and in-place arithmetic: about 1.5x faster on a 208x256 box of 25 slots, the same floats.
     """
     if not torch.is_grad_enabled() and model.param != "absolute" and h_adm.dtype == z.dtype:
         s = nn.functional.softplus(z.contiguous() if h_adm.is_contiguous() else z)
