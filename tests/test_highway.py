@@ -322,6 +322,35 @@ def test_the_any_lane_bound_is_admissible_and_consistent(seed, lanes, substeps, 
     assert (a.cost, a.expanded) == (b.cost, b.expanded) and a.cost == pytest.approx(exact[p.start])
 
 
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    lanes=st.integers(1, 4),
+    goals=st.sampled_from(["end", "random"]),
+    density=st.sampled_from([0.5, 1.5, 3.0]),
+    max_brake=st.integers(1, 3),
+)
+def test_the_compiled_any_lane_table_is_the_numpy_one(seed, lanes, goals, density, max_brake):
+    import learnheur_driving.bounds as bounds
+
+    if bounds._any_lane_numba is None:
+        pytest.skip("numba is not installed")
+    hw = learnheur.make(
+        "Highway-v0", goal_distance=30, horizon=14, max_speed=6, lanes=lanes, density=density,
+        goals=goals, max_brake=max_brake,
+    )
+    p = hw.sample_problem(np.random.default_rng(seed))
+    fast = bounds.any_lane_table(hw, p)
+    p.cache.pop(bounds.CACHE_KEY)
+    kernel = bounds._any_lane_numba
+    try:
+        bounds._any_lane_numba = None
+        slow = bounds.any_lane_table(hw, p)
+    finally:
+        bounds._any_lane_numba = kernel
+    np.testing.assert_array_equal(fast, slow)
+
+
 def test_a_field_on_the_any_lane_bound_trains_from_the_same_data(tmp_path):
     """``domain_params`` changes what the field builds on without new data; the run then refuses a
     domain with the other base, naming it."""

@@ -640,8 +640,8 @@ class DoubleIntegrator(Domain):
         self, context, goal, d8: np.ndarray, unreachable: float = 0.0
     ) -> tuple[np.ndarray, np.ndarray]:
         """The base fields ``(n, V, H, W)`` and ``h_adm`` at rest ``(n, H, W)`` in one compiled pass
-        per map: the same float32 values as the numpy path of :meth:`field_inputs` (tested), 1.5
-        against 5.5 ms on 256x256, without its ``(V, H, W)`` intermediates. ``T`` is ``unreachable``
+        per map: the same float32 values as the numpy path of :meth:`field_inputs` (tested), 1.4
+        against 6.7 ms on 256x256, without its ``(V, H, W)`` intermediates. ``T`` is ``unreachable``
         on the cells the goal cannot be reached from (0: the base is ``h_adm`` there; ``inf``: the
         obstacle-aware bound of :meth:`obstacle_bound_slots`)."""
         from learnheur_kinodynamic.bounds import _base_numba
