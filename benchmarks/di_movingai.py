@@ -63,6 +63,15 @@ def problems_on(di, occ: np.ndarray, count: int, rng: np.random.Generator, tries
     return made
 
 
+def _choice(d: dict) -> str:
+    """A safeguard decision in words: ``x1.1``, ``base``, ``w1.05 on base`` or ``h_adm``."""
+    if d["factor"] is not None:
+        return f"x{d['factor']:g}"
+    if d.get("weight") is not None:
+        return f"w{d['weight']:g} on {d['bound']}"
+    return d["bound"]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=256)
@@ -114,7 +123,7 @@ def main(argv=None):
                     {
                         "heuristic": guard.name,
                         "window": at,
-                        "choice": f"x{d['factor']:g}" if d["factor"] is not None else d["bound"],
+                        "choice": _choice(d),
                         "trial_s": round(time.perf_counter() - t0, 2),
                         "tried": d["tried"],
                     }

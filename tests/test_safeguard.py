@@ -34,6 +34,7 @@ def test_a_map_like_the_training_maps_keeps_the_field(model, tmp_path):
     sg = model.safeguarded(2, store=tmp_path / "sg.json")
     d = sg.decision(grid, p)
     assert d["factor"] is not None and d["expansion_ratio"] < 0.95 and d["mean_cost"] <= 1.01
+    assert d["choice"] == f"{d['factor']:g}" and d["tried"][d["choice"]]["expansion_ratio"] == d["expansion_ratio"]
     assert d["map_sha256"] == map_sha256(grid, p) and d["queries"] == 48
     assert json.loads((tmp_path / "sg.json").read_text())["maps"][d["map_sha256"]]["factor"] == d["factor"]
 
@@ -45,7 +46,7 @@ def test_a_map_where_the_field_misleads_falls_back_to_h_adm(model):
 
     sg = Safeguarded(model, 2.0)
     d = sg.decision(grid, p)
-    assert d["factor"] is None and "h_adm" in d["why"]
+    assert d["factor"] is None and "h_adm" in d["why"] and d["choice"] == "h_adm"
     # planning with the safeguard is then planning with h_adm, node for node
     q = p.with_endpoints((3, 4), (25, 9))
     a, b = learnheur.astar(grid, q, sg), learnheur.astar(grid, q)
@@ -123,6 +124,7 @@ def test_a_field_on_its_base_falls_back_to_the_base_where_no_factor_pays():
     d = sg.decision(di, p)
     assert d["tried"]["base"]["mean_cost"] == 1.0 and d["tried"]["4"]["mean_cost"] > 1.01
     assert d["factor"] is None and d["bound"] == "base" and d["expansion_ratio"] < 0.95
+    assert d["choice"] == "base"
     assert sg.settings()["base_bound"] is True
     q = p
     a, b = learnheur.astar(di, q, sg), learnheur.astar(di, q, h.base_bound())
@@ -152,6 +154,7 @@ def test_where_no_factor_pays_a_weighted_bound_can():
     d = sg.decision(grid, problems[0])
     assert all(d["tried"][f"{f:g}"]["expansion_ratio"] == 1.0 for f in sg.factors)
     assert d["factor"] is None and d["bound"] == "h_adm" and d["weight"] in sg.weights
+    assert d["choice"] == f"w{d['weight']:g}"
     assert d["expansion_ratio"] < 0.95 and d["mean_cost"] <= 1.01
     assert d["expansion_ratio"] == min(d["tried"][f"w{w:g}"]["expansion_ratio"] for w in sg.weights
                                        if d["tried"][f"w{w:g}"]["mean_cost"] <= 1.01)

@@ -188,7 +188,7 @@ class Safeguarded(Heuristic):
         """The decision for ``problem``'s map (made now if this map is new): ``{"map_sha256",
         "factor"`` (``None``: no factor), ``"bound"`` (with no factor: ``"base"``, the model's base
         bound, or ``"h_adm"``), ``"weight"`` (``None``, or weighted A*'s weight on that bound),
-        ``"expansion_ratio"``, ``"mean_cost"``, ``"queries"``, ...``}``."""
+        ``"choice"`` (the winner's key in ``"tried"``, or ``"h_adm"``), ``"expansion_ratio"``, ``"mean_cost"``, ``"queries"``, ...``}``."""
         cached = problem.cache.get(("learnheur.safeguard", id(self)))
         if cached is not None:
             return cached
@@ -258,6 +258,7 @@ class Safeguarded(Heuristic):
             "factor": None,
             "bound": "h_adm",
             "weight": None,
+            "choice": "h_adm",
             "queries": len(queries),
             "expansion_ratio": 1.0,
             "mean_cost": 1.0,
@@ -302,7 +303,7 @@ class Safeguarded(Heuristic):
             }
             ok = mean_cost <= self.target_cost + 1e-12 and ratio < self.max_ratio and upper < 1.0
             if ok and (best is None or ratio < best[0]):
-                best = (ratio, mean_cost, fields)
+                best = (ratio, mean_cost, dict(fields, choice=name))
         if best is None:
             made["why"] = (
                 f"no factor kept mean cost <= {self.target_cost:g} with expansions < {self.max_ratio:g}x h_adm's"
