@@ -1,4 +1,5 @@
-"""Heuristics for the search engine: admissible, bounded, learned (needs torch when used) and the oracle."""
+"""Heuristics for the search engine: admissible, landmark (differential), bounded, learned (needs torch
+when used) and the oracle."""
 
 from learnheur.heuristics.base import (
     AdmissibleHeuristic,
@@ -11,6 +12,7 @@ from learnheur.heuristics.base import (
     ZeroHeuristic,
     as_heuristic,
 )
+from learnheur.heuristics.landmarks import DifferentialHeuristic
 from learnheur.heuristics.learned import (  # torch is imported on first use only
     FieldBaseBound,
     LearnedHeuristic,
@@ -22,6 +24,7 @@ __all__ = [
     "AdmissibleHeuristic",
     "BatchFn",
     "BoundedHeuristic",
+    "DifferentialHeuristic",
     "FieldBaseBound",
     "FunctionHeuristic",
     "Heuristic",

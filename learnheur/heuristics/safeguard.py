@@ -64,7 +64,8 @@ class Safeguarded(Heuristic):
     Guarantee
     ---------
     On every map the heuristic is either the inner model eps-bounded (``clip(f * h_learned, lo, eps *
-    lo)``, ``lo`` its clip's lower bound: ``h_adm`` or its base), its admissible base bound, ``w``
+    lo)``, ``lo`` the admissible ``bound`` given, else its clip's lower bound: ``h_adm`` or its base),
+    that admissible bound alone, ``w``
     times that bound or ``h_adm`` for a ``w <= eps`` of ``weights`` (within ``w`` times the optimum),
     or ``h_adm`` itself, so every path costs at most ``eps`` times the optimum whatever the trial
     decided (pass it to :func:`learnheur.astar` without ``eps``). The trial only chooses among them;
@@ -93,6 +94,11 @@ class Safeguarded(Heuristic):
         And only if, resampling the trial's goals (bootstrap, 1000 draws), the ``confidence``
         quantile of that ratio is below 1: the saving must hold for other queries of the map, not
         only for these. ``None``: the point estimate alone.
+    bound
+        An admissible heuristic to build on instead of the model's own clip bound, for example a
+        :class:`~learnheur.heuristics.DifferentialHeuristic`: the factors are then clipped to
+        ``[bound, eps * bound]``, the bound alone is the ``"base"`` candidate and ``weights`` weight
+        it. ``None``: the model's clip bound (its base, else ``h_adm``).
     store
         A JSON file that keeps the decisions across processes (written atomically); ``None`` keeps
         them in memory only. Decisions made for another model (checkpoint bytes), eps or trial are
@@ -120,6 +126,7 @@ class Safeguarded(Heuristic):
         target_cost: float = 1.01,
         max_ratio: float = 0.95,
         confidence: float | None = 0.9,
+        bound: Heuristic | None = None,
         store: str | os.PathLike | None = None,
         seed: int = 0,
     ):
@@ -139,8 +146,11 @@ class Safeguarded(Heuristic):
             raise ValueError("target_cost must be >= 1 and max_ratio > 0")
         if confidence is not None and not 0.5 <= confidence < 1:
             raise ValueError(f"confidence must be in [0.5, 1) or None, got {confidence!r}")
+        if bound is not None and not (isinstance(bound, Heuristic) and bound.admissible):
+            raise ValueError(f"bound must be an admissible learnheur Heuristic, got {bound!r}")
         self.confidence = None if confidence is None else float(confidence)
         self.inner = inner
+        self.bound = bound
         self.eps = float(eps)
         self.goals, self.starts = int(goals), int(starts)
         self.factors = factors
@@ -151,8 +161,11 @@ class Safeguarded(Heuristic):
         self.seed = int(seed)
         self.name = f"{getattr(inner, 'name', 'h')}@eps={self.eps:g}+safeguard"
         self._decisions: dict[str, dict[str, Any]] = {}
-        # the model's own admissible bound (its clip's base), a candidate of every trial, if any
-        self._base = inner.clip_bound() if hasattr(inner, "clip_bound") else None
+        # the admissible bound the candidates build on (the user's, else the model's clip base), if any
+        if bound is not None:
+            self._base = bound
+        else:
+            self._base = inner.clip_bound() if hasattr(inner, "clip_bound") else None
         self._lock = threading.Lock()
         self._lower = AdmissibleHeuristic()
         self._bounded: dict[Any, Heuristic] = {}
@@ -180,6 +193,8 @@ class Safeguarded(Heuristic):
         }
         if self._base is not None:  # only then: decisions stored before the base was a candidate stay valid
             made["base_bound"] = True
+        if self.bound is not None:
+            made["bound"] = repr(self.bound)
         if self.weights:  # likewise
             made["weights"] = list(self.weights)
         return made
@@ -317,7 +332,7 @@ class Safeguarded(Heuristic):
     def _clipped(self, factor: float) -> BoundedHeuristic:
         h = self._bounded.get(factor)
         if h is None:
-            h = self._bounded[factor] = BoundedHeuristic(self.inner.with_inflation(factor), self.eps)
+            h = self._bounded[factor] = BoundedHeuristic(self.inner.with_inflation(factor), self.eps, self.bound)
         return h
 
     def _weighted(self, weight: float) -> WeightedHeuristic:

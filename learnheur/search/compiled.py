@@ -81,6 +81,29 @@ def max_of_takes(a: np.ndarray, ia: np.ndarray, b: np.ndarray, ib: np.ndarray) -
     return np.maximum(a.take(ia), b.take(ib))
 
 
+def landmark_bound(to_: np.ndarray, from_: np.ndarray, target: int, forward: bool, out: np.ndarray) -> np.ndarray:
+    """Raise ``out`` (one float64 per node, ``h_adm`` say) to the landmark bound, in place, in one pass.
+
+    ``to_[v, i]`` / ``from_[v, i]``: exact cost from node ``v`` to landmark ``i`` / from it to ``v``
+    (``inf``: no path; the same array on a reversible graph). Forward (the cost from ``v`` to
+    ``target``): ``max_i max(to_[v, i] - to_[target, i], from_[target, i] - from_[v, i])``; backward
+    (from ``target`` to ``v``): ``max_i max(to_[target, i] - to_[v, i], from_[v, i] - from_[target, i])``.
+    A term that is ``inf - inf`` says nothing and is skipped. See
+    :class:`learnheur.heuristics.DifferentialHeuristic` for why it is admissible.
+    """
+    if _NUMBA:
+        _landmark_bound_numba(to_, from_, to_ is from_, int(target), bool(forward), out)
+        return out
+    with np.errstate(invalid="ignore"):
+        if forward:
+            a, b = to_ - to_[target], from_[target] - from_
+        else:
+            a, b = to_[target] - to_, from_ - from_[target]
+        best = np.fmax.reduce(np.fmax(a, b), axis=1) if to_.shape[1] else np.full(len(out), -np.inf)
+    np.fmax(out, best, out=out)  # NaN (no landmark says anything) leaves out as it is
+    return out
+
+
 def clipped_field_table(field, factor, base, pos, outside, lower, eps) -> tuple[np.ndarray, int]:
     """``clip(factor * field, lo, eps * lo)`` at every node, ``lo`` the base (``lower``, the ``h_adm``
     table over the nodes, at the nodes in ``outside``), in one pass.
@@ -146,6 +169,29 @@ if _NUMBA:  # pragma: no branch
             y = b[ib[i]]
             out[i] = x if x > y else y
         return out
+
+    @numba.njit(cache=True, nogil=True)
+    def _landmark_bound_numba(to_, from_, same, target, forward, out):  # pragma: no cover
+        n, k = to_.shape
+        tt = to_[target].copy()
+        tf = from_[target].copy()
+        sign = 1.0 if forward else -1.0
+        for v in range(n):
+            best = out[v]
+            if same:  # reversible: both terms are |D(v) - D(target)|, one read a landmark
+                for i in range(k):
+                    x = abs(np.float64(to_[v, i]) - tt[i])
+                    if x > best:  # False for NaN (inf - inf): that landmark says nothing
+                        best = x
+            else:
+                for i in range(k):
+                    x = sign * (np.float64(to_[v, i]) - tt[i])
+                    y = sign * (np.float64(tf[i]) - from_[v, i])
+                    if x > best:
+                        best = x
+                    if y > best:
+                        best = y
+            out[v] = best
 
     @numba.njit(cache=True, nogil=True)
     def _clipped_field_numba(field, factor, base, pos, outside, lower, eps, out):  # pragma: no cover

@@ -1,0 +1,214 @@
+"""The differential (landmark) heuristic: admissible and consistent against exact distances, the
+same answers in both engines, a lower bound the clip and the safeguard can build on."""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from oracles import bfs_distances, grid_graph, shared_file
+
+import learnheur
+from learnheur.heuristics import (
+    AdmissibleHeuristic,
+    BoundedHeuristic,
+    DifferentialHeuristic,
+    Safeguarded,
+    WeightedHeuristic,
+    ZeroHeuristic,
+)
+from learnheur.search import compiled
+from learnheur.search.astar import best_first
+from learnheur_gridworld import GridWorld
+from learnheur_kinodynamic import DoubleIntegrator
+
+
+def _random_grid(seed, size, density, connectivity):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((size, size)) < density
+    free = np.argwhere(~occ)
+    if len(free) < 2:
+        occ[:] = False
+        free = np.argwhere(~occ)
+    i, j = rng.choice(len(free), size=2, replace=False)
+    grid = GridWorld(size=size, connectivity=connectivity)
+    return grid, grid.problem(occ, tuple(map(int, free[i])), tuple(map(int, free[j]))), rng
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(2, 14),
+    st.floats(0.0, 0.45),
+    st.sampled_from([4, 8]),
+    st.integers(1, 6),
+)
+def test_on_grids_admissible_consistent_and_optimal(seed, size, density, connectivity, k):
+    """Against networkx's exact distances on random maps (several components, unreachable goals
+    included): never above the exact cost, consistent along every edge, 0 at the goal, at least
+    h_adm, and A* with it optimal and the same in both engines."""
+    grid, p, _ = _random_grid(seed, size, density, connectivity)
+    occ = p.context["occupancy"]
+    g = grid_graph(occ, connectivity)
+    exact = nx.single_source_dijkstra_path_length(g, p.goal)
+    dh = DifferentialHeuristic(k, seed=seed % 7)
+    h = dh.bind(grid, p)
+    cells = list(g.nodes)
+    values = dict(zip(cells, h(cells)))
+    lower = dict(zip(cells, AdmissibleHeuristic().bind(grid, p)(cells)))
+    assert values[p.goal] == 0
+    for s in cells:
+        if s in exact:
+            assert lower[s] <= values[s] <= exact[s] + 1e-9, (s, values[s], exact[s])
+            for t in g.neighbors(s):
+                assert values[s] <= g.edges[s, t]["weight"] + values[t] + 1e-9
+        else:  # cannot reach the goal: anything is admissible, and no value is NaN
+            assert not math.isnan(values[s])
+    a = learnheur.astar(grid, p, dh, engine="python")
+    b = learnheur.astar(grid, p, dh, engine="compiled")
+    assert (a.status, a.path, a.expanded, a.cost) == (b.status, b.path, b.expanded, b.cost)
+    if p.start in exact:
+        assert a.status == "found" and abs(a.cost - exact[p.start]) < 1e-9
+        assert a.expanded <= learnheur.astar(grid, p).expanded  # consistent and stronger than h_adm
+    else:
+        assert a.status == "unreachable"
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(5, 9), st.floats(0.0, 0.35), st.booleans(), st.integers(1, 4))
+def test_on_a_directed_domain_both_directions_are_admissible(seed, size, density, moving, k):
+    """DoubleIntegrator-v0 is not reversible: the bound needs the distances to and from each
+    landmark. Forward it must stay below the exact cost to the goal (by backward Dijkstra), backward
+    below the exact cost from the start (by forward Dijkstra), goals in motion included."""
+    di = DoubleIntegrator(size=size, density=density, max_speed=2)
+    rng = np.random.default_rng(seed)
+    p = di.sample_problem(rng)
+    if moving:
+        v = rng.integers(-2, 3, size=2)
+        p = p.with_endpoints(p.start, (p.goal[0], p.goal[1], int(v[0]), int(v[1])))
+    dh = DifferentialHeuristic(k, seed=seed % 5)
+    to_goal = best_first(di, p, ZeroHeuristic(), direction="backward", prolong=math.inf)
+    states = [to_goal.states[key] for key in to_goal.closed]
+    values = dh.bind(di, p)(states)
+    for s, v in zip(states, values):
+        exact = to_goal.g[di.key(s)]
+        assert v <= exact + 1e-9, (s, v, exact)
+        for t, c in di.successors(p, s):
+            if di.key(t) in to_goal.g:
+                assert v <= c + dh.bind(di, p)([t])[0] + 1e-9
+    from_start = best_first(di, p, ZeroHeuristic(), direction="forward", prolong=math.inf)
+    back = dh.bind(di, p, direction="backward")
+    sts = [from_start.states[key] for key in from_start.closed]
+    for s, v in zip(sts, back(sts)):
+        assert v <= from_start.g[di.key(s)] + 1e-9
+    a = learnheur.astar(di, p, dh, engine="python")
+    b = learnheur.astar(di, p, dh, engine="compiled")
+    assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost)
+    assert a.cost == learnheur.astar(di, p).cost
+    assert not dh.prepare(di, p).reversible
+
+
+def test_the_compiled_and_the_numpy_bound_agree(monkeypatch):
+    """The per-goal pass and the Dijkstra that fills the tables each have a numba and a plain path."""
+    di = DoubleIntegrator(size=10, density=0.2)
+    p = di.sample_problem(np.random.default_rng(4))
+    grid, q, _ = _random_grid(3, 12, 0.3, 8)
+    made = {}
+    for numba_on in (True, False):
+        monkeypatch.setattr(compiled, "_NUMBA", numba_on)
+        for name, dom, prob in (("di", di, p), ("grid", grid, q)):
+            fresh = prob.with_endpoints(prob.start, prob.goal)
+            fresh.cache.clear()
+            dh = DifferentialHeuristic(3)
+            made[name, numba_on] = (
+                dh.table(dom, fresh, fresh.goal),
+                dh.table(dom, fresh, fresh.start, "backward"),
+                dh.prepare(dom, fresh).landmarks,
+            )
+    for name in ("di", "grid"):
+        for x, y in zip(made[name, True], made[name, False]):
+            np.testing.assert_allclose(x, y, rtol=1e-12)
+
+
+def test_landmarks_are_placed_farthest_first_in_the_largest_component():
+    occ = np.zeros((9, 9), bool)
+    occ[:, 2] = True  # a 9x2 strip on the left, a 9x6 area on the right
+    grid = GridWorld(size=9)
+    p = grid.problem(occ, (0, 3), (8, 8))
+    dh = DifferentialHeuristic(2)
+    marks = dh.landmark_states(grid, p)
+    assert all(c >= 3 for _, c in marks)
+    assert set(marks) == {(0, 3), (8, 8)} or set(marks) == {(8, 3), (0, 8)}  # opposite corners
+    # fewer free states than landmarks: one landmark per state, no more
+    tiny = np.ones((4, 4), bool)
+    tiny[0, :3] = False
+    small = GridWorld(size=4).problem(tiny, (0, 0), (0, 2))
+    assert len(DifferentialHeuristic(10).prepare(GridWorld(size=4), small).landmarks) == 3
+    # whole-number costs: exact float32 tables; octile costs: float64
+    assert dh.prepare(grid, p).to_.dtype == np.float32
+    octile = GridWorld(size=9, connectivity=8)
+    assert dh.prepare(octile, octile.problem(occ, (0, 3), (8, 8))).to_.dtype == np.float64
+
+
+def test_tables_are_made_once_per_map_and_shared_by_its_queries():
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(5))
+    dh = DifferentialHeuristic(4)
+    t = dh.prepare(grid, p)
+    q = p.with_endpoints(p.goal, p.start)
+    assert dh.prepare(grid, q) is t and t.nbytes == t.to_.nbytes and t.seconds >= 0
+    assert learnheur.astar(grid, q, dh).cost == bfs_distances(p.context["occupancy"], p.goal)[p.start]
+
+
+def test_bad_arguments_name_the_problem():
+    for bad in (0, -1, 2.5, True, "8"):
+        with pytest.raises(ValueError, match="landmarks"):
+            DifferentialHeuristic(bad)
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(0))
+
+    class NoArrays(GridWorld):
+        def array_graph(self, problem, *, direction="forward"):
+            return None
+
+    with pytest.raises(ValueError, match="array_graph"):
+        learnheur.astar(NoArrays(size=30), p, DifferentialHeuristic(2))
+    occ = p.context["occupancy"]
+    blocked = tuple(map(int, np.argwhere(occ)[0]))
+    with pytest.raises(ValueError, match="not a state"):
+        DifferentialHeuristic(2).table(grid, p, blocked)
+
+
+def test_on_a_real_map_it_bounds_the_clip_and_the_safeguard():
+    """A MovingAI maze: the landmark bound expands fewer states than Manhattan, optimally; a field
+    clipped to it and weighted A* on it keep the eps bound; the safeguard offers it as its base."""
+    pytest.importorskip("torch")
+    grid = learnheur.make("GridWorld-v0")
+    rel = "mapf/maze-32-32-2"
+    every = grid.problems_from_scen(shared_file(f"movingai/{rel}-random-1.scen"), shared_file(f"movingai/{rel}.map"))
+    problems = every[:: len(every) // 8][:8]
+    g = grid_graph(problems[0].context["occupancy"])
+    dh = DifferentialHeuristic(8)
+    field = learnheur.pretrained.load("gridworld-4")
+    clipped = BoundedHeuristic(field, 2.0, lower=dh)
+    total = {"dh": 0, "h_adm": 0}
+    for q in problems:
+        exact = nx.shortest_path_length(g, q.start, q.goal)
+        a = learnheur.astar(grid, q, dh)
+        total["dh"] += a.expanded
+        total["h_adm"] += learnheur.astar(grid, q).expanded
+        assert a.cost == exact
+        for h in (clipped, WeightedHeuristic(2.0, dh)):
+            assert exact <= learnheur.astar(grid, q, h).cost <= 2.0 * exact
+    assert total["dh"] < total["h_adm"]
+    sg = Safeguarded(field, 2.0, bound=dh, goals=4, starts=2)
+    d = sg.decision(grid, problems[0])
+    assert "base" in d["tried"] and d["tried"]["base"]["mean_cost"] == 1.0
+    assert sg.settings()["bound"] == repr(dh)
+    for q in problems:
+        exact = nx.shortest_path_length(g, q.start, q.goal)
+        assert exact <= learnheur.astar(grid, q, sg).cost <= 2.0 * exact
