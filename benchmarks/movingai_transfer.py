@@ -9,7 +9,12 @@ safeguard ever sees them), 4-connected, A* in the compiled engine with
 * ``learned``: ``clip(s * field, h_adm, eps * h_adm)``, ``s`` the model's recorded inflation;
 * ``safeguard``: :class:`learnheur.heuristics.Safeguarded` at ``eps``: a trial of random queries of
   the map (seeded by its hash) picks the inflation, a weighted Manhattan (``--weights``) or Manhattan
-  itself; its time is reported.
+  itself; its time is reported;
+* with ``--landmarks K``: ``landmarks``, the differential heuristic on ``K`` landmarks (admissible,
+  the best hand-made bound on a fixed map; its per-map preprocessing is reported apart),
+  ``weighted_landmarks`` (weighted A* on it at ``eps``) and ``safeguard_landmarks`` (the safeguard
+  built on it: factors clipped to ``[landmarks, eps * landmarks]``, the bound and its weights as
+  candidates).
 
 Every cost is checked to be within eps of the optimum. Ratios are total expansions over Manhattan's
 on the same queries; the last rows are geometric means over the maps.
@@ -33,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 import learnheur
-from learnheur.heuristics import LearnedHeuristic, Safeguarded
+from learnheur.heuristics import DifferentialHeuristic, LearnedHeuristic, Safeguarded, WeightedHeuristic
 from learnheur.heuristics.safeguard import DEFAULT_WEIGHTS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -81,6 +86,7 @@ def main(argv=None):
         default=",".join(f"{w:g}" for w in DEFAULT_WEIGHTS),
         help="weights of weighted Manhattan the safeguard's trial also tries ('' for none)",
     )
+    ap.add_argument("--landmarks", type=int, default=0, help="also the differential heuristic on K landmarks")
     ap.add_argument("--tag", default="", help="suffix of the output files")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
@@ -89,6 +95,9 @@ def main(argv=None):
     weights = tuple(float(w) for w in args.weights.split(",") if w.strip())
     guard = Safeguarded(learned, args.eps, target_cost=args.target_cost, weights=weights)
     bounded = learned.bounded(args.eps)
+    dh = DifferentialHeuristic(args.landmarks) if args.landmarks else None
+    if dh is not None:
+        guard_dh = Safeguarded(learned, args.eps, target_cost=args.target_cost, weights=weights, bound=dh)
     rows = []
     for m in args.maps.split(",") if args.maps else MAPS:
         problems = grid.problems_from_scen(DATA / scen_of(m), DATA / m)
@@ -106,11 +115,34 @@ def main(argv=None):
         safe = [learnheur.astar(grid, p, guard) for p in problems]
         row = {"map": m, "size": list(occ.shape), "queries": len(problems)}
         row["manhattan_expanded_mean"] = float(base.expanded.mean())
-        for name, costs, expanded in (
+        made = [
             ("weighted", weighted.cost, weighted.expanded),
             ("learned", np.array([r.cost for r in mine]), np.array([r.expanded for r in mine])),
             ("safeguard", np.array([r.cost for r in safe]), np.array([r.expanded for r in safe])),
-        ):
+        ]
+        if dh is not None:
+            t0 = time.perf_counter()
+            dh.prepare(grid, problems[0])
+            row["landmarks_prep_s"] = round(time.perf_counter() - t0, 3)
+            t0 = time.perf_counter()
+            marks = learnheur.astar_many(grid, problems, dh)  # per-goal tables included
+            row["landmarks_s"] = round(time.perf_counter() - t0, 4)
+            t0 = time.perf_counter()
+            learnheur.astar_many(grid, problems)
+            row["manhattan_s"] = round(time.perf_counter() - t0, 4)
+            wmarks = learnheur.astar_many(grid, problems, WeightedHeuristic(args.eps, dh))
+            t0 = time.perf_counter()
+            decision_dh = guard_dh.decision(grid, problems[0])
+            row["safeguard_landmarks_trial_s"] = round(time.perf_counter() - t0, 2)
+            row["safeguard_landmarks_choice"] = decision_dh["choice"]
+            safe_dh = [learnheur.astar(grid, p, guard_dh) for p in problems]
+            made += [
+                ("landmarks", marks.cost, marks.expanded),
+                ("weighted_landmarks", wmarks.cost, wmarks.expanded),
+                ("safeguard_landmarks", np.array([r.cost for r in safe_dh]), np.array([r.expanded for r in safe_dh])),
+            ]
+            assert np.array_equal(marks.cost, opt), m  # admissible: optimal
+        for name, costs, expanded in made:
             assert np.all(costs <= args.eps * opt + 1e-9) and np.all(costs >= opt - 1e-9), (m, name)
             ratio = np.where(opt > 0, costs / np.maximum(opt, 1e-12), 1.0)
             row[f"{name}_ratio"] = float(expanded.sum() / base.expanded.sum())
@@ -122,7 +154,10 @@ def main(argv=None):
         row["safeguard_trial_s"] = round(trial_s, 2)
         rows.append(row)
         print(json.dumps(row), flush=True)
-    summary = {k: geomean([r[f"{k}_ratio"] for r in rows]) for k in ("weighted", "learned", "safeguard")}
+    kinds = ("weighted", "learned", "safeguard") + (
+        ("landmarks", "weighted_landmarks", "safeguard_landmarks") if dh is not None else ()
+    )
+    summary = {k: geomean([r[f"{k}_ratio"] for r in rows]) for k in kinds}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/movingai_transfer.py " + " ".join(argv if argv is not None else sys.argv[1:])
@@ -133,6 +168,7 @@ def main(argv=None):
         "checkpoint": args.checkpoint,
         "inflation": learned.inflation,
         "safeguard": guard.settings(),
+        "landmarks": args.landmarks,
     }
     (out / f"movingai_transfer-{tag}.json").write_text(
         json.dumps({"meta": meta, "rows": rows, "geomean": summary}, indent=2) + "\n"
@@ -163,6 +199,28 @@ def main(argv=None):
         f"ratios over {len(rows)} maps: weighted A* {summary['weighted']:.3f}, learned {summary['learned']:.3f}, "
         f"learned + safeguard {summary['safeguard']:.3f}.",
     ]
+    if dh is not None:
+        lines += [
+            "",
+            f"With the differential heuristic on {args.landmarks} landmarks (cells as above; preprocessing per "
+            "map, then wall-clock of all the map's queries in one `astar_many` call, per-goal tables included, "
+            "against Manhattan's):",
+            "",
+            "| map | landmarks | weighted landmarks (w = eps) | safeguard on landmarks | its choice (trial s) "
+            "| preprocessing s | wall-clock s, landmarks / Manhattan |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in rows:
+            lines.append(
+                f"| {r['map']} | {cell(r, 'landmarks')} | {cell(r, 'weighted_landmarks')} | {cell(r, 'safeguard_landmarks')} "
+                f"| {r['safeguard_landmarks_choice']} ({r['safeguard_landmarks_trial_s']:.1f}) | {r['landmarks_prep_s']:.2f} "
+                f"| {r['landmarks_s']:.3f} / {r['manhattan_s']:.3f} |"
+            )
+        lines += [
+            "",
+            f"Geometric means: landmarks {summary['landmarks']:.3f}, weighted landmarks "
+            f"{summary['weighted_landmarks']:.3f}, safeguard on landmarks {summary['safeguard_landmarks']:.3f}.",
+        ]
     (out / f"movingai_transfer-{tag}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -27,7 +27,7 @@ import numpy as np
 
 import learnheur
 from learnheur import mapgen
-from learnheur.heuristics import Safeguarded
+from learnheur.heuristics import DifferentialHeuristic, Safeguarded
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -48,6 +48,12 @@ SETTINGS = {
         goals=12, starts=4, confidence=0.9, weights=(1.02, 1.05, 1.1, 1.2)
     ),
 }
+#: The same trial on a landmark bound (``DifferentialHeuristic``) instead of Manhattan: the factors
+#: clipped to [bound, eps * bound], the bound alone and weighted A* on it as candidates.
+for _k in (8, 16, 32):
+    SETTINGS[f"12 goals, 90 %, weighted 1.05-1.1, on {_k} landmarks"] = dict(
+        goals=12, starts=4, confidence=0.9, weights=(1.05, 1.1), landmarks=_k
+    )
 #: The settings run when ``--settings`` is not given (the two the first study compared).
 DEFAULT_SETTINGS = "8 goals, point estimate;12 goals, 90 % bootstrap bound"
 
@@ -63,6 +69,11 @@ def main(argv=None):
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--seed", type=int, default=7000, help="map seeds: none a dataset or a test uses")
     ap.add_argument("--settings", default=DEFAULT_SETTINGS, help="';'-separated names of SETTINGS")
+    ap.add_argument(
+        "--landmarks",
+        default="",
+        help="comma-separated landmark counts: also judge DifferentialHeuristic(k) alone (reference rows)",
+    )
     ap.add_argument("--tag", default="", help="suffix of the output files")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
@@ -72,7 +83,13 @@ def main(argv=None):
         ap.error(f"unknown settings {unknown}; choose from {list(SETTINGS)}")
     grid = learnheur.make("GridWorld-v0")
     learned = load(args.checkpoint)
-    guards = {name: Safeguarded(learned, args.eps, **SETTINGS[name]) for name in chosen}
+    guards = {}
+    for name in chosen:
+        kw = dict(SETTINGS[name])
+        if "landmarks" in kw:
+            kw["bound"] = DifferentialHeuristic(kw.pop("landmarks"))
+        guards[name] = Safeguarded(learned, args.eps, **kw)
+    references = {f"{k} landmarks alone": DifferentialHeuristic(int(k)) for k in args.landmarks.split(",") if k}
     rows = []
     for fam in args.families.split(","):
         for i in range(args.maps_per_family):
@@ -97,15 +114,32 @@ def main(argv=None):
                 row[name] = {
                     "factor": d["factor"],
                     "weight": d.get("weight"),
+                    "choice": d.get("choice"),
                     "ratio": round(float(ratio), 4),
                     "cost": round(cost, 5),
                     "trial_ratio": d["expansion_ratio"],
                     "trial_s": round(trial_s, 2),
                 }
+            for name, h in references.items():
+                t0 = time.perf_counter()
+                h.prepare(grid, base)
+                prep_s = time.perf_counter() - t0
+                res = learnheur.astar_many(grid, queries, h)
+                assert np.allclose(res.cost, man.cost), (fam, i, name)  # admissible: optimal
+                row[name] = {
+                    "ratio": round(float(res.expanded.sum() / man.expanded.sum()), 4),
+                    "cost": 1.0,
+                    "prep_s": round(prep_s, 2),
+                }
+            weighted = learnheur.astar_many(grid, queries, weight=args.eps)
+            row["weighted A*"] = {
+                "ratio": round(float(weighted.expanded.sum() / man.expanded.sum()), 4),
+                "cost": round(float(np.mean(weighted.cost / man.cost)), 5),
+            }
             rows.append(row)
             print(json.dumps(row), flush=True)
     summary = {}
-    for name in chosen:
+    for name in [*chosen, *references, "weighted A*"]:
         ratios = [r[name]["ratio"] for r in rows]
         summary[name] = {
             "harmed": int(sum(x > 1.0 + 1e-9 for x in ratios)),
@@ -120,7 +154,7 @@ def main(argv=None):
     (out / f"{stem}.json").write_text(
         json.dumps({"command": cmd, "rows": rows, "summary": summary}, indent=2) + "\n"
     )
-    names = chosen
+    names = [*chosen, *references, "weighted A*"]
     lines = [
         f"`{cmd}` (eps {args.eps:g}; each decision judged on {args.queries} other random queries of its map)",
         "",
@@ -131,9 +165,14 @@ def main(argv=None):
         cells = []
         for n in names:
             c = r[n]
+            if n not in guards:
+                cells.append(f"-, {c['ratio']:.3f} @ {c['cost']:.4f}")
+                continue
             choice = "h_adm" if c["factor"] is None else f"x{c['factor']:g}"
             if c.get("weight") is not None:
                 choice = f"h_adm w{c['weight']:g}"
+            if c.get("choice") is not None:  # the decision's own record (newer runs)
+                choice = c["choice"] if c["factor"] is None else f"x{c['factor']:g}"
             cells.append(f"{choice}, {c['ratio']:.3f} @ {c['cost']:.4f}")
         lines.append(f"| {r['family']} | {r['map']} | " + " | ".join(cells) + " |")
     lines += [

@@ -1,0 +1,49 @@
+"""The grid transfer benchmarks run end to end on small maps and check what they report.
+
+They are run on demand (``benchmarks/``); these runs keep them working: every row within the eps
+bound, the landmark rows optimal, the validation's reference rows present.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("torch")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+
+def test_movingai_transfer_reports_the_landmark_rows(tmp_path):
+    import movingai_transfer
+
+    movingai_transfer.main(
+        ["--checkpoint", "pretrained:gridworld-4", "--queries", "6", "--maps", "mapf/maze-32-32-2.map",
+         "--landmarks", "4", "--out", str(tmp_path)]
+    )
+    res = json.loads((tmp_path / "movingai_transfer-gridworld-4.json").read_text())
+    (row,) = res["rows"]
+    assert row["landmarks_cost_max"] == 1.0 and row["landmarks_ratio"] < 1.0  # optimal, and it helps
+    for k in ("weighted", "learned", "safeguard", "weighted_landmarks", "safeguard_landmarks"):
+        assert 1.0 <= row[f"{k}_cost_mean"] <= row[f"{k}_cost_max"] <= 2.0 + 1e-9
+    assert set(res["geomean"]) >= {"landmarks", "weighted_landmarks", "safeguard_landmarks"}
+    assert "safeguard on landmarks" in (tmp_path / "movingai_transfer-gridworld-4.md").read_text()
+
+
+def test_safeguard_validation_judges_the_landmark_settings(tmp_path):
+    import safeguard_validation
+
+    name = "12 goals, 90 %, weighted 1.05-1.1, on 8 landmarks"
+    safeguard_validation.main(
+        ["--checkpoint", "pretrained:gridworld-4", "--families", "rooms", "--size", "32",
+         "--maps-per-family", "1", "--queries", "6", "--settings", name, "--landmarks", "4",
+         "--out", str(tmp_path)]
+    )
+    res = json.loads((tmp_path / "safeguard_validation.json").read_text())
+    (row,) = res["rows"]
+    assert row[name]["choice"] is not None and row["4 landmarks alone"]["cost"] == 1.0
+    assert set(res["summary"]) == {name, "4 landmarks alone", "weighted A*"}
+    for k in res["summary"]:
+        assert 1.0 <= row[k]["cost"] <= 2.0 + 1e-9
