@@ -393,9 +393,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--heuristic",
         default="pretrained:gridworld-4",
-        help="h_adm, oracle, pretrained:NAME or a run folder (default: pretrained:gridworld-4)",
+        help="h_adm, weighted, landmarks[:K], oracle, pretrained:NAME or a run folder (default: "
+        "pretrained:gridworld-4)",
     )
     p.add_argument("--eps", type=float, default=2.0)
+    p.add_argument(
+        "--landmarks",
+        type=int,
+        default=32,
+        help="also the differential heuristic on K landmarks, the strongest hand-made bound (0: none)",
+    )
     p.add_argument("--connectivity", type=int, default=4, help="4 or 8 (8: octile, no corner cutting)")
     p.add_argument("--mpd-split", default="test", help="MP .npz: train, val or test (default test)")
     p.add_argument("--png", help="where to draw both searches of the query with the most h_adm expansions")
@@ -697,11 +704,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise CLIError(f"--queries must be >= 1, got {args.queries}")
     grid = learnheur.make("GridWorld-v0", connectivity=args.connectivity)
     problems, label = _plan_problems(args, grid)
-    heuristic = resolve_heuristic(args.heuristic, device=args.device)
+    if args.landmarks < 0:
+        raise CLIError(f"--landmarks must be >= 0, got {args.landmarks}")
+    heuristic = resolve_heuristic(args.heuristic, device=args.device, eps=args.eps)
     if not problems:
         raise CLIError(f"{args.map}: no queries")
     report, base, chosen = plan_queries(
-        grid, problems, heuristic, eps=args.eps, name=args.heuristic, map_name=label
+        grid, problems, heuristic, eps=args.eps, name=args.heuristic, landmarks=args.landmarks, map_name=label
     )
     print(report.table())
     if args.json_out:

@@ -148,10 +148,12 @@ def test_landmarks_are_placed_farthest_first_in_the_largest_component():
     tiny[0, :3] = False
     small = GridWorld(size=4).problem(tiny, (0, 0), (0, 2))
     assert len(DifferentialHeuristic(10).prepare(GridWorld(size=4), small).landmarks) == 3
-    # whole-number costs: exact float32 tables; octile costs: float64
-    assert dh.prepare(grid, p).to_.dtype == np.float32
-    octile = GridWorld(size=9, connectivity=8)
-    assert dh.prepare(octile, octile.problem(occ, (0, 3), (8, 8))).to_.dtype == np.float64
+    # a reversible map's table is packed for the compiled loops; a directed one's whole-number
+    # distances are kept in float32 (exact)
+    t = dh.prepare(grid, p)
+    assert t.packed is not None and t.to_ is t.from_ and t.to_.base is t.packed
+    di = DoubleIntegrator(size=8, density=0.1)
+    assert dh.prepare(di, di.sample_problem(np.random.default_rng(0))).to_.dtype == np.float32
 
 
 def test_tables_are_made_once_per_map_and_shared_by_its_queries():
@@ -160,7 +162,7 @@ def test_tables_are_made_once_per_map_and_shared_by_its_queries():
     dh = DifferentialHeuristic(4)
     t = dh.prepare(grid, p)
     q = p.with_endpoints(p.goal, p.start)
-    assert dh.prepare(grid, q) is t and t.nbytes == t.to_.nbytes and t.seconds >= 0
+    assert dh.prepare(grid, q) is t and t.nbytes == t.packed.nbytes and t.seconds >= 0
     assert learnheur.astar(grid, q, dh).cost == bfs_distances(p.context["occupancy"], p.goal)[p.start]
 
 
@@ -212,3 +214,66 @@ def test_on_a_real_map_it_bounds_the_clip_and_the_safeguard():
     for q in problems:
         exact = nx.shortest_path_length(g, q.start, q.goal)
         assert exact <= learnheur.astar(grid, q, sg).cost <= 2.0 * exact
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(3, 16), st.floats(0.0, 0.4), st.sampled_from([4, 8]), st.floats(1.0, 3.0))
+def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity, weight):
+    """On grids the compiled loops compute the bound where they generate a node (LANDMARK). The
+    lattice loops and the CSR loop must give the searches the per-node table gives, weighted or not,
+    and a search to another target must not read it as if it were its own."""
+    import dataclasses
+
+    grid, p, rng = _random_grid(seed, size, density, connectivity)
+    dh = DifferentialHeuristic(3)
+    graph = grid.array_graph(p)
+    form = dh.array_form(grid, p, graph)
+    assert form.kind == compiled.LANDMARK and form.node == graph.node_of(p.goal)
+    table = compiled.ArrayHeuristic(compiled.TABLE, table=dh.table(grid, p, p.goal))
+    np.testing.assert_array_equal(form.values(graph.coords), table.table)
+    csr = dataclasses.replace(graph, lattice=None)
+    others = np.flatnonzero(np.isfinite(table.table))
+    target = int(rng.choice(others)) if len(others) else graph.node_of(p.goal)
+    for g in (graph, csr):
+        for tgt in (graph.node_of(p.goal), target):
+            runs = [
+                compiled.run(g, h, graph.node_of(p.start), tgt, weight=weight, prolong=1.0,
+                             max_expansions=None, reopen=True, rel_tol=1e-9)
+                for h in (form, table if tgt == form.node else form.as_table(graph.coords))
+            ]
+            a, b = runs
+            assert (a.status, a.expanded, a.cost) == (b.status, b.expanded, b.cost)
+            np.testing.assert_array_equal(a.path, b.path)
+    with pytest.raises(ValueError, match="LANDMARK"):
+        compiled.ArrayHeuristic(compiled.LANDMARK, table=form.table)
+    assert form.as_table() is form  # the loops evaluate it: no table unless asked with coords
+    # a directed domain keeps the per-goal table
+    di = DoubleIntegrator(size=8, density=0.1)
+    q = di.sample_problem(np.random.default_rng(seed))
+    assert dh.array_form(di, q, di.array_graph(q)).kind == compiled.TABLE
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(3, 14),
+    st.floats(0.0, 0.4),
+    st.sampled_from([4, 8]),
+    st.sampled_from([1.0, 1.5]),
+    st.sampled_from(["forward", "backward"]),
+    st.integers(1, 3),
+)
+def test_many_queries_run_in_one_call_with_the_answers_of_astar(seed, size, density, conn, weight, direction, threads):
+    """astar_many takes a landmark bound into its compiled batch call (one per map); every query
+    gets astar's answer, in both directions, weighted or not, unreachable goals included."""
+    grid, p, rng = _random_grid(seed, size, density, conn)
+    cells = [tuple(map(int, c)) for c in np.argwhere(~p.context["occupancy"])]
+    queries = [p] + [p.with_endpoints(cells[i], cells[j]) for i, j in rng.integers(len(cells), size=(7, 2))]
+    dh = DifferentialHeuristic(3)
+    many = learnheur.astar_many(grid, queries, dh, weight=weight, direction=direction, threads=threads)
+    assert many.engine == "batch"
+    for i, q in enumerate(queries):
+        r = learnheur.astar(grid, q, dh, weight=weight, direction=direction)
+        s = many[i]
+        assert (s.path, s.cost, s.status, s.expanded, s.generated, s.reopened) == (
+            r.path, r.cost, r.status, r.expanded, r.generated, r.reopened), i

@@ -18,25 +18,38 @@ import numpy as np
 from learnheur.domain import Domain, Problem
 from learnheur.experiments.evaluate import BoundViolation
 from learnheur.heuristics.base import AdmissibleHeuristic, BoundedHeuristic, Heuristic, WeightedHeuristic
+from learnheur.heuristics.landmarks import DifferentialHeuristic
 from learnheur.search.astar import SearchResult, astar
 
 __all__ = ["PlanReport", "draw_searches", "plan_queries", "resolve_heuristic"]
 
 _TOL = 1e-9
 
+#: Landmarks of the differential heuristic ``learnheur plan`` compares with, unless told otherwise
+#: (the best of 8, 16 and 32 on the 256x256 procedural validation maps, docs/studies/transfer.md).
+DEFAULT_LANDMARKS = 32
 
-def resolve_heuristic(spec: str, *, device: str = "cpu") -> Heuristic:
+
+def resolve_heuristic(spec: str, *, device: str = "cpu", eps: float = 2.0) -> Heuristic:
     """A heuristic from its command-line name.
 
     ``"h_adm"`` (or ``"manhattan"``, ``"octile"``: the domain's own bound), ``"weighted"`` (weighted A*
-    on ``h_adm``), ``"oracle"`` (exact, by an exhaustive backward search per goal), ``"pretrained:NAME"``
-    (a model shipped with learnheur, see :func:`learnheur.pretrained.load`), or the path of a run
-    folder or checkpoint.
+    on ``h_adm``; its weight is the search's ``eps``), ``"landmarks"`` or ``"landmarks:K"`` (the
+    differential heuristic on ``K`` landmarks, 32 by default), ``"oracle"`` (exact, by an exhaustive
+    backward search per goal), ``"pretrained:NAME"`` (a model shipped with learnheur, see
+    :func:`learnheur.pretrained.load`), or the path of a run folder or checkpoint.
     """
     from learnheur.heuristics.learned import LearnedHeuristic, OracleHeuristic
 
     if spec in ("h_adm", "manhattan", "octile", "admissible"):
         return AdmissibleHeuristic()
+    if spec == "weighted":
+        return WeightedHeuristic(eps)
+    if spec == "landmarks" or spec.startswith("landmarks:"):
+        k = spec.partition(":")[2] or str(DEFAULT_LANDMARKS)
+        if not k.isdigit() or int(k) < 1:
+            raise ValueError(f"heuristic {spec!r}: landmarks:K needs a whole number K >= 1")
+        return DifferentialHeuristic(int(k))
     if spec == "oracle":
         return OracleHeuristic()
     if spec.startswith("pretrained:"):
@@ -45,7 +58,8 @@ def resolve_heuristic(spec: str, *, device: str = "cpu") -> Heuristic:
         return pretrained.load(spec.split(":", 1)[1], device=device)
     if not Path(spec).exists():
         raise ValueError(
-            f"heuristic {spec!r} is neither h_adm, weighted, oracle, pretrained:NAME nor an existing run folder"
+            f"heuristic {spec!r} is neither h_adm, weighted, landmarks[:K], oracle, pretrained:NAME nor an "
+            "existing run folder"
         )
     return LearnedHeuristic(spec, device=device)
 
@@ -75,22 +89,29 @@ def plan_queries(
     eps: float = 2.0,
     name: str | None = None,
     weighted: bool = True,
+    landmarks: int = 0,
     map_name: str = "map",
 ) -> tuple[PlanReport, list[SearchResult], list[SearchResult]]:
-    """Solve ``problems`` with ``h_adm`` and with ``heuristic`` clipped at ``eps``; every cost checked.
+    """Solve ``problems`` with ``h_adm`` and with ``heuristic`` clipped at ``eps`` (an admissible
+    ``h_adm`` or landmark bound as it is); every cost checked.
 
     With ``weighted``, weighted A* at the same ``eps`` runs too (the baseline a practitioner would try
-    first). Returns ``(report, h_adm results, heuristic results)``; raises
+    first); with ``landmarks = k``, the differential heuristic on ``k`` landmarks (the strongest
+    hand-made admissible bound on a fixed map; its per-map preprocessing counts in its first query's
+    time). Returns ``(report, h_adm results, heuristic results)``; raises
     :class:`~learnheur.experiments.evaluate.BoundViolation` if a path costs more than ``eps`` times
     the optimum (a bug, never an expected outcome).
     """
     if not problems:
         raise ValueError("no queries to plan")
     label = name or getattr(heuristic, "name", "heuristic")
-    chosen = heuristic if isinstance(heuristic, AdmissibleHeuristic) else BoundedHeuristic(heuristic, eps)
+    admissible = isinstance(heuristic, (AdmissibleHeuristic, DifferentialHeuristic))
+    chosen = heuristic if admissible else BoundedHeuristic(heuristic, eps)
     runs: dict[str, tuple[Heuristic, list[SearchResult]]] = {"h_adm": (AdmissibleHeuristic(), [])}
     if weighted:
         runs[f"weighted A* (w={eps:g})"] = (WeightedHeuristic(eps), [])
+    if landmarks:
+        runs[f"landmarks ({landmarks})"] = (DifferentialHeuristic(landmarks), [])
     if label not in runs:
         runs[label] = (chosen, [])
     for h in (AdmissibleHeuristic(), WeightedHeuristic(eps)):  # compile the engine before timing

@@ -45,6 +45,14 @@ class LandmarkTables:
         self.to_ = to_
         self.from_ = from_
         self.seconds = seconds
+        #: reversible: the distances packed for the compiled loops (``compiled.landmark_table``), of
+        #: which ``to_`` and ``from_`` are views
+        self.packed: np.ndarray | None = None
+        if to_ is from_:
+            from learnheur.search.compiled import landmark_rows, landmark_table
+
+            self.packed = landmark_table(to_)
+            self.to_ = self.from_ = landmark_rows(self.packed)
 
     @property
     def reversible(self) -> bool:
@@ -52,7 +60,9 @@ class LandmarkTables:
 
     @property
     def nbytes(self) -> int:
-        return int(self.to_.nbytes + (0 if self.reversible else self.from_.nbytes))
+        if self.packed is not None:
+            return int(self.packed.nbytes)
+        return int(self.to_.nbytes + self.from_.nbytes)
 
     def bound(self, target: int, direction: str, lower: np.ndarray) -> np.ndarray:
         """``max(lower, the landmark bound)`` for every node, to ``target`` (forward) or from it
@@ -84,10 +94,11 @@ class DifferentialHeuristic(Heuristic):
     ----
     The first query of a map runs ``k + 1`` exhaustive searches (``2k + 1`` on a domain that is not
     reversible) on the domain's :meth:`~learnheur.domain.Domain.array_graph` and keeps ``k`` (or
-    ``2k``) values per node: 16 landmarks on a 512x512 grid take about 25 MB. The tables are cached in
-    the problem's cache, which problems made with ``with_endpoints`` share, and
-    :meth:`prepare` builds them up front. Each goal then costs one pass over the tables (cached for
-    the latest goals).
+    ``2k``) values per node: 32 landmarks on a 512x512 grid take about 50 MB (float64). The tables are
+    cached in the problem's cache, which problems made with ``with_endpoints`` share, and
+    :meth:`prepare` builds them up front. On a grid the compiled engine then computes the bound where
+    it generates a node (``k`` subtractions); elsewhere each goal costs one pass over the tables
+    (cached for the latest goals).
 
     Parameters
     ----------
@@ -181,13 +192,23 @@ class DifferentialHeuristic(Heuristic):
         return with_scalar(lambda states: [one(s) for s in states], one)
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
-        from learnheur.search.compiled import TABLE, ArrayHeuristic
+        """On a reversible domain whose ``h_adm`` is a closed form (grids), the compiled loops compute
+        the bound where they generate a node (``LANDMARK``: ``k`` subtractions a node, nothing per
+        goal); else a table over every node per goal (one pass, cached)."""
+        from learnheur.search import compiled
 
         t = self.prepare(domain, problem)
         if graph is not t.graph and not _same_nodes(graph, t.graph):
             return None  # another node numbering: the per-state path serves
         target = problem.goal if direction == "forward" else problem.start
-        return ArrayHeuristic(TABLE, table=self.table(domain, problem, target, direction))
+        if t.packed is not None and compiled.available():
+            lo = domain.lower_bound_array(problem, target, direction=direction)
+            node = t.graph.node_of(target)
+            if lo is not None and lo.kind == compiled.OCTILE and node is not None and node >= 0:
+                return compiled.ArrayHeuristic(
+                    compiled.LANDMARK, k=lo.k, target=lo.target, table=t.packed, node=int(node)
+                )
+        return compiled.ArrayHeuristic(compiled.TABLE, table=self.table(domain, problem, target, direction))
 
 
 def _same_nodes(a, b) -> bool:
@@ -216,9 +237,10 @@ def _build(domain: Domain, problem: Problem, k: int, seed: int) -> LandmarkTable
     reversible = bool(getattr(domain.specs, "reversible", False))
     transposed = None if reversible else _transpose(graph)
     costs = np.asarray(graph.costs, dtype=np.float64)
-    # whole-number costs: distances are exact in float32 up to 2**24, half the memory
+    # a directed graph's two tables: float32 where whole-number costs keep the distances exact (up to
+    # 2**24), half the memory; a reversible graph's table is packed as float64 for the loops
     exact32 = bool(np.all(costs == np.round(costs))) and float(costs.max(initial=0)) * n < 2**24
-    dtype = np.float32 if exact32 else np.float64
+    dtype = np.float32 if exact32 and not reversible else np.float64
 
     rng = np.random.default_rng(seed)
     pool = np.arange(n)

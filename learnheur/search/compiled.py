@@ -30,7 +30,7 @@ except ImportError:  # pragma: no cover
     _NUMBA = False
 
 #: Heuristic kinds understood by the compiled loop.
-ZERO, OCTILE, TABLE, INDEXED = 0, 1, 2, 3
+ZERO, OCTILE, TABLE, INDEXED, LANDMARK = 0, 1, 2, 3, 4
 
 #: Status codes the compiled loops return: the target was closed; the reachable space was exhausted;
 #: the node limit was reached; an array ran out of room (the caller retries with more); the bucket
@@ -280,7 +280,11 @@ class ArrayHeuristic:
     table over another index space that several nodes, or none, may share, read at positions
     ``index`` made once per graph: a map-shaped field clipped in its own ``(V, H, W)`` layout, which
     then needs no gather over every node per goal (the CSR loop reads it where it generates a node;
-    the lattice and batch loops take :meth:`as_table`).
+    the lattice and batch loops take :meth:`as_table`). ``kind == LANDMARK``: the ``OCTILE`` value,
+    raised to ``max_i |D[node, i] - D[self.node, i]|`` over the landmark distances of a reversible
+    graph, packed per map in ``table`` (:func:`landmark_table`), computed where a node is generated:
+    no pass over every node per goal. The loops evaluate it only for searches whose target is
+    ``self.node`` (any other search takes :meth:`as_table`).
     """
 
     kind: int
@@ -288,10 +292,13 @@ class ArrayHeuristic:
     target: tuple[float, float] = (0.0, 0.0)
     table: np.ndarray | None = None
     index: np.ndarray | None = None
+    node: int = -1
 
     def __post_init__(self) -> None:
         if (self.kind == INDEXED) != (self.index is not None):
             raise ValueError("an INDEXED heuristic takes an index, and only it does")
+        if self.kind == LANDMARK and (self.table is None or self.node < 0):
+            raise ValueError("a LANDMARK heuristic takes a packed landmark table and its target node")
 
     def values(self, coords: np.ndarray) -> np.ndarray:
         """The heuristic for every node at once (vectorised)."""
@@ -303,14 +310,38 @@ class ArrayHeuristic:
             return np.asarray(self.table, dtype=np.float64).take(self.index)
         dx = np.abs(coords[:, 0] - self.target[0])
         dy = np.abs(coords[:, 1] - self.target[1])
-        return dx + dy + self.k * np.minimum(dx, dy)
+        out = dx + dy + self.k * np.minimum(dx, dy)
+        if self.kind == LANDMARK:
+            d = landmark_rows(self.table)
+            landmark_bound(d, d, self.node, True, out)
+        return out
 
-    def as_table(self) -> ArrayHeuristic:
-        """This heuristic with an ``INDEXED`` table gathered to one value per node (``TABLE``); any
-        other kind as it is."""
+    def as_table(self, coords: np.ndarray | None = None) -> ArrayHeuristic:
+        """This heuristic with an ``INDEXED`` table gathered to one value per node (``TABLE``), and a
+        ``LANDMARK`` one evaluated at every node when given the graph's ``coords`` (without them it
+        stays as it is: the loops evaluate it); any other kind as it is."""
+        if self.kind == LANDMARK:
+            return self if coords is None else ArrayHeuristic(TABLE, table=self.values(coords))
         if self.kind != INDEXED:
             return self
         return ArrayHeuristic(TABLE, table=np.asarray(self.table, dtype=np.float64).take(self.index))
+
+
+def landmark_table(distances: np.ndarray) -> np.ndarray:
+    """Landmark distances ``(n, k)`` of a reversible graph packed for the ``LANDMARK`` kind: the rows
+    as one float64 array, then ``k`` (the loops read the count from the last entry)."""
+    d = np.asarray(distances, dtype=np.float64)
+    n, k = d.shape
+    out = np.empty(n * k + 1, np.float64)
+    out[:-1] = d.ravel()
+    out[-1] = k
+    return out
+
+
+def landmark_rows(table: np.ndarray) -> np.ndarray:
+    """The ``(n, k)`` distances of a :func:`landmark_table` (a view)."""
+    k = int(table[-1])
+    return table[:-1].reshape(-1, k)
 
 
 def closed_form(forms) -> tuple | None:
@@ -327,7 +358,7 @@ def closed_form(forms) -> tuple | None:
 if _NUMBA:
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def _h(hkind, hk, tx, ty, table, index, coords, v):
+    def _h(hkind, hk, tx, ty, table, index, coords, v, tnode):
         if hkind == ZERO:
             return 0.0
         if hkind == TABLE:
@@ -336,7 +367,23 @@ if _NUMBA:
             return table[index[v]]
         dx = abs(coords[v, 0] - tx)
         dy = abs(coords[v, 1] - ty)
-        return dx + dy + hk * (dx if dx < dy else dy)
+        h = dx + dy + hk * (dx if dx < dy else dy)
+        if hkind == LANDMARK:
+            return _landmark_h(table, v, tnode, h)
+        return h
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _landmark_h(table, v, tnode, h):
+        """``max(h, max_i |D[v, i] - D[tnode, i]|)`` over a :func:`landmark_table` (NaN terms, from
+        two unreachable ends, are skipped)."""
+        k = np.int64(table[len(table) - 1])
+        a = np.int64(v) * k
+        b = np.int64(tnode) * k
+        for i in range(k):
+            x = abs(table[a + i] - table[b + i])
+            if x > h:
+                h = x
+        return h
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def _before(fa, ga, ia, fb, gb, ib):
@@ -388,7 +435,7 @@ if _NUMBA:
         hp = np.empty((cap, 4))  # one row per heap slot: f, g, push id, node (ids exact in float64)
 
         n_pushed = 1
-        _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, index, coords, root), 0.0, 0, root)
+        _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, index, coords, root, target), 0.0, 0, root)
         size = 1
         g[root] = 0.0
         reach_list[0] = root
@@ -467,7 +514,7 @@ if _NUMBA:
                 if n_pushed == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _h(hkind, hk, tx, ty, table, index, coords, v)
+                f = g2 + weight * _h(hkind, hk, tx, ty, table, index, coords, v, target)
                 new = n_pushed
                 n_pushed += 1
                 i = size
@@ -820,6 +867,8 @@ def run(
     limit = np.inf if max_expansions is None else float(max_expansions)
     prolong = float(prolong) if math.isfinite(prolong) else np.inf
     n = len(graph.indptr) - 1
+    if heuristic.kind == LANDMARK and heuristic.node != int(target):
+        heuristic = heuristic.as_table(graph.coords)  # its per-node form serves another target
     if graph.lattice is not None:
         heuristic = heuristic.as_table()
         st, ex, ge, ro, at, nr, m, length, cost, buf, g = lattice.run(

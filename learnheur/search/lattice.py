@@ -27,6 +27,7 @@ from learnheur.search.compiled import (
     _NUMBA,
     FOUND,
     HAND_OVER,
+    LANDMARK,
     NODE_LIMIT,
     OCTILE,
     OUT_OF_ROOM,
@@ -234,7 +235,7 @@ _KEEP_LOCK = threading.Lock()
 
 
 if _NUMBA:
-    from learnheur.search.compiled import _before, _bucket_sort
+    from learnheur.search.compiled import _before, _bucket_sort, _landmark_h
 
     #: The loops index their arrays with ``_u(i)``, an unsigned integer (``i`` is never negative
     #: there): numba then leaves out the wrap-around of negative indices (a shift, a mask and an add
@@ -243,14 +244,17 @@ if _NUMBA:
     _u = np.uint64
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def _hcell(hkind, hk, tx, ty, table, node_of_cell, r, c, v):
+    def _hcell(hkind, hk, tx, ty, table, node_of_cell, r, c, v, tnode):
         if hkind == ZERO:
             return 0.0
         if hkind == TABLE:
             return table[node_of_cell[v]]
         dx = abs(float(r) - tx)
         dy = abs(float(c) - ty)
-        return dx + dy + hk * (dx if dx < dy else dy)
+        h = dx + dy + hk * (dx if dx < dy else dy)
+        if hkind == LANDMARK:  # tnode: the target's node id
+            return _landmark_h(table, node_of_cell[v], tnode, h)
+        return h
 
     @numba.njit(cache=True, nogil=True)
     def _finish(
@@ -412,8 +416,9 @@ if _NUMBA:
             moves[1, m] = dr[m]
             moves[2, m] = dc[m]
         n_pushed = 1
+        tnode = node_of_cell[target]
         f0 = weight * _hcell(
-            hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root
+            hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root, tnode
         )
         _hput(hp, pos, 0, f0, 0.0, 0.0, root)
         size = 1
@@ -481,7 +486,7 @@ if _NUMBA:
                 if n_pushed == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, _u(m)], cc + moves[2, _u(m)], v)
+                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, _u(m)], cc + moves[2, _u(m)], v, tnode)
                 new = n_pushed
                 n_pushed += 1
                 pv = pos[_u(v)]
@@ -730,7 +735,7 @@ if _NUMBA:
             moves[0, m] = dr[m] * width + dc[m]
             moves[1, m] = dr[m]
             moves[2, m] = dc[m]
-        f0 = weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root)
+        f0 = weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root, 0)
         ef[0] = f0
         egf[0] = 0.0
         en[0] = root
@@ -804,7 +809,7 @@ if _NUMBA:
                 if n_entries == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, _u(m)], cc + moves[2, _u(m)], v)
+                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, _u(m)], cc + moves[2, _u(m)], v, 0)
                 b = np.int64(f * FSCALE)
                 if b >= cur + nw:
                     status = HAND_OVER  # beyond the ring: not a consistent search
@@ -856,7 +861,7 @@ if _NUMBA:
     def _fbucket_serves(hkind, weight):
         """Whether the float bucket loop runs a search the integer one does not: a closed-form
         heuristic (zero or a lattice metric) at weight 1."""
-        return weight == 1.0 and hkind != TABLE
+        return weight == 1.0 and (hkind == ZERO or hkind == OCTILE)  # noqa: SIM109 (numba)
 
     from numba import types as _nt
     from numba.core.extending import intrinsic as _intrinsic
@@ -943,10 +948,11 @@ if _NUMBA:
         return st, ex, ge, ro, at, length, tc, buf[len(buf) - length :]
 
     @numba.njit(cache=True, nogil=True)
-    def _batch(lat, ws, par, roots, goals, targets, bucket_ok, ring):
+    def _batch(lat, ws, par, roots, goals, targets, bucket_ok, ring, table):
         """Many queries, one call: query ``q`` searches ``roots[q] -> goals[q]`` (cells) with the
-        closed-form h towards ``targets[q]``; ``par`` as for one search (its root, target and h target
-        are replaced per query). Returns per-query status, counters and cost, and the paths (node ids,
+        closed-form h towards ``targets[q]`` (``LANDMARK``: raised to the landmark bound of ``table``
+        towards the goal); ``par`` as for one search (its root, target and h target are replaced per
+        query). Returns per-query status, counters and cost, and the paths (node ids,
         root to target) as one CSR array. A query the bucket loop hands over is run by the heap loop."""
         width, hkind, _root, _target, reopen, _tx, _ty, hk, weight, prolong, limit, rel, _full = par
         nq = len(roots)
@@ -955,7 +961,6 @@ if _NUMBA:
         cost = np.full(nq, np.inf)
         path_ptr = np.zeros(nq + 1, np.int64)
         chunks = []
-        table = np.zeros(1)
         for q in range(nq):
             p = (
                 width,
@@ -1002,7 +1007,7 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
     kind = heuristic.kind
     tx, ty = (0.0, 0.0) if kind == ZERO else (float(heuristic.target[0]), float(heuristic.target[1]))
     k, weight = float(heuristic.k), float(weight)
-    table = np.asarray(heuristic.table, dtype=np.float64) if kind == TABLE else _NO_TABLE
+    table = np.asarray(heuristic.table, dtype=np.float64) if kind in (TABLE, LANDMARK) else _NO_TABLE
     ws = workspace(graph)
     try:
         # the path alone: the single-query entry point, one address table for all the arrays; it
@@ -1052,14 +1057,19 @@ _NO_TABLE = np.zeros(1)
 _NO_G = np.zeros(0)
 
 
-def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol, threads=1):
+def batch(
+    graph, kind: int, k: float, targets, roots, goals, *, weight, limit, reopen, rel_tol, threads=1, table=None
+):
     """Many queries of one lattice in compiled calls (see ``_batch``): ``roots``/``goals`` node ids,
     ``targets`` an ``(m, 2)`` array of the closed-form heuristic's target per query. ``threads > 1``
     deals the queries round-robin to that many threads (at most one a core, and each with at least
     :data:`MIN_QUERIES_PER_THREAD` queries), each with its own workspace (the loops release the
     GIL); each query's answer is the same. Returns ``(status int8[m], counts int64[m, 3]
-    (expanded, generated, reopened), cost float64[m], path_ptr, path_nodes)``."""
+    (expanded, generated, reopened), cost float64[m], path_ptr, path_nodes)``. ``table``: a
+    ``LANDMARK`` kind's landmark table (:func:`~learnheur.search.compiled.landmark_table`), whose
+    bound each query takes towards its goal."""
     lat = graph.lattice
+    table = _NO_TABLE if table is None else np.asarray(table, dtype=np.float64)
     targets = np.ascontiguousarray(np.asarray(targets, dtype=np.float64).reshape(-1, 2))
     roots = lat.cell_of_node[np.asarray(roots, dtype=np.int64)]
     goals = lat.cell_of_node[np.asarray(goals, dtype=np.int64)]
@@ -1081,11 +1091,13 @@ def batch(graph, kind: int, k: float, targets, roots, goals, *, weight, limit, r
     m = len(roots)
     parts = 1 if threads <= 1 else max(1, min(int(threads), CORES, m // MIN_QUERIES_PER_THREAD))
     if parts == 1:
-        return _batch_in_workspace(graph, par, roots, goals, targets)
+        return _batch_in_workspace(graph, par, roots, goals, targets, table)
     # round-robin, not in blocks: a .scen file lists its queries by length
     deals = [np.arange(i, m, parts) for i in range(parts)]
-    jobs = [_pool().submit(_batch_in_workspace, graph, par, roots[d], goals[d], targets[d]) for d in deals[1:]]
-    outs = [_batch_in_workspace(graph, par, roots[deals[0]], goals[deals[0]], targets[deals[0]])]
+    jobs = [
+        _pool().submit(_batch_in_workspace, graph, par, roots[d], goals[d], targets[d], table) for d in deals[1:]
+    ]
+    outs = [_batch_in_workspace(graph, par, roots[deals[0]], goals[deals[0]], targets[deals[0]], table)]
     outs += [job.result() for job in jobs]
     status = np.empty(m, np.int8)
     counts = np.empty((m, 3), np.int64)
@@ -1119,12 +1131,12 @@ def _pool() -> ThreadPoolExecutor:
     return _POOL[0]
 
 
-def _batch_in_workspace(graph, par, roots, goals, targets):
+def _batch_in_workspace(graph, par, roots, goals, targets, table):
     """``_batch`` on cells, in a workspace of the graph (grown and run again if it runs out of room)."""
     ws = workspace(graph)
     try:
         while True:
-            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None, ws.ring)
+            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None, ws.ring, table)
             if not (out[0] == OUT_OF_ROOM).any():
                 return out
             ws.grow()

@@ -275,10 +275,12 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
             raise ValueError(f"query {i}: {err}") from None
         return False
     forward = direction == "forward"
-    form = _closed_form(domain, h, group, graph, goals if forward else starts, direction)
+    form = _closed_form(
+        domain, h, group, graph, goals if forward else starts, direction, goal_nodes if forward else start_nodes
+    )
     if form is None:
         return False
-    kind, k, xy = form
+    kind, k, xy = form[:3]
     limit = math.inf if max_expansions is None else float(max_expansions)
     st, cnt, cst, ptr, nodes = compiled.lattice.batch(
         graph,
@@ -292,6 +294,7 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
         reopen=reopen,
         rel_tol=_REL_TOL,
         threads=threads,
+        table=form[3] if len(form) > 3 else None,
     )
     where = slice(None) if whole else np.asarray(idx, dtype=np.int64)
     out["cost"][where] = cst
@@ -327,13 +330,29 @@ def _as_rows(states):
     return a.astype(np.int64, copy=False)
 
 
-def _closed_form(domain, h, group, graph, targets, direction):
+def _landmark_form(forms, target_nodes):
+    """``(LANDMARK, k, xy, table)`` when every form is a ``LANDMARK`` one over one landmark table with
+    its query's own target node (a landmark heuristic on a grid), else ``None``."""
+    compiled = _engine()
+    first = forms[0]
+    if first is None or first.kind != compiled.LANDMARK:
+        return None
+    table, k = first.table, float(first.k)
+    for f, t in zip(forms, target_nodes.tolist()):
+        if f is None or f.kind != compiled.LANDMARK or f.table is not table or f.k != k or f.node != t:
+            return None
+    return compiled.LANDMARK, k, np.array([f.target for f in forms], dtype=np.float64), table
+
+
+def _closed_form(domain, h, group, graph, targets, direction, target_nodes):
     """``(kind, k, xy)`` of ``h`` for every query of the group when it is one closed form (zero, or a
-    lattice metric such as Manhattan or octile) the batch loop evaluates itself; else ``None``."""
+    lattice metric such as Manhattan or octile) the batch loop evaluates itself, ``(LANDMARK, k, xy,
+    table)`` when it is one landmark bound; else ``None``."""
     compiled = _engine()
     cls = type(h)
     if isinstance(h, AdmissibleHeuristic) and cls.array_form is AdmissibleHeuristic.array_form:
         return domain.lower_bound_batch(group[0], targets, direction=direction)
     if isinstance(h, ZeroHeuristic) and cls.array_form is ZeroHeuristic.array_form:
         return compiled.ZERO, 0.0, None
-    return compiled.closed_form([h.array_form(domain, p, graph, direction=direction) for p in group])
+    forms = [h.array_form(domain, p, graph, direction=direction) for p in group]
+    return compiled.closed_form(forms) or _landmark_form(forms, target_nodes)
