@@ -47,3 +47,18 @@ def test_safeguard_validation_judges_the_landmark_settings(tmp_path):
     assert set(res["summary"]) == {name, "4 landmarks alone", "weighted A*"}
     for k in res["summary"]:
         assert 1.0 <= row[k]["cost"] <= 2.0 + 1e-9
+
+
+def test_bench_landmarks_checks_every_cost_and_reports_the_ratios(tmp_path):
+    import bench_landmarks
+
+    for conn in ("4", "8"):
+        assert bench_landmarks.main(
+            ["--maps", "mapf/room-32-32-4.map", "--queries", "6", "--repeat", "1", "--landmarks", "2,4",
+             "--connectivity", conn, "--out", str(tmp_path)]
+        ) == 0
+    res = json.loads((tmp_path / "landmarks8.json").read_text())
+    (row,) = res["rows"]
+    assert row["cost_mean_landmarks-4"] == 1.0 and row["expanded_ratio_landmarks-4"] <= 1.0
+    assert set(res["summary"]) == {"weighted", "landmarks-2", "landmarks-4"}
+    assert "geometric mean" in (tmp_path / "landmarks.md").read_text()

@@ -96,3 +96,25 @@ def test_the_readme_main_job_shows_the_learned_heuristic_winning(tmp_path, capsy
     learned, weighted = t["pretrained:gridworld-4"], t["weighted A* (w=2)"]
     assert learned["expanded_ratio"] < min(0.7, weighted["expanded_ratio"])
     assert learned["cost_mean"] <= 1.01 and learned["cost_max"] <= 2.0
+    # and the strongest hand-made bound beside it, optimal (the README says it expands fewer)
+    marks = t["landmarks (32)"]
+    assert marks["cost_max"] == 1.0 and marks["expanded_ratio"] < learned["expanded_ratio"]
+
+
+def test_plan_takes_the_baselines_as_the_heuristic(tmp_path, capsys):
+    """``--heuristic weighted`` and ``landmarks[:K]`` name the baselines; ``--landmarks 0`` drops the
+    landmark row; bad values exit with status 2 naming the option."""
+    out = tmp_path / "plan.json"
+    args = ["plan", "generated:rooms:24", "--queries", "6", "--json", str(out)]
+    assert main([*args, "--heuristic", "landmarks:4", "--landmarks", "0"]) == 0
+    t = json.loads(out.read_text())["totals"]["heuristics"]
+    assert set(t) == {"h_adm", "weighted A* (w=2)", "landmarks:4"} and t["landmarks:4"]["cost_max"] == 1.0
+    assert t["landmarks:4"]["expanded"] <= t["h_adm"]["expanded"]
+    assert main([*args, "--heuristic", "weighted", "--eps", "1.5"]) == 0
+    t = json.loads(out.read_text())["totals"]["heuristics"]
+    assert t["weighted"]["expanded"] == t["weighted A* (w=1.5)"]["expanded"] and "landmarks (32)" in t
+    capsys.readouterr()
+    assert main([*args, "--heuristic", "landmarks:0"]) == 2
+    assert "landmarks:K" in capsys.readouterr().err
+    assert main([*args, "--landmarks", "-1"]) == 2
+    assert "--landmarks" in capsys.readouterr().err
