@@ -9,11 +9,17 @@ must equal an exact breadth-first search (4-connected) or the ``.scen`` optimum 
 preprocessing (``k + 1`` exhaustive searches, once per map) is timed apart. The calls alternate for
 ``--repeat`` rounds and each keeps its fastest round, so a noisy neighbour slows a round, not a ratio.
 
+With ``--paper N``, instead: the paper's setting, ``N`` random 30x30 maps (33 % blocked) with one
+query each (``GridWorld-v0.sample_problem``, seeded by ``--seed``), so every landmark table serves a
+single query and its preprocessing is counted in the wall-clock; ``--checkpoint`` adds a learned
+heuristic clipped at ``--eps``.
+
 Usage::
 
     python benchmarks/bench_landmarks.py [--landmarks 8,16,32] [--queries 64] [--connectivity 4]
+    python benchmarks/bench_landmarks.py --paper 100 --checkpoint pretrained:gridworld-4
 
-Writes ``landmarks.json``/``.md`` (``landmarks8.*`` for 8-connected) to ``--out``.
+Writes ``landmarks.json``/``.md`` (``landmarks8.*`` for 8-connected, ``landmarks-paper.*``) to ``--out``.
 """
 
 from __future__ import annotations
@@ -50,9 +56,14 @@ def main(argv=None):
     ap.add_argument("--eps", type=float, default=2.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--maps", help="comma-separated subset (paths under movingai/)")
+    ap.add_argument("--paper", type=int, default=0, help="N random 30x30 maps, one query each, instead")
+    ap.add_argument("--seed", type=int, default=4242, help="--paper: the maps' seed")
+    ap.add_argument("--checkpoint", help="--paper: also this learned heuristic (pretrained:NAME or a run)")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     ks = [int(k) for k in args.landmarks.split(",") if k.strip()]
+    if args.paper:
+        return paper(args, argv, ks)
     grid = learnheur.make("GridWorld-v0", connectivity=args.connectivity)
     warm = grid.sample_problem(np.random.default_rng(0))  # compiled code loaded before any timing
     learnheur.astar_many(grid, [warm], DifferentialHeuristic(2))
@@ -136,6 +147,60 @@ def main(argv=None):
         + " |" + " |" * len(ks)
     )
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+def paper(args, argv, ks) -> int:
+    """One query on each of ``args.paper`` random 30x30 maps: every per-map cost is the query's."""
+    from movingai_transfer import load
+
+    grid = learnheur.make("GridWorld-v0")
+    rng = np.random.default_rng(args.seed)
+    problems = [grid.sample_problem(rng) for _ in range(args.paper)]
+    learnheur.astar_many(grid, [grid.sample_problem(np.random.default_rng(0))], DifferentialHeuristic(2))
+    rows_h = {"h_adm": None, **{f"landmarks-{k}": DifferentialHeuristic(k) for k in ks}}
+    if args.checkpoint:
+        model = load(args.checkpoint)
+        rows_h[f"{args.checkpoint} x{model.inflation:g}, eps {args.eps:g}"] = model.bounded(args.eps)
+        learnheur.astar(grid, grid.sample_problem(np.random.default_rng(1)), rows_h[list(rows_h)[-1]])  # warm
+    res = {}
+    for name, h in rows_h.items():
+        fresh = [grid.problem(p.context["occupancy"], p.start, p.goal) for p in problems]  # empty caches
+        t0 = time.perf_counter()
+        out = [learnheur.astar(grid, p, h) for p in fresh]
+        res[name] = (out, time.perf_counter() - t0)
+    base, base_s = res["h_adm"]
+    opt = np.array([r.cost for r in base])
+    rows = []
+    for name, (out, secs) in res.items():
+        cost = np.array([r.cost for r in out])
+        assert np.all(cost >= opt - 1e-9) and np.all(cost <= args.eps * opt + 1e-9), name
+        if name.startswith("landmarks"):
+            assert np.allclose(cost, opt), name
+        rows.append({
+            "heuristic": name,
+            "expanded_ratio": round(sum(r.expanded for r in out) / sum(r.expanded for r in base), 4),
+            "cost_mean": round(float(np.mean(cost / opt)), 5),
+            "s": round(secs, 4),
+            "time_ratio": round(secs / base_s, 2),
+        })
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = "python benchmarks/bench_landmarks.py " + shlex.join(argv if argv is not None else sys.argv[1:])
+    (out / "landmarks-paper.json").write_text(json.dumps({"command": cmd, "rows": rows}, indent=2) + "\n")
+    lines = [
+        f"`{cmd}` ({args.paper} random 30x30 maps at 33 %, one query each; wall-clock of all queries, "
+        "every per-map cost included: the landmark searches, the learned field's forward pass)",
+        "",
+        "| heuristic | expansions x Manhattan's | mean cost / optimal | wall-clock s | x Manhattan's |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['heuristic']} | {r['expanded_ratio']:.3f} | {r['cost_mean']:.4f} | {r['s']:.3f} | {r['time_ratio']:.2f} |"
+        )
+    (out / "landmarks-paper.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 

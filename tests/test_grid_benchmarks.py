@@ -62,3 +62,15 @@ def test_bench_landmarks_checks_every_cost_and_reports_the_ratios(tmp_path):
     assert row["cost_mean_landmarks-4"] == 1.0 and row["expanded_ratio_landmarks-4"] <= 1.0
     assert set(res["summary"]) == {"weighted", "landmarks-2", "landmarks-4"}
     assert "geometric mean" in (tmp_path / "landmarks.md").read_text()
+
+
+def test_bench_landmarks_on_the_paper_setting_counts_every_per_map_cost(tmp_path):
+    import bench_landmarks
+
+    assert bench_landmarks.main(
+        ["--paper", "3", "--landmarks", "4", "--checkpoint", "pretrained:gridworld-4", "--out", str(tmp_path)]
+    ) == 0
+    rows = {r["heuristic"]: r for r in json.loads((tmp_path / "landmarks-paper.json").read_text())["rows"]}
+    assert rows["h_adm"]["expanded_ratio"] == 1.0 and rows["landmarks-4"]["cost_mean"] == 1.0
+    learned = next(r for n, r in rows.items() if n.startswith("pretrained:"))
+    assert 1.0 <= learned["cost_mean"] <= 2.0
