@@ -5,7 +5,11 @@ family=...``); the real maps are never trained or tuned on. Each shared map at l
 in both directions gives ``--crops`` square windows of that size (offsets drawn from ``--seed``; one
 for a map of exactly that size) and ``--problems`` problems shared among its windows: two free
 cells, 4-connected, both at rest (as ``sample_problem`` draws them). Every heuristic of ``di_benchmark.py`` runs on every problem in the compiled engine;
-every cost is checked against ``eps`` times the optimum (``h_adm``'s).
+every cost is checked against ``eps`` times the optimum (``h_adm``'s). With ``--landmarks K``, a
+window's problems share one map (one graph, one landmark table) and two rows more run: the landmark
+bound on ``K`` landmarks over the obstacle-aware bound (``DifferentialHeuristic(K,
+lower=ObstacleAwareBound())``, admissible) and weighted A* on it at ``eps``; its per-window
+preprocessing (``2K + 1`` exhaustive searches) runs before timing and is reported apart.
 
 Usage::
 
@@ -26,8 +30,9 @@ from pathlib import Path
 import numpy as np
 
 import learnheur
-from learnheur.heuristics import LearnedHeuristic, Safeguarded
+from learnheur.heuristics import DifferentialHeuristic, LearnedHeuristic, Safeguarded, WeightedHeuristic
 from learnheur_gridworld.maps import load_movingai_map
+from learnheur_kinodynamic.bounds import ObstacleAwareBound
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_search import DATA  # noqa: E402
@@ -47,8 +52,9 @@ def crops(occ: np.ndarray, size: int, count: int, rng: np.random.Generator):
         yield (r0, c0), occ[r0 : r0 + size, c0 : c0 + size]
 
 
-def problems_on(di, occ: np.ndarray, count: int, rng: np.random.Generator, tries: int = 10_000):
-    """``count`` problems on ``occ``: free start and goal cells, 4-connected, both at rest."""
+def problems_on(di, occ: np.ndarray, count: int, rng: np.random.Generator, tries: int = 10_000, share=False):
+    """``count`` problems on ``occ``: free start and goal cells, 4-connected, both at rest (with
+    ``share``, made from the first by ``with_endpoints``: one problem cache, so one graph)."""
     from learnheur_kinodynamic.double_integrator import _connected4
 
     free = np.argwhere(~occ)
@@ -59,7 +65,8 @@ def problems_on(di, occ: np.ndarray, count: int, rng: np.random.Generator, tries
         i, j = rng.choice(len(free), size=2, replace=False)
         a, b = tuple(map(int, free[i])), tuple(map(int, free[j]))
         if _connected4(occ, a, b):
-            made.append(di.problem(occ, a, b))
+            p = di.problem(occ, a, b)
+            made.append(made[0].with_endpoints(p.start, p.goal) if share and made else p)
     return made
 
 
@@ -87,12 +94,22 @@ def main(argv=None):
         help="also each checkpoint behind a per-map safeguard (Safeguarded, clip base) trying these "
         "factors; its trial runs once per window before timing and is reported apart",
     )
+    ap.add_argument(
+        "--landmarks", type=int, default=0, help="also the landmark bound on K landmarks over the obstacle-aware bound"
+    )
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     args.clip = args.clip or ["base"]
 
     di = learnheur.make("DoubleIntegrator-v0", size=args.size, max_speed=args.max_speed)
     rows_made = [(name, make()) for name, make in heuristic_rows(args, args.eps)]
+    marks = None
+    if args.landmarks:
+        marks = DifferentialHeuristic(args.landmarks, lower=ObstacleAwareBound())
+        rows_made += [
+            (f"landmarks ({args.landmarks}) on obstacle-aware", marks),
+            (f"weighted landmarks on obstacle-aware (eps {args.eps:g})", WeightedHeuristic(args.eps, marks)),
+        ]
     guards = []
     for ck in args.checkpoint if args.safeguard else []:
         inner = LearnedHeuristic(ck, inflation=1.0, clip="base")
@@ -109,10 +126,16 @@ def main(argv=None):
         windows = list(crops(occ, args.size, args.crops, rng))
         for k, (at, crop) in enumerate(windows):
             share = args.problems // len(windows) + (k < args.problems % len(windows))
-            made = problems_on(di, crop, share, rng)
+            made = problems_on(di, crop, share, rng, share=marks is not None)
             problems += made
             where += [at] * len(made)
         print(f"{m}: {len(problems)} problems", flush=True)
+        prep = []
+        for at in sorted(set(where)) if marks is not None else []:  # each window's tables, before timing
+            t0 = time.perf_counter()
+            tables = marks.prepare(di, problems[where.index(at)])
+            prep.append({"window": at, "s": round(time.perf_counter() - t0, 2), "mbytes": round(tables.nbytes / 2**20)})
+            print(f"  landmarks at {at}: {prep[-1]['s']} s, {prep[-1]['mbytes']} MB", flush=True)
         decisions = []
         for guard in guards:  # each window's trial, once, before timing
             for at in sorted(set(where)):
@@ -140,6 +163,7 @@ def main(argv=None):
                 "rows": rows,
                 "per_problem": per_problem,
                 "safeguard": decisions,
+                "landmarks": prep,
             }
         )
         for r in rows:
@@ -210,6 +234,10 @@ def main(argv=None):
             f"- {m} at {tuple(d['window'])}, {d['heuristic']}: {d['choice']} ({d['trial_s']} s)"
             for m, d in made
         ]
+    prepared = [(pm["map"], d) for pm in per_map for d in pm.get("landmarks", [])]
+    if prepared:
+        lines += ["", "Landmark tables (per window, before timing; not counted above):", ""]
+        lines += [f"- {m} at {tuple(d['window'])}: {d['s']} s, {d['mbytes']} MB" for m, d in prepared]
     (out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

@@ -59,3 +59,19 @@ def test_di_movingai_plans_on_windows_of_the_shared_maps(tmp_path):
     assert all(len(m["safeguard"]) == 1 and m["safeguard"][0]["choice"] for m in res["maps"])
     assert any("+ safeguard" in r["heuristic"] for r in res["maps"][0]["rows"])
     assert "Safeguard decisions" in (out / "results.md").read_text()
+
+
+def test_di_movingai_adds_the_landmark_rows(tmp_path):
+    import di_movingai
+
+    out = tmp_path / "mai"
+    args = ["--checkpoint", PRETRAINED, "--size", "32", "--crops", "1", "--problems", "3", "--no-oracle"]
+    args += ["--landmarks", "2", "--maps", "mapf/room-32-32-4.map", "--out", str(out)]
+    assert di_movingai.main(args) == 0
+    (m,) = json.loads((out / "results.json").read_text())["maps"]
+    rows = {r["heuristic"]: r for r in m["rows"]}
+    marks = rows["landmarks (2) on obstacle-aware"]
+    assert marks["cost_max"] == 1.0 and marks["expanded_total"] <= rows["obstacle-aware"]["expanded_total"]
+    assert rows["weighted landmarks on obstacle-aware (eps 2)"]["cost_max"] <= 2.0 + 1e-9
+    assert len(m["landmarks"]) == 1 and m["landmarks"][0]["s"] >= 0
+    assert "Landmark tables" in (out / "results.md").read_text()

@@ -73,7 +73,12 @@ def test_on_grids_admissible_consistent_and_optimal(seed, size, density, connect
     assert (a.status, a.path, a.expanded, a.cost) == (b.status, b.path, b.expanded, b.cost)
     if p.start in exact:
         assert a.status == "found" and abs(a.cost - exact[p.start]) < 1e-9
-        assert a.expanded <= learnheur.astar(grid, p).expanded  # consistent and stronger than h_adm
+        # consistent and at least h_adm: A* with it closes only states h_adm's A* may close, those
+        # with g*(s) + h_adm(s) <= C* (ties in f may still make it close a few more than h_adm's)
+        from_start = nx.single_source_dijkstra_path_length(g, p.start)
+        for key in a.closed:
+            s = a.states[key]
+            assert from_start[s] + lower[s] <= a.cost + 1e-9
     else:
         assert a.status == "unreachable"
 
@@ -110,6 +115,18 @@ def test_on_a_directed_domain_both_directions_are_admissible(seed, size, density
     assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost)
     assert a.cost == learnheur.astar(di, p).cost
     assert not dh.prepare(di, p).reversible
+    # on the obstacle-aware bound: at least that bound, still below the exact cost, both engines alike
+    from learnheur_kinodynamic.bounds import ObstacleAwareBound
+
+    oa = ObstacleAwareBound()
+    both = DifferentialHeuristic(k, seed=seed % 5, lower=oa)
+    assert both.consistent and repr(oa) in repr(both)
+    on_oa, plain = both.bind(di, p)(states), oa.bind(di, p)(states)
+    for s, v, lo, mine in zip(states, on_oa, plain, values):
+        assert max(lo, mine) - 1e-9 <= v <= to_goal.g[di.key(s)] + 1e-9
+    a = learnheur.astar(di, p, both, engine="python")
+    b = learnheur.astar(di, p, both, engine="compiled")
+    assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost) and a.cost == learnheur.astar(di, p).cost
 
 
 def test_the_compiled_and_the_numpy_bound_agree(monkeypatch):
@@ -170,6 +187,8 @@ def test_bad_arguments_name_the_problem():
     for bad in (0, -1, 2.5, True, "8"):
         with pytest.raises(ValueError, match="landmarks"):
             DifferentialHeuristic(bad)
+    with pytest.raises(ValueError, match="lower must be an admissible"):
+        DifferentialHeuristic(4, lower=WeightedHeuristic(2.0))
     grid = learnheur.make("GridWorld-v0")
     p = grid.sample_problem(np.random.default_rng(0))
 

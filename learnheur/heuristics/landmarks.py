@@ -82,7 +82,7 @@ class DifferentialHeuristic(Heuristic):
     **Admissible** and **consistent**: each landmark's two terms never exceed the exact cost (the
     triangle inequality of exact distances) and change along an edge by at most its cost (the same
     inequality once more), and a maximum of admissible, consistent bounds with the domain's ``h_adm``
-    is both. A* with it is therefore optimal and closes every node once, and it can serve as the
+    (or ``lower``, if it is consistent) is both. A* with it is therefore optimal and closes every node once, and it can serve as the
     lower bound of :class:`~learnheur.heuristics.BoundedHeuristic` (``clip(h, this, eps * this)``),
     :class:`~learnheur.heuristics.WeightedHeuristic` and
     :class:`~learnheur.heuristics.Safeguarded` (``bound=``). A node that provably cannot reach the goal
@@ -106,10 +106,15 @@ class DifferentialHeuristic(Heuristic):
         How many landmarks (``k >= 1``).
     seed
         Draws the state the first landmark is farthest from.
+    lower
+        An admissible bound to take the maximum with instead of ``h_adm``: on
+        ``DoubleIntegrator-v0`` its ``ObstacleAwareBound``, say. The result is consistent when
+        ``lower`` is.
 
     Landmarks are placed farthest-first: the first is the state farthest from a random one, each next
-    one the state farthest from those chosen (on a reversible domain, within the largest connected
-    component: elsewhere the bound is ``h_adm``).
+    one the state farthest from those chosen: on a reversible domain within the largest connected
+    component, on a directed one within the states that reach and are reached from the random state
+    (the largest such set of up to 8 draws). Elsewhere the bound is ``h_adm``.
 
     Examples
     --------
@@ -123,19 +128,28 @@ class DifferentialHeuristic(Heuristic):
     """
 
     admissible = True
-    consistent = True
 
-    def __init__(self, landmarks: int = 16, *, seed: int = 0):
+    def __init__(self, landmarks: int = 16, *, seed: int = 0, lower: Heuristic | None = None):
         if isinstance(landmarks, bool) or not isinstance(landmarks, (int, np.integer)) or landmarks < 1:
             raise ValueError(f"landmarks must be a whole number >= 1, got {landmarks!r}")
+        if lower is not None and not (isinstance(lower, Heuristic) and lower.admissible):
+            raise ValueError(f"lower must be an admissible learnheur Heuristic, got {lower!r}")
         self.k = int(landmarks)
         self.seed = int(seed)
-        self.name = f"differential-{self.k}"
-        self._lower = AdmissibleHeuristic()
+        self.lower = lower
+        self.name = f"differential-{self.k}" + ("" if lower is None else f"+{getattr(lower, 'name', 'bound')}")
+        self._lower = lower if lower is not None else AdmissibleHeuristic()
+        self._owner = ("learnheur.landmarks", self.k, self.seed, None if lower is None else repr(lower))
         self._lock = threading.Lock()
 
+    @property
+    def consistent(self) -> bool:  # type: ignore[override]
+        """Consistent when its lower bound is (``h_adm`` where the domain says so)."""
+        return self.lower is None or bool(self.lower.consistent)
+
     def __repr__(self) -> str:
-        return f"DifferentialHeuristic(landmarks={self.k}, seed={self.seed})"
+        extra = "" if self.lower is None else f", lower={self.lower!r}"
+        return f"DifferentialHeuristic(landmarks={self.k}, seed={self.seed}{extra})"
 
     # ------------------------------------------------------------------ per map
     def prepare(self, domain: Domain, problem: Problem) -> LandmarkTables:
@@ -159,19 +173,27 @@ class DifferentialHeuristic(Heuristic):
         """The heuristic over every node of the forward graph, to ``target`` (or from it, backward)."""
         _check_direction(direction)
         t = self.prepare(domain, problem)
-        slot = per_goal(problem.cache, ("learnheur.landmarks", self.k, self.seed), (direction, domain.key(target)))
+        slot = per_goal(problem.cache, self._owner, (direction, domain.key(target)))
         made = slot.get("table")
         if made is None:
             node = t.graph.node_of(target)
             if node is None or node < 0:
                 raise ValueError(f"{target!r} is not a state of this map's graph")
-            lo = domain.lower_bound_array(problem, target, direction=direction)
+            if self.lower is None:
+                lo = domain.lower_bound_array(problem, target, direction=direction)
+            else:  # the lower bound's own form, for the problem that has this target
+                q = problem if target == (problem.goal if direction == "forward" else problem.start) else (
+                    problem.with_endpoints(problem.start, target) if direction == "forward"
+                    else problem.with_endpoints(target, problem.goal))
+                lo = self.lower.array_form(domain, q, t.graph, direction=direction)
             if lo is not None:
                 lower = lo.values(t.graph.coords)
-            else:  # no array form of h_adm: per state
+            elif self.lower is None:  # no array form of h_adm: per state
                 fn = (domain.lower_bound_to(problem, target) if direction == "forward"
                       else domain.lower_bound_from(problem, target))
                 lower = [fn(s) for s in t.graph.states(np.arange(len(t.to_)))]
+            else:
+                lower = self.lower.bind(domain, q, direction=direction)(t.graph.states(np.arange(len(t.to_))))
             made = slot["table"] = t.bound(int(node), direction, lower)
         return made
 
@@ -201,7 +223,7 @@ class DifferentialHeuristic(Heuristic):
         if graph is not t.graph and not _same_nodes(graph, t.graph):
             return None  # another node numbering: the per-state path serves
         target = problem.goal if direction == "forward" else problem.start
-        if t.packed is not None and compiled.available():
+        if t.packed is not None and self.lower is None and compiled.available():
             lo = domain.lower_bound_array(problem, target, direction=direction)
             node = t.graph.node_of(target)
             if lo is not None and lo.kind == compiled.OCTILE and node is not None and node >= 0:
@@ -250,12 +272,27 @@ def _build(domain: Domain, problem: Problem, k: int, seed: int) -> LandmarkTable
         labels = compiled.components(graph) if compiled.available() else _components(graph)
         pool = np.flatnonzero(labels == np.bincount(labels).argmax())
     first = _distances(graph, int(rng.choice(pool)))
+    allowed = np.isfinite(first)
+    if not reversible:
+        # a directed graph: landmarks only where the random state both reaches and is reached from
+        # (its strongly connected part), the largest of up to 8 draws; a state reachable only at the
+        # end of a long trajectory would otherwise be "farthest" and see little of the map
+        best = None
+        for _ in range(8):
+            r = int(rng.choice(pool))
+            d_from, d_to = _distances(graph, r), _distances(transposed, r)
+            both = np.isfinite(d_from) & np.isfinite(d_to)
+            if best is None or both.sum() > best[1].sum():
+                best = (d_from, both)
+            if both.mean() > 0.5:
+                break
+        first, allowed = best
     chosen: list[int] = []
     to_rows: list[np.ndarray] = []
     from_rows: list[np.ndarray] = []
     nearest = first  # distance from the chosen set (the random state before any is chosen)
     for _ in range(k):
-        score = np.where(np.isfinite(nearest), nearest, -1.0)
+        score = np.where(allowed & np.isfinite(nearest), nearest, -1.0)
         score[chosen] = -1.0
         best = int(score.argmax())
         if score[best] < 0:
