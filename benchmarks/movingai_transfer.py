@@ -93,7 +93,8 @@ def main(argv=None):
     grid = learnheur.make("GridWorld-v0")
     learned = load(args.checkpoint)
     weights = tuple(float(w) for w in args.weights.split(",") if w.strip())
-    guard = Safeguarded(learned, args.eps, target_cost=args.target_cost, weights=weights)
+    # the safeguard on Manhattan (bound=None), as first built; the landmark rows build it on landmarks
+    guard = Safeguarded(learned, args.eps, target_cost=args.target_cost, weights=weights, bound=None)
     bounded = learned.bounded(args.eps)
     dh = DifferentialHeuristic(args.landmarks) if args.landmarks else None
     if dh is not None:

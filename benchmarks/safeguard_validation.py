@@ -86,8 +86,8 @@ def main(argv=None):
     guards = {}
     for name in chosen:
         kw = dict(SETTINGS[name])
-        if "landmarks" in kw:
-            kw["bound"] = DifferentialHeuristic(kw.pop("landmarks"))
+        # on Manhattan unless the setting names landmarks (the settings predate bound="auto")
+        kw["bound"] = DifferentialHeuristic(kw.pop("landmarks")) if "landmarks" in kw else None
         guards[name] = Safeguarded(learned, args.eps, **kw)
     references = {f"{k} landmarks alone": DifferentialHeuristic(int(k)) for k in args.landmarks.split(",") if k}
     rows = []

@@ -31,7 +31,7 @@ def movingai(rel: str, n: int = 40):
 def test_a_map_like_the_training_maps_keeps_the_field(model, tmp_path):
     grid = learnheur.make("GridWorld-v0")
     p = grid.sample_problem(np.random.default_rng(77))  # a random 30x30 map, the model's own kind
-    sg = model.safeguarded(2, store=tmp_path / "sg.json")
+    sg = model.safeguarded(2, store=tmp_path / "sg.json", bound=None)  # on Manhattan, as first built
     d = sg.decision(grid, p)
     assert d["factor"] is not None and d["expansion_ratio"] < 0.95 and d["mean_cost"] <= 1.01
     assert d["choice"] == f"{d['factor']:g}" and d["tried"][d["choice"]]["expansion_ratio"] == d["expansion_ratio"]
@@ -44,7 +44,7 @@ def test_a_map_where_the_field_misleads_falls_back_to_h_adm(model):
     grid = learnheur.make("GridWorld-v0")
     p = grid.problem(np.zeros((30, 30), bool), (0, 0), (29, 29))  # open ground: Manhattan is exact
 
-    sg = Safeguarded(model, 2.0)
+    sg = Safeguarded(model, 2.0, bound=None)
     d = sg.decision(grid, p)
     assert d["factor"] is None and "h_adm" in d["why"] and d["choice"] == "h_adm"
     # planning with the safeguard is then planning with h_adm, node for node
@@ -131,7 +131,7 @@ def test_a_field_on_its_base_falls_back_to_the_base_where_no_factor_pays():
     assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost)
     assert a.cost == learnheur.astar(di, q).cost  # admissible: optimal
     # a grid model clipped to h_adm offers no base: its stored decisions keep their settings
-    assert "base_bound" not in Safeguarded(pretrained.load("gridworld-4"), 2.0).settings()
+    assert "base_bound" not in Safeguarded(pretrained.load("gridworld-4"), 2.0, bound=None).settings()
 
 
 class _Blind:
@@ -150,7 +150,7 @@ def test_where_no_factor_pays_a_weighted_bound_can():
     from learnheur.heuristics import WeightedHeuristic
 
     grid, problems = movingai("mapf/room-32-32-4.map", n=12)
-    sg = Safeguarded(_Blind(), 2.0, weights=(1.05, 1.1, 1.2))
+    sg = Safeguarded(_Blind(), 2.0, weights=(1.05, 1.1, 1.2), bound=None)
     d = sg.decision(grid, problems[0])
     assert all(d["tried"][f"{f:g}"]["expansion_ratio"] == 1.0 for f in sg.factors)
     assert d["factor"] is None and d["bound"] == "h_adm" and d["weight"] in sg.weights
@@ -166,7 +166,7 @@ def test_where_no_factor_pays_a_weighted_bound_can():
         assert exact <= a.cost <= d["weight"] * exact
     assert sg.settings()["weights"] == list(sg.weights)
     # no weights: the old candidates only, and h_adm here; weights above eps are left out
-    plain = Safeguarded(_Blind(), 2.0, weights=())
+    plain = Safeguarded(_Blind(), 2.0, weights=(), bound=None)
     assert plain.decision(grid, problems[0])["weight"] is None and "weights" not in plain.settings()
     assert Safeguarded(_Blind(), 1.08).weights == (1.05,)
     assert Safeguarded(_Blind(), 2.0, weights=(1.1, 3.0)).weights == (1.1,)
@@ -188,3 +188,28 @@ def test_trial_queries_are_drawn_as_the_domain_draws_its_endpoints():
     assert len(queries) == 6
     for q in queries:
         assert q.start[2:] == (0, 0) and q.goal[2:] == (0, 0) and di.connected(dp, q.start, q.goal)
+
+
+def test_by_default_a_grid_map_gets_landmarks_to_build_on(model):
+    """``bound="auto"``: on a reversible domain the trial builds on a landmark bound (a table per map),
+    which is then the fallback where the field does not help; a directed domain keeps the model's
+    own base. Every path stays within eps."""
+    from learnheur.heuristics import DifferentialHeuristic
+    from learnheur.heuristics.safeguard import DEFAULT_LANDMARKS
+
+    grid, problems = movingai("mapf/maze-32-32-2.map", n=8)
+    sg = Safeguarded(model, 2.0, goals=4, starts=2)
+    assert sg.bound == "auto" and "auto" in sg.settings()["bound"]
+    d = sg.decision(grid, problems[0])
+    assert "base" in d["tried"] and d["tried"]["base"]["mean_cost"] == 1.0
+    assert d["choice"] == "base" and d["expansion_ratio"] < 0.5  # a maze: landmarks see its corridors
+    marks = DifferentialHeuristic(DEFAULT_LANDMARKS)
+    occ = problems[0].context["occupancy"]
+    for q in problems:
+        a, b = learnheur.astar(grid, q, sg), learnheur.astar(grid, q, marks)
+        assert (a.path, a.expanded) == (b.path, b.expanded)
+        assert a.cost == bfs_distances(occ, q.start)[q.goal]
+    di = learnheur.make("DoubleIntegrator-v0", size=16)
+    assert sg._given(di) is None and sg._given(grid) is sg._given(grid)
+    with pytest.raises(ValueError, match="bound must be"):
+        Safeguarded(model, 2.0, bound="landmarks")

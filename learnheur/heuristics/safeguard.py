@@ -6,11 +6,13 @@ a short trial the first time it meets a map: a few random queries of that map (d
 user's queries), planned with ``h_adm``
 and with the learned field at each candidate inflation factor, at the same ``eps``. It keeps the
 factor with the fewest expansions whose mean cost stays within ``target_cost`` times optimal and
-whose expansions stay below ``max_ratio`` times ``h_adm``'s. A model clipped to its own base bound
-(``clip="base"``) offers that bound as one more candidate, admissible and so optimal, and the trial
-also tries weighted A* on the strongest admissible bound (that base, else ``h_adm``) at each of
-``weights``: on a map where the field does not help, a slightly weighted bound often still does.
-Where no candidate passes, it plans on that map with ``h_adm`` alone. The decision is recorded with
+whose expansions stay below ``max_ratio`` times ``h_adm``'s. The candidates build on the strongest
+admissible bound at hand: by default, on a reversible domain (a grid), landmarks
+(:class:`~learnheur.heuristics.DifferentialHeuristic`, built once per map), else a base-clipped
+model's own base (``clip="base"``), else ``h_adm``. The factors are clipped to ``[bound, eps *
+bound]``; the bound alone is one more candidate, admissible and so optimal, and weighted A* on it at
+each of ``weights`` too: on a map where the field does not help, the bound, or the bound slightly
+weighted, often still does. Where no candidate passes, it plans on that map with ``h_adm`` alone. The decision is recorded with
 the map's SHA-256 (in memory, and in a JSON file when ``store`` is given), so it is made once per map
 and applied automatically from then on.
 """
@@ -38,13 +40,17 @@ from learnheur.heuristics.base import (
     WeightedHeuristic,
 )
 
-__all__ = ["DEFAULT_FACTORS", "DEFAULT_WEIGHTS", "Safeguarded", "map_sha256"]
+__all__ = ["DEFAULT_FACTORS", "DEFAULT_LANDMARKS", "DEFAULT_WEIGHTS", "Safeguarded", "map_sha256"]
 
 #: The inflation factors a trial tries (1: the model's own values).
 DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.5, 2.0)
 
 #: The weights of weighted A* on the admissible bound that a trial also tries.
 DEFAULT_WEIGHTS = (1.05, 1.1)
+
+#: Landmarks of the ``bound="auto"`` landmark bound on reversible domains (the best of 8, 16 and 32
+#: on 256x256 procedural validation maps, docs/studies/transfer.md).
+DEFAULT_LANDMARKS = 32
 
 
 def map_sha256(domain: Domain, problem: Problem) -> str:
@@ -59,7 +65,7 @@ def map_sha256(domain: Domain, problem: Problem) -> str:
 
 
 class Safeguarded(Heuristic):
-    """A learned heuristic, eps-bounded, that falls back to ``h_adm`` on maps where it does not help.
+    """A learned heuristic, eps-bounded, that falls back to an admissible bound on maps where it does not help.
 
     Guarantee
     ---------
@@ -98,7 +104,11 @@ class Safeguarded(Heuristic):
         An admissible heuristic to build on instead of the model's own clip bound, for example a
         :class:`~learnheur.heuristics.DifferentialHeuristic`: the factors are then clipped to
         ``[bound, eps * bound]``, the bound alone is the ``"base"`` candidate and ``weights`` weight
-        it. ``None``: the model's clip bound (its base, else ``h_adm``).
+        it. ``None``: the model's clip bound (its base, else ``h_adm``). ``"auto"`` (the default):
+        on a reversible domain, with the compiled engine, landmarks
+        (``DifferentialHeuristic(DEFAULT_LANDMARKS)``, a table per map of ``k + 1`` exhaustive
+        searches; on the shared MovingAI maps 0.170 of Manhattan's expansions behind the safeguard,
+        against 0.818 on Manhattan), else ``None``.
     store
         A JSON file that keeps the decisions across processes (written atomically); ``None`` keeps
         them in memory only. Decisions made for another model (checkpoint bytes), eps or trial are
@@ -126,7 +136,7 @@ class Safeguarded(Heuristic):
         target_cost: float = 1.01,
         max_ratio: float = 0.95,
         confidence: float | None = 0.9,
-        bound: Heuristic | None = None,
+        bound: Heuristic | str | None = "auto",
         store: str | os.PathLike | None = None,
         seed: int = 0,
     ):
@@ -146,8 +156,8 @@ class Safeguarded(Heuristic):
             raise ValueError("target_cost must be >= 1 and max_ratio > 0")
         if confidence is not None and not 0.5 <= confidence < 1:
             raise ValueError(f"confidence must be in [0.5, 1) or None, got {confidence!r}")
-        if bound is not None and not (isinstance(bound, Heuristic) and bound.admissible):
-            raise ValueError(f"bound must be an admissible learnheur Heuristic, got {bound!r}")
+        if bound is not None and bound != "auto" and not (isinstance(bound, Heuristic) and bound.admissible):
+            raise ValueError(f"bound must be an admissible learnheur Heuristic, 'auto' or None, got {bound!r}")
         self.confidence = None if confidence is None else float(confidence)
         self.inner = inner
         self.bound = bound
@@ -161,11 +171,9 @@ class Safeguarded(Heuristic):
         self.seed = int(seed)
         self.name = f"{getattr(inner, 'name', 'h')}@eps={self.eps:g}+safeguard"
         self._decisions: dict[str, dict[str, Any]] = {}
-        # the admissible bound the candidates build on (the user's, else the model's clip base), if any
-        if bound is not None:
-            self._base = bound
-        else:
-            self._base = inner.clip_bound() if hasattr(inner, "clip_bound") else None
+        # the model's own admissible bound (its clip's base), if any; the user's bound replaces it
+        self._own_base = inner.clip_bound() if hasattr(inner, "clip_bound") else None
+        self._landmarks = None  # the "auto" bound, made on first use
         self._lock = threading.Lock()
         self._lower = AdmissibleHeuristic()
         self._bounded: dict[Any, Heuristic] = {}
@@ -191,9 +199,12 @@ class Safeguarded(Heuristic):
             "confidence": self.confidence,
             "seed": self.seed,
         }
-        if self._base is not None:  # only then: decisions stored before the base was a candidate stay valid
+        if self._own_base is not None or self.bound is not None:
+            # only then: decisions stored before the base was a candidate stay valid
             made["base_bound"] = True
-        if self.bound is not None:
+        if self.bound == "auto":
+            made["bound"] = f"auto (landmarks {DEFAULT_LANDMARKS} on reversible domains)"
+        elif self.bound is not None:
             made["bound"] = repr(self.bound)
         if self.weights:  # likewise
             made["weights"] = list(self.weights)
@@ -294,13 +305,16 @@ class Safeguarded(Heuristic):
         )
         boot_base = np.maximum(np.bincount(goal_ids, weights=h_adm_exp)[draws].sum(axis=1), 1)
         # (name in "tried", heuristic, what the decision records if it wins)
-        bound_name = "h_adm" if self._base is None else "base"
+        base = self._base(domain)
+        bound_name = "h_adm" if base is None else "base"
         candidates: list[tuple[str, Heuristic, dict[str, Any]]] = [
-            (f"{f:g}", self._clipped(f), {"factor": f, "bound": None}) for f in self.factors
+            (f"{f:g}", self._clipped(f, domain), {"factor": f, "bound": None}) for f in self.factors
         ]
-        if self._base is not None:
-            candidates.append(("base", self._base, {"bound": "base"}))
-        candidates += [(f"w{w:g}", self._weighted(w), {"bound": bound_name, "weight": w}) for w in self.weights]
+        if base is not None:
+            candidates.append(("base", base, {"bound": "base"}))
+        candidates += [
+            (f"w{w:g}", self._weighted(w, domain), {"bound": bound_name, "weight": w}) for w in self.weights
+        ]
         best = None
         for name, h, fields in candidates:
             res = [astar(domain, q, h) for q in queries]
@@ -329,27 +343,51 @@ class Safeguarded(Heuristic):
             made.update(best[2], expansion_ratio=round(best[0], 4), mean_cost=round(best[1], 5))
         return made
 
-    def _clipped(self, factor: float) -> BoundedHeuristic:
-        h = self._bounded.get(factor)
+    def _given(self, domain: Domain) -> Heuristic | None:
+        """The user's ``bound`` for ``domain``, ``"auto"`` resolved (landmarks on a reversible
+        domain when the compiled engine is there), else ``None``."""
+        if self.bound != "auto":
+            return self.bound
+        from learnheur.search import compiled
+
+        if not (getattr(domain.specs, "reversible", False) and compiled.available()):
+            return None
+        if self._landmarks is None:
+            from learnheur.heuristics.landmarks import DifferentialHeuristic
+
+            self._landmarks = DifferentialHeuristic(DEFAULT_LANDMARKS)
+        return self._landmarks
+
+    def _base(self, domain: Domain) -> Heuristic | None:
+        """The admissible bound the candidates build on: the user's (resolved), else the model's base."""
+        given = self._given(domain)
+        return given if given is not None else self._own_base
+
+    def _clipped(self, factor: float, domain: Domain) -> BoundedHeuristic:
+        given = self._given(domain)
+        key = (factor, id(given))
+        h = self._bounded.get(key)
         if h is None:
-            h = self._bounded[factor] = BoundedHeuristic(self.inner.with_inflation(factor), self.eps, self.bound)
+            h = self._bounded[key] = BoundedHeuristic(self.inner.with_inflation(factor), self.eps, given)
         return h
 
-    def _weighted(self, weight: float) -> WeightedHeuristic:
-        """Weighted A* on the strongest admissible bound: the model's base, else ``h_adm``."""
-        h = self._bounded.get(("w", weight))
+    def _weighted(self, weight: float, domain: Domain) -> WeightedHeuristic:
+        """Weighted A* on the strongest admissible bound: the user's or the model's base, else ``h_adm``."""
+        base = self._base(domain)
+        key = ("w", weight, id(base))
+        h = self._bounded.get(key)
         if h is None:
-            bound = self._base if self._base is not None else self._lower
-            h = self._bounded[("w", weight)] = WeightedHeuristic(weight, bound)
+            h = self._bounded[key] = WeightedHeuristic(weight, base if base is not None else self._lower)
         return h
 
     def _chosen(self, domain: Domain, problem: Problem) -> Heuristic:
         made = self.decision(domain, problem)
         if made["factor"] is not None:
-            return self._clipped(float(made["factor"]))
+            return self._clipped(float(made["factor"]), domain)
         if made.get("weight") is not None:
-            return self._weighted(float(made["weight"]))
-        return self._base if made.get("bound") == "base" and self._base is not None else self._lower
+            return self._weighted(float(made["weight"]), domain)
+        base = self._base(domain)
+        return base if made.get("bound") == "base" and base is not None else self._lower
 
     # ------------------------------------------------------------------ the Heuristic protocol
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
