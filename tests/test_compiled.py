@@ -203,7 +203,7 @@ def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypat
     caps = []
 
     def spy(*args):
-        at = 17  # the capacity's position, before the workspace's five arrays
+        at = 18  # the capacity's position, before the workspace's five arrays
         caps.append(args[at])
         return real(*args[:at], 8 if len(caps) == 1 else args[at], *args[at + 1 :])
 
@@ -258,6 +258,7 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
         ty,
         np.zeros(1),
         compiled._NO_INDEX,
+        compiled._NO_LM,
         root,
         target,
         1.0,
@@ -652,7 +653,7 @@ def test_the_csr_workspace_is_clean_after_every_search(grid, csr_only, monkeypat
 
     def small_first(*args):  # the first search of the reopening case runs out of room once
         calls.append(1)
-        return real(*args[:17], 8 if len(calls) == 1 else args[17], *args[18:])
+        return real(*args[:18], 8 if len(calls) == 1 else args[18], *args[19:])
 
     cases = [(q, noisy, {}, True), (q, None, {"weight": 1.5}, False), (cut, None, {"weight": 1.5}, False)]
     cases += [(q, noisy, {"max_expansions": 5}, False)]

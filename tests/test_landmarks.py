@@ -266,10 +266,27 @@ def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity,
     with pytest.raises(ValueError, match="LANDMARK"):
         compiled.ArrayHeuristic(compiled.LANDMARK, table=form.table)
     assert form.as_table() is form  # the loops evaluate it: no table unless asked with coords
-    # a directed domain keeps the per-goal table
+    # a directed domain: the base per node (h_adm's table, or the obstacle-aware bound's field
+    # layout) raised to both landmark terms in the CSR loop, forward and backward
+    from learnheur_kinodynamic.bounds import ObstacleAwareBound
+
     di = DoubleIntegrator(size=8, density=0.1)
     q = di.sample_problem(np.random.default_rng(seed))
-    assert dh.array_form(di, q, di.array_graph(q)).kind == compiled.TABLE
+    for marks, directions in ((dh, ("forward", "backward")), (DifferentialHeuristic(3, lower=ObstacleAwareBound()), ("forward",))):
+        for direction in directions:  # (the obstacle-aware bound is forward only)
+            dg = di.array_graph(q, direction=direction)
+            form = marks.array_form(di, q, dg, direction=direction)
+            assert form.kind == compiled.LANDMARK_DIRECTED
+            end = q.goal if direction == "forward" else q.start
+            np.testing.assert_array_equal(form.values(dg.coords), marks.table(di, q, end, direction))
+            root = dg.node_of(q.start if direction == "forward" else q.goal)
+            a, b = (
+                compiled.run(dg, h, root, dg.node_of(end), weight=weight, prolong=1.0, max_expansions=None,
+                             reopen=True, rel_tol=1e-9)
+                for h in (form, form.as_table(dg.coords))
+            )
+            assert (a.status, a.expanded, a.cost) == (b.status, b.expanded, b.cost)
+            np.testing.assert_array_equal(a.path, b.path)
 
 
 @settings(max_examples=20, deadline=None)

@@ -269,7 +269,7 @@ def _same_form(a, b) -> bool:
     if a.kind != b.kind:
         return False
     if a.table is not None or b.table is not None:
-        return a.table is b.table and a.index is b.index
+        return a.table is b.table and a.index is b.index and a.lm is b.lm and a.node == b.node
     return a.k == b.k and tuple(a.target) == tuple(b.target)
 
 

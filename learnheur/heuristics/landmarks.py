@@ -45,14 +45,16 @@ class LandmarkTables:
         self.to_ = to_
         self.from_ = from_
         self.seconds = seconds
-        #: reversible: the distances packed for the compiled loops (``compiled.landmark_table``), of
-        #: which ``to_`` and ``from_`` are views
+        #: the distances packed for the compiled loops, of which ``to_`` and ``from_`` are views
         self.packed: np.ndarray | None = None
-        if to_ is from_:
-            from learnheur.search.compiled import landmark_rows, landmark_table
+        from learnheur.search import compiled
 
-            self.packed = landmark_table(to_)
-            self.to_ = self.from_ = landmark_rows(self.packed)
+        if to_ is from_:
+            self.packed = compiled.landmark_table(to_)
+            self.to_ = self.from_ = compiled.landmark_rows(self.packed)
+        else:  # directed: both tables in one array (``compiled.directed_landmark_table``)
+            self.packed = compiled.directed_landmark_table(to_, from_)
+            self.to_, self.from_ = compiled.directed_landmark_rows(self.packed)
 
     @property
     def reversible(self) -> bool:
@@ -60,9 +62,7 @@ class LandmarkTables:
 
     @property
     def nbytes(self) -> int:
-        if self.packed is not None:
-            return int(self.packed.nbytes)
-        return int(self.to_.nbytes + self.from_.nbytes)
+        return int(self.packed.nbytes)
 
     def bound(self, target: int, direction: str, lower: np.ndarray) -> np.ndarray:
         """``max(lower, the landmark bound)`` for every node, to ``target`` (forward) or from it
@@ -214,21 +214,36 @@ class DifferentialHeuristic(Heuristic):
         return with_scalar(lambda states: [one(s) for s in states], one)
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
-        """On a reversible domain whose ``h_adm`` is a closed form (grids), the compiled loops compute
-        the bound where they generate a node (``LANDMARK``: ``k`` subtractions a node, nothing per
-        goal); else a table over every node per goal (one pass, cached)."""
+        """The compiled loops compute the bound where they generate a node: on a reversible domain
+        whose ``h_adm`` is a closed form (grids) ``LANDMARK`` (``k`` subtractions a node, nothing per
+        goal), on a directed one over a base table (``h_adm``'s or ``lower``'s, a field layout's
+        included) ``LANDMARK_DIRECTED`` (``2k``); else a table over every node per goal (one pass,
+        cached)."""
         from learnheur.search import compiled
 
         t = self.prepare(domain, problem)
         if graph is not t.graph and not _same_nodes(graph, t.graph):
             return None  # another node numbering: the per-state path serves
         target = problem.goal if direction == "forward" else problem.start
-        if t.packed is not None and self.lower is None and compiled.available():
-            lo = domain.lower_bound_array(problem, target, direction=direction)
-            node = t.graph.node_of(target)
-            if lo is not None and lo.kind == compiled.OCTILE and node is not None and node >= 0:
+        node = t.graph.node_of(target)
+        if compiled.available() and node is not None and node >= 0:
+            if self.lower is None:
+                lo = domain.lower_bound_array(problem, target, direction=direction)
+            else:
+                lo = self.lower.array_form(domain, problem, graph, direction=direction)
+            if t.reversible and self.lower is None and lo is not None and lo.kind == compiled.OCTILE:
                 return compiled.ArrayHeuristic(
                     compiled.LANDMARK, k=lo.k, target=lo.target, table=t.packed, node=int(node)
+                )
+            if not t.reversible and lo is not None and lo.kind in (compiled.TABLE, compiled.INDEXED):
+                # the base as it is (a field layout's table stays one), the landmarks read per node
+                return compiled.ArrayHeuristic(
+                    compiled.LANDMARK_DIRECTED,
+                    k=1.0 if direction == "forward" else -1.0,
+                    table=lo.table,
+                    index=lo.index,
+                    lm=t.packed,
+                    node=int(node),
                 )
         return compiled.ArrayHeuristic(compiled.TABLE, table=self.table(domain, problem, target, direction))
 

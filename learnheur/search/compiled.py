@@ -30,7 +30,7 @@ except ImportError:  # pragma: no cover
     _NUMBA = False
 
 #: Heuristic kinds understood by the compiled loop.
-ZERO, OCTILE, TABLE, INDEXED, LANDMARK = 0, 1, 2, 3, 4
+ZERO, OCTILE, TABLE, INDEXED, LANDMARK, LANDMARK_DIRECTED = 0, 1, 2, 3, 4, 5
 
 #: Status codes the compiled loops return: the target was closed; the reachable space was exhausted;
 #: the node limit was reached; an array ran out of room (the caller retries with more); the bucket
@@ -283,8 +283,12 @@ class ArrayHeuristic:
     the lattice and batch loops take :meth:`as_table`). ``kind == LANDMARK``: the ``OCTILE`` value,
     raised to ``max_i |D[node, i] - D[self.node, i]|`` over the landmark distances of a reversible
     graph, packed per map in ``table`` (:func:`landmark_table`), computed where a node is generated:
-    no pass over every node per goal. The loops evaluate it only for searches whose target is
-    ``self.node`` (any other search takes :meth:`as_table`).
+    no pass over every node per goal. ``kind == LANDMARK_DIRECTED`` (the CSR loop only): a base per
+    node (``table[node]``, or ``table[index[node]]`` with an ``index``) raised to the landmark terms
+    of a directed graph, ``to_`` and ``from_`` distances packed in ``lm``
+    (:func:`directed_landmark_table`), forward (``k = 1``: towards ``node``) or backward (``k = -1``:
+    from it). The loops evaluate both landmark kinds only for searches whose target is ``self.node``
+    (any other search takes :meth:`as_table`).
     """
 
     kind: int
@@ -293,12 +297,17 @@ class ArrayHeuristic:
     table: np.ndarray | None = None
     index: np.ndarray | None = None
     node: int = -1
+    lm: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        if (self.kind == INDEXED) != (self.index is not None):
-            raise ValueError("an INDEXED heuristic takes an index, and only it does")
+        if self.index is not None and self.kind not in (INDEXED, LANDMARK_DIRECTED):
+            raise ValueError("only an INDEXED (or LANDMARK_DIRECTED) heuristic takes an index")
+        if self.kind == INDEXED and self.index is None:
+            raise ValueError("an INDEXED heuristic takes an index")
         if self.kind == LANDMARK and (self.table is None or self.node < 0):
             raise ValueError("a LANDMARK heuristic takes a packed landmark table and its target node")
+        if self.kind == LANDMARK_DIRECTED and (self.table is None or self.lm is None or self.node < 0):
+            raise ValueError("a LANDMARK_DIRECTED heuristic takes a base table, a packed landmark table and its target node")
 
     def values(self, coords: np.ndarray) -> np.ndarray:
         """The heuristic for every node at once (vectorised)."""
@@ -308,6 +317,11 @@ class ArrayHeuristic:
             return np.asarray(self.table, dtype=np.float64)
         if self.kind == INDEXED:
             return np.asarray(self.table, dtype=np.float64).take(self.index)
+        if self.kind == LANDMARK_DIRECTED:
+            base = np.asarray(self.table, dtype=np.float64)
+            out = base.take(self.index) if self.index is not None else base.copy()
+            to_, from_ = directed_landmark_rows(self.lm)
+            return landmark_bound(to_, from_, self.node, self.k > 0, out)
         dx = np.abs(coords[:, 0] - self.target[0])
         dy = np.abs(coords[:, 1] - self.target[1])
         out = dx + dy + self.k * np.minimum(dx, dy)
@@ -320,7 +334,7 @@ class ArrayHeuristic:
         """This heuristic with an ``INDEXED`` table gathered to one value per node (``TABLE``), and a
         ``LANDMARK`` one evaluated at every node when given the graph's ``coords`` (without them it
         stays as it is: the loops evaluate it); any other kind as it is."""
-        if self.kind == LANDMARK:
+        if self.kind in (LANDMARK, LANDMARK_DIRECTED):
             return self if coords is None else ArrayHeuristic(TABLE, table=self.values(coords))
         if self.kind != INDEXED:
             return self
@@ -344,6 +358,24 @@ def landmark_rows(table: np.ndarray) -> np.ndarray:
     return table[:-1].reshape(-1, k)
 
 
+def directed_landmark_table(to_: np.ndarray, from_: np.ndarray) -> np.ndarray:
+    """A directed graph's landmark distances ``to_`` and ``from_`` (``(n, k)`` each, one dtype) packed
+    for ``LANDMARK_DIRECTED``: both row-major, then ``k``."""
+    n, k = to_.shape
+    out = np.empty(2 * n * k + 1, to_.dtype)
+    out[: n * k] = to_.ravel()
+    out[n * k : 2 * n * k] = from_.ravel()
+    out[-1] = k
+    return out
+
+
+def directed_landmark_rows(lm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ``to_`` and ``from_`` views of a :func:`directed_landmark_table`."""
+    k = int(lm[-1])
+    n = (len(lm) - 1) // (2 * k)
+    return lm[: n * k].reshape(n, k), lm[n * k : 2 * n * k].reshape(n, k)
+
+
 def closed_form(forms) -> tuple | None:
     """``(kind, k, xy)`` when every :class:`ArrayHeuristic` of ``forms`` is one closed form (zero, or
     one lattice metric towards per-form targets ``xy``, an ``(m, 2)`` array), else ``None``: what the
@@ -358,18 +390,37 @@ def closed_form(forms) -> tuple | None:
 if _NUMBA:
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def _h(hkind, hk, tx, ty, table, index, coords, v, tnode):
+    def _h(hkind, hk, tx, ty, table, index, coords, v, tnode, lm):
         if hkind == ZERO:
             return 0.0
         if hkind == TABLE:
             return table[v]
         if hkind == INDEXED:
             return table[index[v]]
+        if hkind == LANDMARK_DIRECTED:
+            return _directed_landmark_h(lm, v, tnode, table[index[v]] if len(index) > 1 else table[v], hk)
         dx = abs(coords[v, 0] - tx)
         dy = abs(coords[v, 1] - ty)
         h = dx + dy + hk * (dx if dx < dy else dy)
         if hkind == LANDMARK:
             return _landmark_h(table, v, tnode, h)
+        return h
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _directed_landmark_h(lm, v, tnode, h, sign):
+        """``max(h, sign * (to[v] - to[t]), sign * (from[t] - from[v]))`` over the landmarks of a
+        :func:`directed_landmark_table` (NaN terms skipped)."""
+        k = np.int64(lm[len(lm) - 1])
+        nk = ((len(lm) - 1) // (2 * k)) * k
+        a = np.int64(v) * k
+        b = np.int64(tnode) * k
+        for i in range(k):
+            x = sign * (np.float64(lm[a + i]) - lm[b + i])
+            y = sign * (np.float64(lm[nk + b + i]) - lm[nk + a + i])
+            if x > h:
+                h = x
+            if y > h:
+                h = y
         return h
 
     @numba.njit(cache=True, nogil=True, inline="always")
@@ -410,6 +461,7 @@ if _NUMBA:
         ty,
         table,
         index,
+        lm,
         root,
         target,
         weight,
@@ -435,7 +487,7 @@ if _NUMBA:
         hp = np.empty((cap, 4))  # one row per heap slot: f, g, push id, node (ids exact in float64)
 
         n_pushed = 1
-        _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, index, coords, root, target), 0.0, 0, root)
+        _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, index, coords, root, target, lm), 0.0, 0, root)
         size = 1
         g[root] = 0.0
         reach_list[0] = root
@@ -514,7 +566,7 @@ if _NUMBA:
                 if n_pushed == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _h(hkind, hk, tx, ty, table, index, coords, v, target)
+                f = g2 + weight * _h(hkind, hk, tx, ty, table, index, coords, v, target, lm)
                 new = n_pushed
                 n_pushed += 1
                 i = size
@@ -867,9 +919,11 @@ def run(
     limit = np.inf if max_expansions is None else float(max_expansions)
     prolong = float(prolong) if math.isfinite(prolong) else np.inf
     n = len(graph.indptr) - 1
-    if heuristic.kind == LANDMARK and heuristic.node != int(target):
+    if heuristic.kind in (LANDMARK, LANDMARK_DIRECTED) and heuristic.node != int(target):
         heuristic = heuristic.as_table(graph.coords)  # its per-node form serves another target
     if graph.lattice is not None:
+        if heuristic.kind == LANDMARK_DIRECTED:  # the lattice loops read the reversible kind only
+            heuristic = heuristic.as_table(graph.coords)
         heuristic = heuristic.as_table()
         st, ex, ge, ro, at, nr, m, length, cost, buf, g = lattice.run(
             graph,
@@ -1017,7 +1071,8 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
             float(heuristic.target[0]),
             float(heuristic.target[1]),
             np.asarray(table, dtype=np.float64),
-            heuristic.index if heuristic.kind == INDEXED else _NO_INDEX,
+            heuristic.index if heuristic.index is not None else _NO_INDEX,
+            heuristic.lm if heuristic.lm is not None else _NO_LM,
             int(root),
             int(target),
             float(weight),
@@ -1039,6 +1094,7 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
 
 
 _NO_INDEX = np.zeros(1, np.int64)
+_NO_LM = np.zeros(1, np.float32)
 
 from learnheur.search import lattice  # noqa: E402  (it imports this module's constants)
 
