@@ -179,23 +179,21 @@ class DifferentialHeuristic(Heuristic):
             node = t.graph.node_of(target)
             if node is None or node < 0:
                 raise ValueError(f"{target!r} is not a state of this map's graph")
-            if self.lower is None:
-                lo = domain.lower_bound_array(problem, target, direction=direction)
-            else:  # the lower bound's own form, for the problem that has this target
-                q = problem if target == (problem.goal if direction == "forward" else problem.start) else (
-                    problem.with_endpoints(problem.start, target) if direction == "forward"
-                    else problem.with_endpoints(target, problem.goal))
-                lo = self.lower.array_form(domain, q, t.graph, direction=direction)
-            if lo is not None:
-                lower = lo.values(t.graph.coords)
-            elif self.lower is None:  # no array form of h_adm: per state
-                fn = (domain.lower_bound_to(problem, target) if direction == "forward"
-                      else domain.lower_bound_from(problem, target))
-                lower = [fn(s) for s in t.graph.states(np.arange(len(t.to_)))]
-            else:
-                lower = self.lower.bind(domain, q, direction=direction)(t.graph.states(np.arange(len(t.to_))))
+            lower = self._lower_values(domain, problem, target, direction, t.graph)
             made = slot["table"] = t.bound(int(node), direction, lower)
         return made
+
+    def _lower_values(self, domain, problem, target, direction, graph) -> np.ndarray:
+        """``lower`` (else ``h_adm``) to ``target`` (forward) or from it (backward) at every node."""
+        q = problem
+        if target != (problem.goal if direction == "forward" else problem.start):
+            q = problem.with_endpoints(problem.start, target) if direction == "forward" else (
+                problem.with_endpoints(target, problem.goal))
+        form = self._lower.array_form(domain, q, graph, direction=direction)
+        if form is not None:
+            return form.values(graph.coords)
+        states = graph.states(np.arange(len(graph.indptr) - 1))  # no array form: per state
+        return np.asarray(self._lower.bind(domain, q, direction=direction)(states), dtype=np.float64)
 
     # ------------------------------------------------------------------ the Heuristic protocol
     def bind(self, domain: Domain, problem: Problem, *, direction: str = "forward") -> BatchFn:
