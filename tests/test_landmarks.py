@@ -149,6 +149,13 @@ def test_the_compiled_and_the_numpy_bound_agree(monkeypatch):
     for name in ("di", "grid"):
         for x, y in zip(made[name, True], made[name, False]):
             np.testing.assert_allclose(x, y, rtol=1e-12)
+    # and the scaled bound (weighted A* on it), both paths
+    t = DifferentialHeuristic(3).prepare(di, p)
+    scaled = {}
+    for numba_on in (True, False):
+        monkeypatch.setattr(compiled, "_NUMBA", numba_on)
+        scaled[numba_on] = compiled.landmark_bound(t.to_, t.from_, 5, False, np.zeros(len(t.to_)), 1.7)
+    np.testing.assert_allclose(scaled[True], scaled[False], rtol=1e-12)
 
 
 def test_landmarks_are_placed_farthest_first_in_the_largest_component():
@@ -287,6 +294,15 @@ def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity,
             )
             assert (a.status, a.expanded, a.cost) == (b.status, b.expanded, b.cost)
             np.testing.assert_array_equal(a.path, b.path)
+    # weighted A* on it keeps the loop's form: w * max(base, terms), the same as w times the table
+    w = 1.0 + weight / 2
+    wform = WeightedHeuristic(w, dh).array_form(di, q, di.array_graph(q))
+    assert wform.kind == compiled.LANDMARK_DIRECTED
+    np.testing.assert_array_equal(wform.values(di.array_graph(q).coords), w * dh.table(di, q, q.goal))
+    a = learnheur.astar(di, q, WeightedHeuristic(w, dh), engine="python")
+    b = learnheur.astar(di, q, WeightedHeuristic(w, dh), engine="compiled")
+    assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost)
+    assert a.cost <= w * learnheur.astar(di, q).cost + 1e-9
 
 
 @settings(max_examples=20, deadline=None)

@@ -326,10 +326,19 @@ class WeightedHeuristic(Heuristic):
         lo_form = self.lower.array_form(domain, problem, graph, direction=direction)
         if lo_form is None or self.eps == 1.0:
             return lo_form
-        from learnheur.search.compiled import INDEXED, TABLE, ArrayHeuristic
+        from learnheur.search.compiled import INDEXED, LANDMARK_DIRECTED, TABLE, ArrayHeuristic
 
         if lo_form.kind == INDEXED:  # weighted where it is kept: the same positions
             return ArrayHeuristic(INDEXED, table=self.eps * lo_form.table, index=lo_form.index)
+        if lo_form.kind == LANDMARK_DIRECTED:  # w * max(base, terms) = max(w * base, w * terms)
+            return ArrayHeuristic(
+                LANDMARK_DIRECTED,
+                k=lo_form.k * self.eps,
+                table=self.eps * np.asarray(lo_form.table, dtype=np.float64),
+                index=lo_form.index,
+                lm=lo_form.lm,
+                node=lo_form.node,
+            )
         return ArrayHeuristic(TABLE, table=self.eps * lo_form.values(graph.coords))
 
     def __repr__(self) -> str:

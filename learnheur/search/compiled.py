@@ -81,8 +81,11 @@ def max_of_takes(a: np.ndarray, ia: np.ndarray, b: np.ndarray, ib: np.ndarray) -
     return np.maximum(a.take(ia), b.take(ib))
 
 
-def landmark_bound(to_: np.ndarray, from_: np.ndarray, target: int, forward: bool, out: np.ndarray) -> np.ndarray:
-    """Raise ``out`` (one float64 per node, ``h_adm`` say) to the landmark bound, in place, in one pass.
+def landmark_bound(
+    to_: np.ndarray, from_: np.ndarray, target: int, forward: bool, out: np.ndarray, scale: float = 1.0
+) -> np.ndarray:
+    """Raise ``out`` (one float64 per node, ``h_adm`` say) to the landmark bound times ``scale``
+    (``> 0``; weighted A*'s weight), in place, in one pass.
 
     ``to_[v, i]`` / ``from_[v, i]``: exact cost from node ``v`` to landmark ``i`` / from it to ``v``
     (``inf``: no path; the same array on a reversible graph). Forward (the cost from ``v`` to
@@ -92,13 +95,12 @@ def landmark_bound(to_: np.ndarray, from_: np.ndarray, target: int, forward: boo
     :class:`learnheur.heuristics.DifferentialHeuristic` for why it is admissible.
     """
     if _NUMBA:
-        _landmark_bound_numba(to_, from_, to_ is from_, int(target), bool(forward), out)
+        _landmark_bound_numba(to_, from_, to_ is from_, int(target), bool(forward), out, float(scale))
         return out
     with np.errstate(invalid="ignore"):
-        if forward:
-            a, b = to_ - to_[target], from_[target] - from_
-        else:
-            a, b = to_[target] - to_, from_ - from_[target]
+        sign = float(scale) if forward else -float(scale)
+        a = sign * (to_.astype(np.float64) - to_[target])
+        b = sign * (from_[target].astype(np.float64) - from_)
         best = np.fmax.reduce(np.fmax(a, b), axis=1) if to_.shape[1] else np.full(len(out), -np.inf)
     np.fmax(out, best, out=out)  # NaN (no landmark says anything) leaves out as it is
     return out
@@ -171,16 +173,16 @@ if _NUMBA:  # pragma: no branch
         return out
 
     @numba.njit(cache=True, nogil=True)
-    def _landmark_bound_numba(to_, from_, same, target, forward, out):  # pragma: no cover
+    def _landmark_bound_numba(to_, from_, same, target, forward, out, scale):  # pragma: no cover
         n, k = to_.shape
         tt = to_[target].copy()
         tf = from_[target].copy()
-        sign = 1.0 if forward else -1.0
+        sign = scale if forward else -scale
         for v in range(n):
             best = out[v]
             if same:  # reversible: both terms are |D(v) - D(target)|, one read a landmark
                 for i in range(k):
-                    x = abs(np.float64(to_[v, i]) - tt[i])
+                    x = scale * abs(np.float64(to_[v, i]) - tt[i])
                     if x > best:  # False for NaN (inf - inf): that landmark says nothing
                         best = x
             else:
@@ -286,8 +288,8 @@ class ArrayHeuristic:
     no pass over every node per goal. ``kind == LANDMARK_DIRECTED`` (the CSR loop only): a base per
     node (``table[node]``, or ``table[index[node]]`` with an ``index``) raised to the landmark terms
     of a directed graph, ``to_`` and ``from_`` distances packed in ``lm``
-    (:func:`directed_landmark_table`), forward (``k = 1``: towards ``node``) or backward (``k = -1``:
-    from it). The loops evaluate both landmark kinds only for searches whose target is ``self.node``
+    (:func:`directed_landmark_table`), forward (``k > 0``: towards ``node``) or backward (``k < 0``:
+    from it), the terms times ``|k|`` (1, or weighted A*'s weight, the base then weighted alike). The loops evaluate both landmark kinds only for searches whose target is ``self.node``
     (any other search takes :meth:`as_table`).
     """
 
@@ -321,7 +323,7 @@ class ArrayHeuristic:
             base = np.asarray(self.table, dtype=np.float64)
             out = base.take(self.index) if self.index is not None else base.copy()
             to_, from_ = directed_landmark_rows(self.lm)
-            return landmark_bound(to_, from_, self.node, self.k > 0, out)
+            return landmark_bound(to_, from_, self.node, self.k > 0, out, abs(self.k))
         dx = np.abs(coords[:, 0] - self.target[0])
         dy = np.abs(coords[:, 1] - self.target[1])
         out = dx + dy + self.k * np.minimum(dx, dy)
