@@ -125,3 +125,18 @@ def test_plan_commonroad(tmp_path):
     assert "collision_free=True, on_road=True, goal_reached=True" in out.stdout
     assert is_png(tmp_path / "cr.png") and (tmp_path / "cr.gif").read_bytes()[:3] == b"GIF"
     assert list(tmp_path.glob("solution_*.xml"))  # named by the scenario id the file holds
+
+
+def test_many_queries_on_one_map(tmp_path):
+    pytest.importorskip("torch")
+    from oracles import shared_file
+
+    shared_file("movingai/mapf/room-32-32-4.map")
+    png = tmp_path / "landmarks.png"
+    out = run(
+        "gridworld/many_queries_on_one_map.py", "--map", str(ROOM), "--queries", "8", "--landmarks", "8",
+        "--out", str(png), cwd=tmp_path,
+    )
+    assert "landmarks (8)" in out.stdout and "model + safeguard" in out.stdout and is_png(png)
+    ratio = float(out.stdout.split("landmarks (8)")[1].split("expansions")[1].split("x")[0])
+    assert ratio < 1.0  # a room map: the landmarks see its walls
