@@ -243,7 +243,7 @@ def test_on_a_real_map_it_bounds_the_clip_and_the_safeguard():
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(3, 16), st.floats(0.0, 0.4), st.sampled_from([4, 8]), st.floats(1.0, 3.0))
+@given(st.integers(0, 2**32 - 1), st.integers(3, 16), st.floats(0.0, 0.4), st.sampled_from([4, 8]), st.sampled_from([1.0, 1.0, 1.5, 2.7]))
 def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity, weight):
     """On grids the compiled loops compute the bound where they generate a node (LANDMARK). The
     lattice loops and the CSR loop must give the searches the per-node table gives, weighted or not,

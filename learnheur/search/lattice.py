@@ -518,9 +518,11 @@ if _NUMBA:
         )
 
     @numba.njit(cache=True, nogil=True)
-    def _bucket(lat, ws, par):
-        """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, weight 1),
-        with the workspace reset on the way out. Returns HAND_OVER where the heap loop must run."""
+    def _bucket(lat, ws, par, table):
+        """``compiled._bucket_loop`` on a lattice (whole-number costs, zero or Manhattan h, or
+        Manhattan raised to a landmark bound of ``table``, weight 1), with the workspace reset on the
+        way out. Returns HAND_OVER where the heap loop must run (an f off the buckets: a landmark
+        bound of ``inf``, say)."""
         masks, dr, dc, _costs, icosts, _guard, node_of_cell = lat
         _g, gi, parent, last_close, reach, close, head, eg, en, nxt, keys, _hp, order, count, _pos = ws
         width, hkind, root, target, _reopen, ftx, fty, _hk, _weight, prolong, limit, _rel, full = par
@@ -539,6 +541,15 @@ if _NUMBA:
         r0 = root // width - 1
         c0 = root % width - 1
         f0 = 0 if hkind == ZERO else abs(r0 - tx) + abs(c0 - ty)
+        tnode = node_of_cell[target]
+        root_off = False
+        if hkind == LANDMARK:  # whole numbers here (whole-number costs), inf where unreachable
+            h0 = _landmark_h(table, node_of_cell[root], tnode, np.float64(f0))
+            if h0 < fcap:
+                f0 = np.int64(h0)
+            else:  # off the buckets from the start: the heap loop runs it
+                root_off = True
+                f0 = 0
         eg[0] = 0
         en[0] = root
         nxt[0] = -1
@@ -554,6 +565,9 @@ if _NUMBA:
         n_events = 0
         stop_at = np.inf
         status = UNREACHABLE
+        if root_off:
+            status = HAND_OVER
+            remaining = 0
         sorted_cur = -1
         while remaining > 0:
             while head[_u(cur)] < 0:
@@ -612,6 +626,12 @@ if _NUMBA:
                     f = g2
                 else:
                     f = g2 + abs(r + dr[_u(m)] - tx) + abs(c + dc[_u(m)] - ty)
+                    if hkind == LANDMARK:
+                        hv = _landmark_h(table, node_of_cell[_u(v)], tnode, np.float64(f - g2))
+                        if not hv < fcap:  # inf (cannot reach the target) or past the buckets
+                            status = HAND_OVER
+                            break
+                        f = g2 + np.int64(hv)
                 if f < cur or f >= fcap:
                     status = HAND_OVER
                     break
@@ -855,7 +875,7 @@ if _NUMBA:
         if hkind == ZERO:
             return True
         whole = tx == np.floor(tx) and ty == np.floor(ty) and max(abs(tx), abs(ty)) < 2**28
-        return hkind == OCTILE and hk == 0.0 and whole
+        return (hkind == OCTILE or hkind == LANDMARK) and hk == 0.0 and whole  # noqa: SIM109 (numba)
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def _fbucket_serves(hkind, weight):
@@ -940,7 +960,7 @@ if _NUMBA:
         )
         st = HAND_OVER
         if _bucket_serves(bucket_ok, hkind, hk, weight, tx, ty):
-            st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _bucket(lat, ws, par)
+            st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _bucket(lat, ws, par, table)
         elif _fbucket_serves(hkind, weight):
             st, ex, ge, ro, at, _nr, _m, length, tc, buf, _gv = _fbucket(lat, ws, par, table, ring)
         if st >= OUT_OF_ROOM:
@@ -979,7 +999,7 @@ if _NUMBA:
             )
             st = HAND_OVER
             if _bucket_serves(bucket_ok, hkind, hk, weight, targets[q, 0], targets[q, 1]):
-                st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p)
+                st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _bucket(lat, ws, p, table)
             elif _fbucket_serves(hkind, weight):
                 st, ex, ge, ro, at, nr, m, length, tc, buf, gv = _fbucket(lat, ws, p, table, ring)
             if st >= OUT_OF_ROOM:
@@ -1037,7 +1057,7 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
                     return st, ex, ge, ro, at, 0, 0, length, tc, path, _NO_G
                 ws.grow()
         if _bucket_serves(ws.icosts is not None, kind, k, weight, tx, ty):
-            out = _bucket(ws.lat_args, ws.args, par)
+            out = _bucket(ws.lat_args, ws.args, par, table)
             if out[0] < OUT_OF_ROOM:
                 return out
         elif _fbucket_serves(kind, weight):
