@@ -256,6 +256,16 @@ if _NUMBA:
             return _landmark_h(table, node_of_cell[v], tnode, h)
         return h
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _hclosed(hkind, hk, tx, ty, r, c):
+        """The closed forms alone (zero or a lattice metric): what the float bucket loop serves,
+        without the table kinds' branches in its inner loop."""
+        if hkind == ZERO:
+            return 0.0
+        dx = abs(float(r) - tx)
+        dy = abs(float(c) - ty)
+        return dx + dy + hk * (dx if dx < dy else dy)
+
     @numba.njit(cache=True, nogil=True)
     def _finish(
         status,
@@ -755,7 +765,7 @@ if _NUMBA:
             moves[0, m] = dr[m] * width + dc[m]
             moves[1, m] = dr[m]
             moves[2, m] = dc[m]
-        f0 = weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, root // width - 1, root % width - 1, root, 0)
+        f0 = weight * _hclosed(hkind, hk, tx, ty, root // width - 1, root % width - 1)
         ef[0] = f0
         egf[0] = 0.0
         en[0] = root
@@ -829,7 +839,7 @@ if _NUMBA:
                 if n_entries == cap:
                     status = OUT_OF_ROOM
                     break
-                f = g2 + weight * _hcell(hkind, hk, tx, ty, table, node_of_cell, r + moves[1, _u(m)], cc + moves[2, _u(m)], v, 0)
+                f = g2 + weight * _hclosed(hkind, hk, tx, ty, r + moves[1, _u(m)], cc + moves[2, _u(m)])
                 b = np.int64(f * FSCALE)
                 if b >= cur + nw:
                     status = HAND_OVER  # beyond the ring: not a consistent search
