@@ -114,8 +114,11 @@ def plan_queries(
         runs[f"landmarks ({landmarks})"] = (DifferentialHeuristic(landmarks), [])
     if label not in runs:
         runs[label] = (chosen, [])
-    for h in (AdmissibleHeuristic(), WeightedHeuristic(eps)):  # compile the engine before timing
-        astar(domain, problems[0], h)
+    # compile the engine's loops and load the model before timing, on a copy of the first query with a
+    # cache of its own: nothing it computes (a field, landmark tables) is reused by the timed searches
+    warm = Problem(problems[0].start, problems[0].goal, problems[0].context)
+    for h, _ in runs.values():
+        astar(domain, warm, h)
     for p in problems:
         for h, out in runs.values():
             out.append(astar(domain, p, h))
