@@ -228,6 +228,19 @@ class Domain(ABC):
         """JSON-serialisable parameters that rebuild this domain with :func:`learnheur.make`."""
         return {}
 
+    def cache_key(self, name: str) -> tuple:
+        """A key of ``problem.cache`` for data that depends on this domain's parameters (a graph, a
+        move table). Problems, and their caches, outlive the domain that made them: one map's queries
+        may be planned with a 4- and an 8-connected grid, so the key says which domain's data it is
+        (its class and :meth:`params`, read once: parameters are fixed once a domain is built)."""
+        tag = self.__dict__.get("_learnheur_cache_tag")
+        if tag is None:
+            import json
+
+            tag = (type(self).__qualname__, json.dumps(self.params(), sort_keys=True, default=str))
+            self.__dict__["_learnheur_cache_tag"] = tag
+        return (name, tag)
+
     def states_to_array(self, states: Sequence[State]) -> np.ndarray:
         """Stack states into an ``(n, specs.state_dim)`` array (for datasets)."""
         arr = np.asarray(list(states), dtype=np.float64)
@@ -302,9 +315,9 @@ class Domain(ABC):
         in ``problem.cache``. A domain whose sampler draws from a narrower set (goals at rest, say), or
         whose state space is too large to list, overrides it. Optional.
         """
-        states = problem.cache.get("learnheur.states")
+        states = problem.cache.get(self.cache_key("learnheur.states"))
         if states is None:
-            states = problem.cache["learnheur.states"] = self.enumerate_states(problem)
+            states = problem.cache[self.cache_key("learnheur.states")] = self.enumerate_states(problem)
         return states[int(rng.integers(len(states)))] if states else None
 
     def encoder_info(self) -> dict[str, Any]:

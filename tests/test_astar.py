@@ -245,3 +245,32 @@ def test_batched_and_inline_heuristic_paths_search_identically(connectivity):
             batched.generated,
         )
         assert list(inline.closed) == list(batched.closed)
+
+
+def test_one_problem_planned_by_two_domains_gets_each_domains_answer():
+    """A problem's cache outlives the domain that made it: the same map planned by a 4- and an
+    8-connected grid, or by two double integrators of different speeds, must each get their own
+    graph (the compiled engine once returned the 4-connected cost to the 8-connected grid)."""
+    import networkx as nx
+    from oracles import grid_graph
+
+    from learnheur.heuristics import DifferentialHeuristic
+    from learnheur_kinodynamic import DoubleIntegrator
+
+    g4, g8 = learnheur.make("GridWorld-v0"), learnheur.make("GridWorld-v0", connectivity=8)
+    p = g4.sample_problem(np.random.default_rng(3))
+    occ = p.context["occupancy"]
+    for dom, conn in ((g4, 4), (g8, 8), (g4, 4)):
+        exact = nx.shortest_path_length(grid_graph(occ, conn), p.start, p.goal, weight="weight")
+        for h in (None, DifferentialHeuristic(4)):
+            for engine in ("compiled", "python"):
+                assert abs(learnheur.astar(dom, p, h, engine=engine).cost - exact) < 1e-9, (conn, h, engine)
+    slow, fast = DoubleIntegrator(size=12, max_speed=1), DoubleIntegrator(size=12, max_speed=3)
+    q = slow.sample_problem(np.random.default_rng(1))
+    costs = {}
+    for dom in (slow, fast, slow):
+        a = learnheur.astar(dom, q, engine="compiled")
+        assert a.cost == learnheur.astar(dom, q, engine="python").cost
+        costs.setdefault(dom.max_speed, a.cost)
+        assert costs[dom.max_speed] == a.cost
+    assert slow.cache_key("x") != fast.cache_key("x") and slow.cache_key("x") == slow.cache_key("x")

@@ -61,7 +61,7 @@ def test_compiled_equals_python_on_random_maps(
     grid = learnheur.make("GridWorld-v0", size=size, density=density, **variant)
     p = grid.sample_problem(np.random.default_rng(seed))
     if not lattice:
-        p.cache["gridworld.graph"] = dataclasses.replace(grid.array_graph(p), lattice=None)
+        p.cache[grid.cache_key("gridworld.graph")] = dataclasses.replace(grid.array_graph(p), lattice=None)
     kw = dict(direction=direction, weight=weight, max_expansions=limit)
     a = learnheur.astar(grid, p, engine="python", **kw)
     b = learnheur.astar(grid, p, engine="compiled", **kw)

@@ -154,7 +154,7 @@ class DifferentialHeuristic(Heuristic):
     # ------------------------------------------------------------------ per map
     def prepare(self, domain: Domain, problem: Problem) -> LandmarkTables:
         """The map's landmarks and distance tables (made now if this map has none yet)."""
-        key = ("learnheur.landmarks", self.k, self.seed)
+        key = domain.cache_key(f"learnheur.landmarks.{self.k}.{self.seed}")  # the graph is the domain's
         made = problem.cache.get(key)
         if made is not None:
             return made
@@ -173,7 +173,7 @@ class DifferentialHeuristic(Heuristic):
         """The heuristic over every node of the forward graph, to ``target`` (or from it, backward)."""
         _check_direction(direction)
         t = self.prepare(domain, problem)
-        slot = per_goal(problem.cache, self._owner, (direction, domain.key(target)))
+        slot = per_goal(problem.cache, (self._owner, domain.cache_key("")), (direction, domain.key(target)))
         made = slot.get("table")
         if made is None:
             node = t.graph.node_of(target)

@@ -424,12 +424,12 @@ class Highway(Domain):
     # ------------------------------------------------------------------ model
     def _prefix(self, problem: Problem) -> np.ndarray:
         """Prefix sums of the traffic grid along s: ``P[t, lane, s]`` = taken cells before ``s``."""
-        pre = problem.cache.get("highway.prefix")
+        pre = problem.cache.get(self.cache_key("highway.prefix"))
         if pre is None:
             occ = problem.context["occupancy"]
             pre = np.zeros(occ.shape[:2] + (occ.shape[2] + 1,), dtype=np.int32)
             np.cumsum(occ, axis=2, out=pre[:, :, 1:])
-            problem.cache["highway.prefix"] = pre
+            problem.cache[self.cache_key("highway.prefix")] = pre
         return pre
 
     def _free(self, pre: np.ndarray, t: int, lane: int, a: int, b: int) -> bool:
@@ -439,12 +439,12 @@ class Highway(Domain):
 
     def _substep_prefix(self, problem: Problem) -> np.ndarray:
         """Prefix sums of the sub-step traffic along s: ``(horizon - 1, k + 1, lanes, road + 1)``."""
-        pre = problem.cache.get("highway.substep_prefix")
+        pre = problem.cache.get(self.cache_key("highway.substep_prefix"))
         if pre is None:
             occ = problem.context["substep_occupancy"]
             pre = np.zeros(occ.shape[:3] + (occ.shape[3] + 1,), dtype=np.int32)
             np.cumsum(occ, axis=3, out=pre[..., 1:])
-            problem.cache["highway.substep_prefix"] = pre
+            problem.cache[self.cache_key("highway.substep_prefix")] = pre
         return pre
 
     def _footprint_free(self, problem: Problem, state: State) -> bool:
@@ -511,7 +511,7 @@ class Highway(Domain):
         pre = self._prefix(problem)
         out = []
         if state == GOAL:  # every valid move into the region (made once per problem)
-            made = problem.cache.get("highway.into_goal")
+            made = problem.cache.get(self.cache_key("highway.into_goal"))
             if made is not None:
                 return made
             near = np.flatnonzero(self._ahead(problem) <= self.max_speed)
@@ -525,7 +525,7 @@ class Highway(Domain):
                                 m = self._move(problem, pre, t, s, lane, v, a, dl)
                                 if m is not None and m[0] == GOAL:
                                     out.append(((t, s, lane, v), m[1]))
-            problem.cache["highway.into_goal"] = out
+            problem.cache[self.cache_key("highway.into_goal")] = out
             return out
         t2, s2, lane2, v2 = state
         for a, dl in self._actions:
@@ -560,18 +560,18 @@ class Highway(Domain):
     def _ahead(self, problem: Problem) -> np.ndarray:
         """Per cell ``s`` of the lattice, the distance to the nearest region cell at or after it in
         any lane (``road``: none)."""
-        made = problem.cache.get("highway.ahead")
+        made = problem.cache.get(self.cache_key("highway.ahead"))
         if made is None:
-            made = problem.cache["highway.ahead"] = region_ahead(
+            made = problem.cache[self.cache_key("highway.ahead")] = region_ahead(
                 problem.context["goal_cells"], self.goal_distance, self.road
             )
         return made
 
     def _bound(self, problem: Problem) -> np.ndarray:
         """``h_adm`` to the region over ``(t, s, v)`` (the class docstring's bound), once per problem."""
-        made = problem.cache.get("highway.bound")
+        made = problem.cache.get(self.cache_key("highway.bound"))
         if made is None:
-            made = problem.cache["highway.bound"] = self.bound_table(
+            made = problem.cache[self.cache_key("highway.bound")] = self.bound_table(
                 problem.context["goal_cells"], problem.context["goal_window"]
             )
         return made
@@ -591,7 +591,7 @@ class Highway(Domain):
     def array_graph(self, problem: Problem, *, direction: str = "forward"):
         """CSR over every valid state plus ``GOAL`` (the last node), rows in :meth:`successors` /
         :meth:`predecessors` order, built with numpy once per problem and direction."""
-        key = f"highway.graph.{direction}"
+        key = self.cache_key(f"highway.graph.{direction}")
         graph = problem.cache.get(key)
         if graph is not None:
             return graph
@@ -640,7 +640,7 @@ class Highway(Domain):
         """Node ids over ``(t, s, lane, v)``, node coordinates (``GOAL`` last), and every node's
         move per action: valid mask, target node and cost (``(n, actions)``); once per problem, for
         both directions."""
-        made = problem.cache.get("highway.edges")
+        made = problem.cache.get(self.cache_key("highway.edges"))
         if made is not None:
             return made
         T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
@@ -704,7 +704,7 @@ class Highway(Domain):
         cost = np.stack(fwd_cost, axis=1)
         coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
         made = (ids, coords, valid, target, cost)
-        problem.cache["highway.edges"] = made
+        problem.cache[self.cache_key("highway.edges")] = made
         return made
 
     def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
@@ -713,9 +713,9 @@ class Highway(Domain):
 
         c = self._edges(problem)[1][:-1].astype(np.int64)
         if target == GOAL:  # the same for every search of the problem: made once
-            table = problem.cache.get("highway.h_goal")
+            table = problem.cache.get(self.cache_key("highway.h_goal"))
             if table is None:
-                table = problem.cache["highway.h_goal"] = np.concatenate(
+                table = problem.cache[self.cache_key("highway.h_goal")] = np.concatenate(
                     [self._bound(problem)[c[:, 0], c[:, 1], c[:, 3]], [0.0]]
                 )
         else:  # backward: from the source (the start) to each node

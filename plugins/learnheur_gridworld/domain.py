@@ -427,7 +427,7 @@ class GridWorld(Domain):
         Built once per map with numpy and cached on the problem (problems made with
         ``with_endpoints`` share it). Moves are symmetric, so both directions use one graph.
         """
-        graph = problem.cache.get("gridworld.graph")
+        graph = problem.cache.get(self.cache_key("gridworld.graph"))
         if graph is not None:
             return graph
         from learnheur.search.compiled import ArrayGraph
@@ -491,7 +491,7 @@ class GridWorld(Domain):
             states_of=states_of,
             nodes_of=nodes_of,
         )
-        problem.cache["gridworld.graph"] = graph
+        problem.cache[self.cache_key("gridworld.graph")] = graph
         return graph
 
     def _lattice(self, padded: np.ndarray, ids: np.ndarray):

@@ -285,14 +285,14 @@ class DoubleIntegrator(Domain):
 
         Computed once per map with numpy (one shifted AND per swept cell) and cached on the problem.
         """
-        ok = problem.cache.get("double_integrator.ok")
+        ok = problem.cache.get(self.cache_key("double_integrator.ok"))
         if ok is None:
             ok = self._motion_ok_array(problem).tolist()
-            problem.cache["double_integrator.ok"] = ok
+            problem.cache[self.cache_key("double_integrator.ok")] = ok
         return ok
 
     def _motion_ok_array(self, problem: Problem) -> np.ndarray:
-        arr = problem.cache.get("double_integrator.ok_array")
+        arr = problem.cache.get(self.cache_key("double_integrator.ok_array"))
         if arr is None:
             occ = problem.context["occupancy"]
             h, w = occ.shape
@@ -303,7 +303,7 @@ class DoubleIntegrator(Domain):
             for k, v in enumerate(self._velocities):
                 for dr, dc in self._offsets[v]:
                     arr[:, :, k] &= free[pad + dr : pad + dr + h, pad + dc : pad + dc + w]
-            problem.cache["double_integrator.ok_array"] = arr
+            problem.cache[self.cache_key("double_integrator.ok_array")] = arr
         return arr
 
     def successors(self, problem: Problem, state: State) -> Iterable[Transition]:
@@ -390,7 +390,7 @@ class DoubleIntegrator(Domain):
 
         Built with numpy once per map and direction and cached on the problem.
         """
-        cache_key = f"double_integrator.graph.{direction}"
+        cache_key = self.cache_key(f"double_integrator.graph.{direction}")
         graph = problem.cache.get(cache_key)
         if graph is not None:
             return graph
@@ -526,7 +526,7 @@ class DoubleIntegrator(Domain):
         """
         from learnheur._cache import per_goal
 
-        slot = per_goal(problem.cache, "double_integrator.obstacle-bound", self.key(problem.goal))
+        slot = per_goal(problem.cache, self.cache_key("double_integrator.obstacle-bound"), self.key(problem.goal))
         field = slot.get("field")
         if field is None:
             ctx = {"occupancy": np.asarray(problem.context["occupancy"])[None]}
@@ -545,7 +545,7 @@ class DoubleIntegrator(Domain):
         from learnheur._cache import per_goal
         from learnheur_kinodynamic.bounds import _base_numba
 
-        slot = per_goal(problem.cache, "double_integrator.obstacle-bound", self.key(problem.goal))
+        slot = per_goal(problem.cache, self.cache_key("double_integrator.obstacle-bound"), self.key(problem.goal))
         table = slot.get("slots")
         if table is None:
             ctx = {"occupancy": np.asarray(problem.context["occupancy"])[None]}
