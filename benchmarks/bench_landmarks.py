@@ -122,7 +122,9 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     stem = "landmarks" + ("8" if args.connectivity == 8 else "")
     cmd = "python benchmarks/bench_landmarks.py " + shlex.join(argv if argv is not None else sys.argv[1:])
-    (out / f"{stem}.json").write_text(json.dumps({"command": cmd, "rows": rows, "summary": summary}, indent=2) + "\n")
+    (out / f"{stem}.json").write_text(
+        json.dumps({"command": cmd, "rows": rows, "summary": summary}, indent=2) + "\n"
+    )
     h = "Manhattan" if args.connectivity == 4 else "octile"
     lines = [
         f"`{cmd}` ({args.connectivity}-connected, {args.queries} `.scen` queries a map in one `astar_many` "
@@ -131,20 +133,30 @@ def main(argv=None):
         "Cells: expansions x " + h + "'s / wall-clock x " + h + "'s (preprocessing not included; it is in "
         "the last columns, seconds and MB per map).",
         "",
-        "| map | " + h + " (expansions, ms) | " + " | ".join(names) + " | "
-        + " | ".join(f"prep s / MB, {k}" for k in ks) + " |",
+        "| map | "
+        + h
+        + " (expansions, ms) | "
+        + " | ".join(names)
+        + " | "
+        + " | ".join(f"prep s / MB, {k}" for k in ks)
+        + " |",
         "|---|---|" + "---|" * (len(names) + len(ks)),
     ]
     for r in rows:
         cells = [f"{r[f'expanded_ratio_{n}']:.3f} / {r[f'time_ratio_{n}']:.2f}" for n in names]
         prep = [f"{r[f'prep_s_{k}']:.3f} / {r[f'mbytes_{k}']:.1f}" for k in ks]
         lines.append(
-            f"| {r['map']} | {r['h_adm_expanded']:,} , {r['s_h_adm'] * 1e3:.2f} | " + " | ".join(cells + prep) + " |"
+            f"| {r['map']} | {r['h_adm_expanded']:,} , {r['s_h_adm'] * 1e3:.2f} | "
+            + " | ".join(cells + prep)
+            + " |"
         )
     lines.append(
         "| **geometric mean** | | "
-        + " | ".join(f"**{summary[n]['expanded_geomean']:.3f} / {summary[n]['time_geomean']:.2f}**" for n in names)
-        + " |" + " |" * len(ks)
+        + " | ".join(
+            f"**{summary[n]['expanded_geomean']:.3f} / {summary[n]['time_geomean']:.2f}**" for n in names
+        )
+        + " |"
+        + " |" * len(ks)
     )
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
@@ -178,13 +190,15 @@ def paper(args, argv, ks) -> int:
         assert np.all(cost >= opt - 1e-9) and np.all(cost <= args.eps * opt + 1e-9), name
         if name.startswith("landmarks"):
             assert np.allclose(cost, opt), name
-        rows.append({
-            "heuristic": name,
-            "expanded_ratio": round(sum(r.expanded for r in out) / sum(r.expanded for r in base), 4),
-            "cost_mean": round(float(np.mean(cost / opt)), 5),
-            "s": round(secs, 4),
-            "time_ratio": round(secs / base_s, 2),
-        })
+        rows.append(
+            {
+                "heuristic": name,
+                "expanded_ratio": round(sum(r.expanded for r in out) / sum(r.expanded for r in base), 4),
+                "cost_mean": round(float(np.mean(cost / opt)), 5),
+                "s": round(secs, 4),
+                "time_ratio": round(secs / base_s, 2),
+            }
+        )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/bench_landmarks.py " + shlex.join(argv if argv is not None else sys.argv[1:])

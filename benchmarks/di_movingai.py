@@ -95,7 +95,10 @@ def main(argv=None):
         "factors; its trial runs once per window before timing and is reported apart",
     )
     ap.add_argument(
-        "--landmarks", type=int, default=0, help="also the landmark bound on K landmarks over the obstacle-aware bound"
+        "--landmarks",
+        type=int,
+        default=0,
+        help="also the landmark bound on K landmarks over the obstacle-aware bound",
     )
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
@@ -134,7 +137,13 @@ def main(argv=None):
         for at in sorted(set(where)) if marks is not None else []:  # each window's tables, before timing
             t0 = time.perf_counter()
             tables = marks.prepare(di, problems[where.index(at)])
-            prep.append({"window": at, "s": round(time.perf_counter() - t0, 2), "mbytes": round(tables.nbytes / 2**20)})
+            prep.append(
+                {
+                    "window": at,
+                    "s": round(time.perf_counter() - t0, 2),
+                    "mbytes": round(tables.nbytes / 2**20),
+                }
+            )
             print(f"  landmarks at {at}: {prep[-1]['s']} s, {prep[-1]['mbytes']} MB", flush=True)
         decisions = []
         for guard in guards:  # each window's trial, once, before timing

@@ -140,7 +140,11 @@ def main(argv=None):
             made += [
                 ("landmarks", marks.cost, marks.expanded),
                 ("weighted_landmarks", wmarks.cost, wmarks.expanded),
-                ("safeguard_landmarks", np.array([r.cost for r in safe_dh]), np.array([r.expanded for r in safe_dh])),
+                (
+                    "safeguard_landmarks",
+                    np.array([r.cost for r in safe_dh]),
+                    np.array([r.expanded for r in safe_dh]),
+                ),
             ]
             assert np.array_equal(marks.cost, opt), m  # admissible: optimal
         for name, costs, expanded in made:

@@ -134,8 +134,16 @@ def test_many_queries_on_one_map(tmp_path):
     shared_file("movingai/mapf/room-32-32-4.map")
     png = tmp_path / "landmarks.png"
     out = run(
-        "gridworld/many_queries_on_one_map.py", "--map", str(ROOM), "--queries", "8", "--landmarks", "8",
-        "--out", str(png), cwd=tmp_path,
+        "gridworld/many_queries_on_one_map.py",
+        "--map",
+        str(ROOM),
+        "--queries",
+        "8",
+        "--landmarks",
+        "8",
+        "--out",
+        str(png),
+        cwd=tmp_path,
     )
     assert "landmarks (8)" in out.stdout and "model + safeguard" in out.stdout and is_png(png)
     ratio = float(out.stdout.split("landmarks (8)")[1].split("expansions")[1].split("x")[0])

@@ -20,8 +20,18 @@ def test_movingai_transfer_reports_the_landmark_rows(tmp_path):
     import movingai_transfer
 
     movingai_transfer.main(
-        ["--checkpoint", "pretrained:gridworld-4", "--queries", "6", "--maps", "mapf/maze-32-32-2.map",
-         "--landmarks", "4", "--out", str(tmp_path)]
+        [
+            "--checkpoint",
+            "pretrained:gridworld-4",
+            "--queries",
+            "6",
+            "--maps",
+            "mapf/maze-32-32-2.map",
+            "--landmarks",
+            "4",
+            "--out",
+            str(tmp_path),
+        ]
     )
     res = json.loads((tmp_path / "movingai_transfer-gridworld-4.json").read_text())
     (row,) = res["rows"]
@@ -37,9 +47,24 @@ def test_safeguard_validation_judges_the_landmark_settings(tmp_path):
 
     name = "12 goals, 90 %, weighted 1.05-1.1, on 8 landmarks"
     safeguard_validation.main(
-        ["--checkpoint", "pretrained:gridworld-4", "--families", "rooms", "--size", "32",
-         "--maps-per-family", "1", "--queries", "6", "--settings", name, "--landmarks", "4",
-         "--out", str(tmp_path)]
+        [
+            "--checkpoint",
+            "pretrained:gridworld-4",
+            "--families",
+            "rooms",
+            "--size",
+            "32",
+            "--maps-per-family",
+            "1",
+            "--queries",
+            "6",
+            "--settings",
+            name,
+            "--landmarks",
+            "4",
+            "--out",
+            str(tmp_path),
+        ]
     )
     res = json.loads((tmp_path / "safeguard_validation.json").read_text())
     (row,) = res["rows"]
@@ -53,10 +78,25 @@ def test_bench_landmarks_checks_every_cost_and_reports_the_ratios(tmp_path):
     import bench_landmarks
 
     for conn in ("4", "8"):
-        assert bench_landmarks.main(
-            ["--maps", "mapf/room-32-32-4.map", "--queries", "6", "--repeat", "1", "--landmarks", "2,4",
-             "--connectivity", conn, "--out", str(tmp_path)]
-        ) == 0
+        assert (
+            bench_landmarks.main(
+                [
+                    "--maps",
+                    "mapf/room-32-32-4.map",
+                    "--queries",
+                    "6",
+                    "--repeat",
+                    "1",
+                    "--landmarks",
+                    "2,4",
+                    "--connectivity",
+                    conn,
+                    "--out",
+                    str(tmp_path),
+                ]
+            )
+            == 0
+        )
     res = json.loads((tmp_path / "landmarks8.json").read_text())
     (row,) = res["rows"]
     assert row["cost_mean_landmarks-4"] == 1.0 and row["expanded_ratio_landmarks-4"] <= 1.0
@@ -67,9 +107,21 @@ def test_bench_landmarks_checks_every_cost_and_reports_the_ratios(tmp_path):
 def test_bench_landmarks_on_the_paper_setting_counts_every_per_map_cost(tmp_path):
     import bench_landmarks
 
-    assert bench_landmarks.main(
-        ["--paper", "3", "--landmarks", "4", "--checkpoint", "pretrained:gridworld-4", "--out", str(tmp_path)]
-    ) == 0
+    assert (
+        bench_landmarks.main(
+            [
+                "--paper",
+                "3",
+                "--landmarks",
+                "4",
+                "--checkpoint",
+                "pretrained:gridworld-4",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     rows = {r["heuristic"]: r for r in json.loads((tmp_path / "landmarks-paper.json").read_text())["rows"]}
     assert rows["h_adm"]["expanded_ratio"] == 1.0 and rows["landmarks-4"]["cost_mean"] == 1.0
     learned = next(r for n, r in rows.items() if n.startswith("pretrained:"))

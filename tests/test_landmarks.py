@@ -126,7 +126,9 @@ def test_on_a_directed_domain_both_directions_are_admissible(seed, size, density
         assert max(lo, mine) - 1e-9 <= v <= to_goal.g[di.key(s)] + 1e-9
     a = learnheur.astar(di, p, both, engine="python")
     b = learnheur.astar(di, p, both, engine="compiled")
-    assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost) and a.cost == learnheur.astar(di, p).cost
+    assert (a.path, a.expanded, a.cost) == (b.path, b.expanded, b.cost) and a.cost == learnheur.astar(
+        di, p
+    ).cost
 
 
 def test_the_compiled_and_the_numpy_bound_agree(monkeypatch):
@@ -217,7 +219,9 @@ def test_on_a_real_map_it_bounds_the_clip_and_the_safeguard():
     pytest.importorskip("torch")
     grid = learnheur.make("GridWorld-v0")
     rel = "mapf/maze-32-32-2"
-    every = grid.problems_from_scen(shared_file(f"movingai/{rel}-random-1.scen"), shared_file(f"movingai/{rel}.map"))
+    every = grid.problems_from_scen(
+        shared_file(f"movingai/{rel}-random-1.scen"), shared_file(f"movingai/{rel}.map")
+    )
     problems = every[:: len(every) // 8][:8]
     g = grid_graph(problems[0].context["occupancy"])
     dh = DifferentialHeuristic(8)
@@ -243,7 +247,13 @@ def test_on_a_real_map_it_bounds_the_clip_and_the_safeguard():
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(3, 16), st.floats(0.0, 0.4), st.sampled_from([4, 8]), st.sampled_from([1.0, 1.0, 1.5, 2.7]))
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(3, 16),
+    st.floats(0.0, 0.4),
+    st.sampled_from([4, 8]),
+    st.sampled_from([1.0, 1.0, 1.5, 2.7]),
+)
 def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity, weight):
     """On grids the compiled loops compute the bound where they generate a node (LANDMARK). The
     lattice loops and the CSR loop must give the searches the per-node table gives, weighted or not,
@@ -263,8 +273,17 @@ def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity,
     for g in (graph, csr):
         for tgt in (graph.node_of(p.goal), target):
             runs = [
-                compiled.run(g, h, graph.node_of(p.start), tgt, weight=weight, prolong=1.0,
-                             max_expansions=None, reopen=True, rel_tol=1e-9)
+                compiled.run(
+                    g,
+                    h,
+                    graph.node_of(p.start),
+                    tgt,
+                    weight=weight,
+                    prolong=1.0,
+                    max_expansions=None,
+                    reopen=True,
+                    rel_tol=1e-9,
+                )
                 for h in (form, table if tgt == form.node else form.as_table(graph.coords))
             ]
             a, b = runs
@@ -279,7 +298,10 @@ def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity,
 
     di = DoubleIntegrator(size=8, density=0.1)
     q = di.sample_problem(np.random.default_rng(seed))
-    for marks, directions in ((dh, ("forward", "backward")), (DifferentialHeuristic(3, lower=ObstacleAwareBound()), ("forward",))):
+    for marks, directions in (
+        (dh, ("forward", "backward")),
+        (DifferentialHeuristic(3, lower=ObstacleAwareBound()), ("forward",)),
+    ):
         for direction in directions:  # (the obstacle-aware bound is forward only)
             dg = di.array_graph(q, direction=direction)
             form = marks.array_form(di, q, dg, direction=direction)
@@ -288,8 +310,17 @@ def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity,
             np.testing.assert_array_equal(form.values(dg.coords), marks.table(di, q, end, direction))
             root = dg.node_of(q.start if direction == "forward" else q.goal)
             a, b = (
-                compiled.run(dg, h, root, dg.node_of(end), weight=weight, prolong=1.0, max_expansions=None,
-                             reopen=True, rel_tol=1e-9)
+                compiled.run(
+                    dg,
+                    h,
+                    root,
+                    dg.node_of(end),
+                    weight=weight,
+                    prolong=1.0,
+                    max_expansions=None,
+                    reopen=True,
+                    rel_tol=1e-9,
+                )
                 for h in (form, form.as_table(dg.coords))
             )
             assert (a.status, a.expanded, a.cost) == (b.status, b.expanded, b.cost)
@@ -315,7 +346,9 @@ def test_the_loops_own_bound_equals_the_table(seed, size, density, connectivity,
     st.sampled_from(["forward", "backward"]),
     st.integers(1, 3),
 )
-def test_many_queries_run_in_one_call_with_the_answers_of_astar(seed, size, density, conn, weight, direction, threads):
+def test_many_queries_run_in_one_call_with_the_answers_of_astar(
+    seed, size, density, conn, weight, direction, threads
+):
     """astar_many takes a landmark bound into its compiled batch call (one per map); every query
     gets astar's answer, in both directions, weighted or not, unreachable goals included."""
     grid, p, rng = _random_grid(seed, size, density, conn)
@@ -328,4 +361,10 @@ def test_many_queries_run_in_one_call_with_the_answers_of_astar(seed, size, dens
         r = learnheur.astar(grid, q, dh, weight=weight, direction=direction)
         s = many[i]
         assert (s.path, s.cost, s.status, s.expanded, s.generated, s.reopened) == (
-            r.path, r.cost, r.status, r.expanded, r.generated, r.reopened), i
+            r.path,
+            r.cost,
+            r.status,
+            r.expanded,
+            r.generated,
+            r.reopened,
+        ), i

@@ -33,12 +33,16 @@ ap.add_argument("--out", default="runs/landmarks.png")
 args = ap.parse_args()
 
 grid = learnheur.make("GridWorld-v0")
-scen = Path(args.map + ".scen") if Path(args.map + ".scen").exists() else Path(args.map[:-4] + "-random-1.scen")
+scen = (
+    Path(args.map + ".scen") if Path(args.map + ".scen").exists() else Path(args.map[:-4] + "-random-1.scen")
+)
 problems = grid.problems_from_scen(scen, args.map)
 problems = [problems[i] for i in np.linspace(0, len(problems) - 1, args.queries).round().astype(int)]
 
 marks = DifferentialHeuristic(args.landmarks)
-learnheur.astar(grid, grid.sample_problem(np.random.default_rng(0)), DifferentialHeuristic(2))  # load the compiled code
+learnheur.astar(
+    grid, grid.sample_problem(np.random.default_rng(0)), DifferentialHeuristic(2)
+)  # load the compiled code
 t0 = time.perf_counter()
 tables = marks.prepare(grid, problems[0])  # once per map: the queries share its cache
 print(f"{args.landmarks} landmarks: {time.perf_counter() - t0:.3f} s, {tables.nbytes / 2**20:.1f} MB")

@@ -137,7 +137,9 @@ class DifferentialHeuristic(Heuristic):
         self.k = int(landmarks)
         self.seed = int(seed)
         self.lower = lower
-        self.name = f"differential-{self.k}" + ("" if lower is None else f"+{getattr(lower, 'name', 'bound')}")
+        self.name = f"differential-{self.k}" + (
+            "" if lower is None else f"+{getattr(lower, 'name', 'bound')}"
+        )
         self._lower = lower if lower is not None else AdmissibleHeuristic()
         self._owner = ("learnheur.landmarks", self.k, self.seed, None if lower is None else repr(lower))
         self._lock = threading.Lock()
@@ -169,7 +171,9 @@ class DifferentialHeuristic(Heuristic):
         t = self.prepare(domain, problem)
         return t.graph.states(t.landmarks)
 
-    def table(self, domain: Domain, problem: Problem, target: State, direction: str = "forward") -> np.ndarray:
+    def table(
+        self, domain: Domain, problem: Problem, target: State, direction: str = "forward"
+    ) -> np.ndarray:
         """The heuristic over every node of the forward graph, to ``target`` (or from it, backward)."""
         _check_direction(direction)
         t = self.prepare(domain, problem)
@@ -187,8 +191,11 @@ class DifferentialHeuristic(Heuristic):
         """``lower`` (else ``h_adm``) to ``target`` (forward) or from it (backward) at every node."""
         q = problem
         if target != (problem.goal if direction == "forward" else problem.start):
-            q = problem.with_endpoints(problem.start, target) if direction == "forward" else (
-                problem.with_endpoints(target, problem.goal))
+            q = (
+                problem.with_endpoints(problem.start, target)
+                if direction == "forward"
+                else (problem.with_endpoints(target, problem.goal))
+            )
         form = self._lower.array_form(domain, q, graph, direction=direction)
         if form is not None:
             return form.values(graph.coords)

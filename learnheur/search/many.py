@@ -276,7 +276,13 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
         return False
     forward = direction == "forward"
     form = _closed_form(
-        domain, h, group, graph, goals if forward else starts, direction, goal_nodes if forward else start_nodes
+        domain,
+        h,
+        group,
+        graph,
+        goals if forward else starts,
+        direction,
+        goal_nodes if forward else start_nodes,
     )
     if form is None:
         return False
