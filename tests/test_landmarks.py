@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from oracles import bfs_distances, grid_graph, shared_file
+from test_many import agree
 
 import learnheur
 from learnheur.heuristics import (
@@ -357,14 +358,4 @@ def test_many_queries_run_in_one_call_with_the_answers_of_astar(
     dh = DifferentialHeuristic(3)
     many = learnheur.astar_many(grid, queries, dh, weight=weight, direction=direction, threads=threads)
     assert many.engine == "batch"
-    for i, q in enumerate(queries):
-        r = learnheur.astar(grid, q, dh, weight=weight, direction=direction)
-        s = many[i]
-        assert (s.path, s.cost, s.status, s.expanded, s.generated, s.reopened) == (
-            r.path,
-            r.cost,
-            r.status,
-            r.expanded,
-            r.generated,
-            r.reopened,
-        ), i
+    agree(many, [learnheur.astar(grid, q, dh, weight=weight, direction=direction) for q in queries])

@@ -45,10 +45,9 @@ class LandmarkTables:
         self.to_ = to_
         self.from_ = from_
         self.seconds = seconds
-        #: the distances packed for the compiled loops, of which ``to_`` and ``from_`` are views
-        self.packed: np.ndarray | None = None
         from learnheur.search import compiled
 
+        #: the distances packed for the compiled loops, of which ``to_`` and ``from_`` are views
         if to_ is from_:
             self.packed = compiled.landmark_table(to_)
             self.to_ = self.from_ = compiled.landmark_rows(self.packed)
@@ -232,10 +231,7 @@ class DifferentialHeuristic(Heuristic):
         target = problem.goal if direction == "forward" else problem.start
         node = t.graph.node_of(target)
         if compiled.available() and node is not None and node >= 0:
-            if self.lower is None:
-                lo = domain.lower_bound_array(problem, target, direction=direction)
-            else:
-                lo = self.lower.array_form(domain, problem, graph, direction=direction)
+            lo = self._lower.array_form(domain, problem, graph, direction=direction)
             if t.reversible and self.lower is None and lo is not None and lo.kind == compiled.OCTILE:
                 return compiled.ArrayHeuristic(
                     compiled.LANDMARK, k=lo.k, target=lo.target, table=t.packed, node=int(node)
@@ -291,9 +287,11 @@ def _build(domain: Domain, problem: Problem, k: int, seed: int) -> LandmarkTable
 
         labels = compiled.components(graph) if compiled.available() else _components(graph)
         pool = np.flatnonzero(labels == np.bincount(labels).argmax())
-    first = _distances(graph, int(rng.choice(pool)))
-    allowed = np.isfinite(first)
-    if not reversible:
+    seed_state = int(rng.choice(pool))
+    if reversible:
+        first = _distances(graph, seed_state)
+        allowed = np.isfinite(first)
+    else:  # (its first draw is left unsearched, so placements stay those of earlier versions)
         # a directed graph: landmarks only where the random state both reaches and is reached from
         # (its strongly connected part), the largest of up to 8 draws; a state reachable only at the
         # end of a long trajectory would otherwise be "farthest" and see little of the map

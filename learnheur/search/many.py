@@ -286,7 +286,7 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
     )
     if form is None:
         return False
-    kind, k, xy = form[:3]
+    kind, k, xy, table = form
     limit = math.inf if max_expansions is None else float(max_expansions)
     st, cnt, cst, ptr, nodes = compiled.lattice.batch(
         graph,
@@ -300,7 +300,7 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
         reopen=reopen,
         rel_tol=_REL_TOL,
         threads=threads,
-        table=form[3] if len(form) > 3 else None,
+        table=table,
     )
     where = slice(None) if whole else np.asarray(idx, dtype=np.int64)
     out["cost"][where] = cst
@@ -351,14 +351,18 @@ def _landmark_form(forms, target_nodes):
 
 
 def _closed_form(domain, h, group, graph, targets, direction, target_nodes):
-    """``(kind, k, xy)`` of ``h`` for every query of the group when it is one closed form (zero, or a
-    lattice metric such as Manhattan or octile) the batch loop evaluates itself, ``(LANDMARK, k, xy,
-    table)`` when it is one landmark bound; else ``None``."""
+    """``(kind, k, xy, table)`` of ``h`` for every query of the group, what the batch loop evaluates
+    itself: one closed form (zero, or a lattice metric such as Manhattan or octile; ``table`` is
+    ``None``), or one landmark bound (``LANDMARK`` over its landmark ``table``); else ``None``."""
     compiled = _engine()
     cls = type(h)
     if isinstance(h, AdmissibleHeuristic) and cls.array_form is AdmissibleHeuristic.array_form:
-        return domain.lower_bound_batch(group[0], targets, direction=direction)
-    if isinstance(h, ZeroHeuristic) and cls.array_form is ZeroHeuristic.array_form:
-        return compiled.ZERO, 0.0, None
-    forms = [h.array_form(domain, p, graph, direction=direction) for p in group]
-    return compiled.closed_form(forms) or _landmark_form(forms, target_nodes)
+        closed = domain.lower_bound_batch(group[0], targets, direction=direction)
+    elif isinstance(h, ZeroHeuristic) and cls.array_form is ZeroHeuristic.array_form:
+        closed = compiled.ZERO, 0.0, None
+    else:
+        forms = [h.array_form(domain, p, graph, direction=direction) for p in group]
+        closed = compiled.closed_form(forms)
+        if closed is None:
+            return _landmark_form(forms, target_nodes)
+    return None if closed is None else (*closed, None)
