@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -76,28 +78,39 @@ def test_threads_split_the_batch_and_keep_one_workspace_each(monkeypatch):
     problems = grid.problems_from_scen(scen, shared_file("movingai/mapf/maze-32-32-2.map"))[::7]
     one = learnheur.astar_many(grid, problems)
     parts = []
-    run = lattice._batch_in_workspace
+    run, kernel = lattice._batch_in_workspace, lattice._batch
+    together, waited = [threading.Barrier(1)], set()
 
     def spy(graph, par, roots, *rest):
         parts.append(len(roots))
         return run(graph, par, roots, *rest)
 
+    def held(*args):  # every part waits, its workspace held, until all parts hold one
+        if threading.get_ident() not in waited:  # once: a part that grows its workspace runs again
+            waited.add(threading.get_ident())
+            together[0].wait(timeout=30)
+        return kernel(*args)
+
     monkeypatch.setattr(lattice, "_batch_in_workspace", spy)
+    monkeypatch.setattr(lattice, "_batch", held)
     monkeypatch.setattr(lattice, "CORES", 4)  # at most one thread a core
-    for threads, n in ((2, 2), (3, 3), (9, 4)):
+    monkeypatch.setattr(lattice, "_POOL", [])  # a pool of 4 workers, made for this test
+    for threads, n in ((2, 2), (3, 3), (9, 4), (-1, 4)):  # -1: every core
         parts.clear()
+        waited.clear()
+        together[0] = threading.Barrier(n)
         many = learnheur.astar_many(grid, problems, threads=threads)
         assert sorted(parts) == sorted(len(range(i, len(problems), n)) for i in range(n))
         agree(many, list(one))
-    parts.clear()
-    agree(learnheur.astar_many(grid, problems, threads=-1), list(one))  # every core
-    assert len(parts) == 4
     graph = grid.array_graph(problems[0])
     assert 2 <= len(graph._workspaces) <= lattice.MAX_KEPT_WORKSPACES
     # a batch too small to share: one call, no thread
     parts.clear()
+    waited.clear()
+    together[0] = threading.Barrier(1)
     learnheur.astar_many(grid, problems[:5], threads=2)
     assert parts == [5]
+    lattice._POOL[0].shutdown()
 
 
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True, "2", None])
