@@ -351,6 +351,44 @@ def test_the_compiled_any_lane_table_is_the_numpy_one(seed, lanes, goals, densit
     np.testing.assert_array_equal(fast, slow)
 
 
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    lanes=st.integers(1, 4),
+    goals=st.sampled_from(["end", "random"]),
+    density=st.sampled_from([0.5, 1.5, 3.0]),
+    substeps=st.sampled_from([None, 1, 3]),
+    min_lc=st.integers(1, 3),
+    comfort=st.sampled_from([0.0, 0.25]),
+)
+def test_the_compiled_lattice_is_the_numpy_one(seed, lanes, goals, density, substeps, min_lc, comfort):
+    """Every node, move, target and cost of both directions' graphs, compiled and in numpy."""
+    import learnheur_driving.highway as highway
+
+    if highway._edges_numba is None:
+        pytest.skip("numba is not installed")
+    hw = learnheur.make(
+        "Highway-v0", goal_distance=30, horizon=14, max_speed=6, lanes=lanes, density=density,
+        goals=goals, substeps=substeps, min_lane_change_speed=min_lc, comfort=comfort,
+    )  # fmt: skip
+    p = hw.sample_problem(np.random.default_rng(seed))
+    fast = [np.asarray(x) for x in hw._edges(p)]
+    graphs = [hw.array_graph(p, direction=d) for d in ("forward", "backward")]
+    kernels = highway._edges_numba, highway._csr_numba
+    p.cache.clear()
+    try:
+        highway._edges_numba = highway._csr_numba = None
+        slow = [np.asarray(x) for x in hw._edges(p)]
+        slow_graphs = [hw.array_graph(p, direction=d) for d in ("forward", "backward")]
+    finally:
+        highway._edges_numba, highway._csr_numba = kernels
+    for a, b in zip(fast, slow):
+        np.testing.assert_array_equal(a, b)
+    for g, h in zip(graphs, slow_graphs):
+        for name in ("indptr", "indices", "costs", "coords"):
+            np.testing.assert_array_equal(getattr(g, name), getattr(h, name))
+
+
 def test_a_field_on_the_any_lane_bound_trains_from_the_same_data(tmp_path):
     """``domain_params`` changes what the field builds on without new data; the run then refuses a
     domain with the other base, naming it."""

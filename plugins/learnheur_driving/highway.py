@@ -70,6 +70,93 @@ def _footprint(s, v2, j: int, k: int, length: int):
     return lo - length + 1, hi
 
 
+try:  # pragma: no cover - exercised when numba is installed
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def _edges_numba(pre, sub, ids, t, s, lane, v, actions, cells, window, ego_length, min_lc, goal, valid, target):
+        # the numpy pass of Highway._edges, node by node and action by action (the same arrays; tested)
+        T, G, L, V = ids.shape
+        R = cells.shape[1]
+        k = sub.shape[1] - 1  # sub-step instants a step (-1: no sub-steps, the sweep at t and t + 1)
+        t_lo, t_hi, v_lo, v_hi = window[0], window[1], window[2], window[3]
+        for i in range(len(t)):
+            ti, si, li, vi = t[i], s[i], lane[i], v[i]
+            rear = si - ego_length + 1
+            for j in range(len(actions)):
+                a, dl = actions[j, 0], actions[j, 1]
+                v2, l2, t2 = vi + a, li + dl, ti + 1
+                target[i, j] = -1
+                if v2 < 0 or v2 >= V or l2 < 0 or l2 >= L or t2 >= T:
+                    continue
+                if dl != 0 and v2 < min_lc:
+                    continue
+                s2 = si + v2
+                good = True
+                for m in range(2 if dl != 0 else 1):
+                    ln = li if m == 0 else l2
+                    if k < 0:
+                        lo, hi = max(rear, 0), min(s2, R - 1)
+                        if lo <= hi and (pre[ti, ln, hi + 1] != pre[ti, ln, lo] or pre[t2, ln, hi + 1] != pre[t2, ln, lo]):
+                            good = False
+                    else:
+                        for q in range(k + 1):
+                            front = si * k + v2 * q
+                            lo = max(front // k - ego_length + 1, 0)
+                            hi = min(-((-front) // k), R - 1)
+                            if lo <= hi and sub[ti, q, ln, hi + 1] != sub[ti, q, ln, lo]:
+                                good = False
+                                break
+                    if not good:
+                        break
+                if not good:
+                    continue
+                into = cells[l2, min(s2, R - 1)] and t_lo <= t2 <= t_hi and v_lo <= v2 <= v_hi
+                if into:
+                    target[i, j] = goal
+                elif s2 < G:  # past the lattice's last cell only into the region
+                    target[i, j] = ids[t2, s2, l2, v2]
+                else:
+                    continue
+                valid[i, j] = True
+
+    @numba.njit(cache=True, nogil=True)
+    def _csr_numba(valid, target, action_cost, goal, forward):
+        # array_graph's CSR from the moves (the same arrays as its numpy path; tested)
+        n, A = valid.shape
+        counts = np.zeros(n + 2, dtype=np.int64)
+        for i in range(n):
+            for j in range(A):
+                if valid[i, j]:
+                    counts[(i if forward else target[i, j]) + 1] += 1
+        indptr = np.cumsum(counts)[: n + 2]
+        m = indptr[n + 1]
+        indices, costs = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.float64)
+        pos = indptr[:-1].copy()
+        if forward:  # a node's moves in action order
+            for i in range(n):
+                for j in range(A):
+                    if valid[i, j]:
+                        indices[pos[i]], costs[pos[i]] = target[i, j], action_cost[j]
+                        pos[i] += 1
+            return indptr, indices, costs
+        for j in range(A):  # predecessors of a node in action order (one source per action) ...
+            for i in range(n):
+                d = target[i, j]
+                if valid[i, j] and d != goal:
+                    indices[pos[d]], costs[pos[d]] = i, action_cost[j]
+                    pos[d] += 1
+        for i in range(n):  # ... and of GOAL in the forward moves' own (source-major) order
+            for j in range(A):
+                if valid[i, j] and target[i, j] == goal:
+                    indices[pos[goal]], costs[pos[goal]] = i, action_cost[j]
+                    pos[goal] += 1
+        return indptr, indices, costs
+
+except ImportError:  # pragma: no cover
+    _edges_numba = _csr_numba = None
+
+
 def region_ahead(goal_cells: np.ndarray, length: int, road: int) -> np.ndarray:
     """Per lattice cell ``s < length``, the distance to the nearest cell at or after ``s`` that is in
     the region in some lane (``road`` where there is none)."""
@@ -590,7 +677,8 @@ class Highway(Domain):
     # ------------------------------------------------------------------ arrays (the compiled engine)
     def array_graph(self, problem: Problem, *, direction: str = "forward"):
         """CSR over every valid state plus ``GOAL`` (the last node), rows in :meth:`successors` /
-        :meth:`predecessors` order, built with numpy once per problem and direction."""
+        :meth:`predecessors` order, built once per problem and direction (compiled where numba is
+        installed, else with numpy: the same arrays)."""
         key = self.cache_key(f"highway.graph.{direction}")
         graph = problem.cache.get(key)
         if graph is not None:
@@ -601,7 +689,10 @@ class Highway(Domain):
         n = len(coords) - 1
         goal = n
         T, G, L, V = ids.shape
-        if direction == "forward":
+        if _csr_numba is not None:
+            per_action = np.ascontiguousarray(cost[0]) if n else np.zeros(valid.shape[1])
+            indptr, indices, costs = _csr_numba(valid, target, per_action, goal, direction == "forward")
+        elif direction == "forward":
             counts = np.concatenate([valid.sum(axis=1), [0]])
             indices, costs = target[valid], cost[valid]
         else:
@@ -614,8 +705,9 @@ class Highway(Domain):
             edges = np.lexsort((sec, dst))
             counts = np.bincount(dst, minlength=n + 1)
             indices, costs = src[edges], c[edges]
-        indptr = np.zeros(n + 2, dtype=np.int64)
-        np.cumsum(counts, out=indptr[1:])
+        if _csr_numba is None:
+            indptr = np.zeros(n + 2, dtype=np.int64)
+            np.cumsum(counts, out=indptr[1:])
 
         def node_of(state) -> int:
             if state == GOAL:
@@ -670,7 +762,22 @@ class Highway(Domain):
         ids[tt[ok], ss[ok], ll[ok], vv[ok]] = np.arange(n)
         t, s, lane, v = tt[ok], ss[ok], ll[ok], vv[ok]  # node i, lexicographic in (t, s, lane, v)
         goal = n
-        fwd_valid, fwd_target, fwd_cost = [], [], []
+        costs = np.array([1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl)) for a, dl in self._actions])
+        coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
+        if _edges_numba is not None:  # compiled: about 40x faster on a 400-cell, 80-step road
+            A = len(self._actions)
+            valid, target = np.zeros((n, A), dtype=bool), np.empty((n, A), dtype=np.int64)
+            window = np.array([t_lo, t_hi, v_lo, v_hi], dtype=np.int64)
+            no_sub = np.zeros((1, 0, 1, 1), dtype=np.int64)
+            _edges_numba(
+                pre, sub if self.substeps is not None else no_sub, ids, t, s, lane, v,
+                np.array(self._actions, dtype=np.int64).reshape(A, 2), cells, window,
+                self.ego_length, self.min_lane_change_speed, goal, valid, target,
+            )  # fmt: skip
+            made = (ids, coords, valid, target, np.broadcast_to(costs, (n, A)))
+            problem.cache[self.cache_key("highway.edges")] = made
+            return made
+        fwd_valid, fwd_target = [], []
         for a, dl in self._actions:
             v2, l2, t2 = v + a, lane + dl, t + 1
             good = (v2 >= 0) & (v2 <= self.max_speed) & (l2 >= 0) & (l2 < L) & (t2 < T)
@@ -698,11 +805,9 @@ class Highway(Domain):
             target = np.where(into_goal, goal, ids[tc, np.minimum(s2c, G - 1), l2c, np.clip(v2, 0, V - 1)])
             fwd_valid.append(good)
             fwd_target.append(np.where(good, target, -1))
-            fwd_cost.append(np.full(n, 1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl))))
         valid = np.stack(fwd_valid, axis=1)  # (n, actions)
         target = np.stack(fwd_target, axis=1)
-        cost = np.stack(fwd_cost, axis=1)
-        coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
+        cost = np.broadcast_to(costs, (n, len(costs)))
         made = (ids, coords, valid, target, cost)
         problem.cache[self.cache_key("highway.edges")] = made
         return made
