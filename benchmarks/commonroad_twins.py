@@ -63,7 +63,9 @@ def main(argv=None):
             "calibration": summary.get("calibration"),
         }
         print(name, json.dumps(done[name]["calibration"]), f"{t1 - t0:.0f} s + {done[name]['train_s']:.0f} s")
-    (Path(args.out) / "twins.json").write_text(json.dumps(done, indent=2) + "\n")
+    record = Path(args.out) / "twins.json"  # a run with --only keeps the other scenarios' records
+    kept = json.loads(record.read_text()) if record.is_file() else {}
+    record.write_text(json.dumps({**kept, **done}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

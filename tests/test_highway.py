@@ -421,3 +421,20 @@ def test_a_state_is_refused_as_the_goal():
     p = hw.sample_problem(np.random.default_rng(0))
     with pytest.raises(ValueError, match="goal must be GOAL"):
         hw.validate_state(p, p.start, role="goal")
+
+
+def test_the_lattice_benchmark_reports_every_size(tmp_path):
+    import json
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import bench_highway_lattice
+
+    bench_highway_lattice.main(["--sizes", "20x8,30x10", "--problems", "2", "--repeat", "1", "--out", str(tmp_path)])
+    rows = json.loads((tmp_path / "highway_lattice.json").read_text())["rows"]
+    assert [r["road"] for r in rows] == ["20 x 8", "30 x 10"]
+    for r in rows:
+        assert r["nodes_mean"] > 0 and r["edges_mean"] > 0
+        assert min(r["sample_s_per_problem"], r["forward_graph_ms"], r["backward_graph_ms"]) > 0
+    assert "| 30 x 10 |" in (tmp_path / "highway_lattice.md").read_text()
