@@ -384,9 +384,68 @@ def test_the_compiled_lattice_is_the_numpy_one(seed, lanes, goals, density, subs
         highway._edges_numba, highway._csr_numba = kernels
     for a, b in zip(fast, slow):
         np.testing.assert_array_equal(a, b)
+    assert (fast[3][fast[2]] >= 0).all()  # every valid move ends at a node (or GOAL)
     for g, h in zip(graphs, slow_graphs):
         for name in ("indptr", "indices", "costs", "coords"):
             np.testing.assert_array_equal(getattr(g, name), getattr(h, name))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    lanes=st.integers(1, 3),
+    goals=st.sampled_from(["end", "random"]),
+    density=st.sampled_from([1.0, 3.0]),
+    substeps=st.sampled_from([None, 2]),
+)
+def test_the_compiled_reachability_test_is_a_stars_answer(seed, lanes, goals, density, substeps):
+    """The sampler's test (without the lattice) answers as A* does, from starts that reach the region
+    and starts that do not (dense traffic, late starts)."""
+    import learnheur_driving.highway as highway
+
+    if highway._reaches_numba is None:
+        pytest.skip("numba is not installed")
+    hw = learnheur.make(
+        "Highway-v0", goal_distance=30, horizon=12, max_speed=6, lanes=lanes, density=density, goals=goals,
+        substeps=substeps,
+    )  # fmt: skip
+    rng = np.random.default_rng(seed)
+    p = hw.sample_problem(rng)
+    starts = [p.start, (hw.horizon - 1, 0, 0, 0)]
+    while len(starts) < 12:
+        x = (int(rng.integers(hw.horizon)), int(rng.integers(hw.goal_distance)), int(rng.integers(lanes)), int(rng.integers(7)))
+        if hw._footprint_free(p, x):
+            starts.append(x)
+    answers = []
+    for x in starts:
+        q = p.with_endpoints(x, GOAL)
+        answers.append(hw._reaches(q))
+        assert answers[-1] == learnheur.astar(hw, q).found, x
+    assert answers[0] and not answers[1]
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31), lanes=st.integers(1, 4), margin=st.integers(0, 3), density=st.sampled_from([0.3, 1.0, 3.0]))
+def test_the_traffic_grid_covers_each_footprint_and_nothing_else(seed, lanes, margin, density):
+    from learnheur_driving.traffic import occupancy, random_traffic
+
+    road, horizon = 60, 15
+    vehicles = random_traffic(
+        np.random.default_rng(seed), lanes=lanes, road=road, horizon=horizon, density=density,
+        speed=(0, 6), slowdown=0.3, lane_change=0.5, length=(2, 4),
+    )  # fmt: skip
+    want = np.zeros((horizon, lanes, road), dtype=bool)
+    for veh in vehicles:  # each footprint, cell by cell
+        for t in range(horizon):
+            for x in range(int(veh.front[t]) - veh.length + 1 - margin, int(veh.front[t]) + margin + 1):
+                if 0 <= x < road:
+                    want[t, veh.lane[t], x] = want[t, veh.lane_to[t], x] = True
+    got = occupancy(vehicles, lanes=lanes, road=road, horizon=horizon, margin=margin)
+    np.testing.assert_array_equal(got, want)
+    assert not occupancy([], lanes=lanes, road=road, horizon=horizon, margin=margin).any()
+    if vehicles:
+        with pytest.raises(ValueError, match="fewer than horizon"):
+            occupancy(vehicles, lanes=lanes, road=road, horizon=horizon + 1, margin=margin)
 
 
 def test_a_field_on_the_any_lane_bound_trains_from_the_same_data(tmp_path):

@@ -73,52 +73,76 @@ def _footprint(s, v2, j: int, k: int, length: int):
 try:  # pragma: no cover - exercised when numba is installed
     import numba
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _move_to(pre, sub, cells, window, ego_length, min_lc, G, T, ti, si, li, vi, a, dl):
+        # where one move goes: -2 invalid, -1 into the goal region, else the flat (t, s, lane, v)
+        # position of the state it reaches (the rules of Highway._move, in compiled form)
+        L, V, R = pre.shape[1], window[4], cells.shape[1]
+        k = sub.shape[1] - 1  # sub-step instants a step (-1: no sub-steps, the sweep at t and t + 1)
+        v2, l2, t2 = vi + a, li + dl, ti + 1
+        if v2 < 0 or v2 >= V or l2 < 0 or l2 >= L or t2 >= T:
+            return -2
+        if dl != 0 and v2 < min_lc:
+            return -2
+        s2 = si + v2
+        rear = si - ego_length + 1
+        for m in range(2 if dl != 0 else 1):
+            ln = li if m == 0 else l2
+            if k < 0:
+                lo, hi = max(rear, 0), min(s2, R - 1)
+                if lo <= hi and (pre[ti, ln, hi + 1] != pre[ti, ln, lo] or pre[t2, ln, hi + 1] != pre[t2, ln, lo]):
+                    return -2
+            else:
+                for q in range(k + 1):
+                    front = si * k + v2 * q
+                    lo = max(front // k - ego_length + 1, 0)
+                    hi = min(-((-front) // k), R - 1)
+                    if lo <= hi and sub[ti, q, ln, hi + 1] != sub[ti, q, ln, lo]:
+                        return -2
+        if cells[l2, min(s2, R - 1)] and window[0] <= t2 <= window[1] and window[2] <= v2 <= window[3]:
+            return -1
+        if s2 >= G:  # past the lattice's last cell only into the region
+            return -2
+        return ((t2 * G + s2) * L + l2) * V + v2
+
     @numba.njit(cache=True, nogil=True)
     def _edges_numba(pre, sub, ids, t, s, lane, v, actions, cells, window, ego_length, min_lc, goal, valid, target):
-        # the numpy pass of Highway._edges, node by node and action by action (the same arrays; tested)
-        T, G, L, V = ids.shape
-        R = cells.shape[1]
-        k = sub.shape[1] - 1  # sub-step instants a step (-1: no sub-steps, the sweep at t and t + 1)
-        t_lo, t_hi, v_lo, v_hi = window[0], window[1], window[2], window[3]
+        # the numpy pass of Highway._edges, node by node and action by action (the same arrays; tested);
+        # window: t_lo, t_hi, v_lo, v_hi and the speeds V
+        T, G = ids.shape[0], ids.shape[1]
+        flat = ids.ravel()
         for i in range(len(t)):
-            ti, si, li, vi = t[i], s[i], lane[i], v[i]
-            rear = si - ego_length + 1
             for j in range(len(actions)):
-                a, dl = actions[j, 0], actions[j, 1]
-                v2, l2, t2 = vi + a, li + dl, ti + 1
-                target[i, j] = -1
-                if v2 < 0 or v2 >= V or l2 < 0 or l2 >= L or t2 >= T:
+                to = _move_to(pre, sub, cells, window, ego_length, min_lc, G, T, t[i], s[i], lane[i], v[i], actions[j, 0], actions[j, 1])
+                if to == -2:
+                    target[i, j] = -1
                     continue
-                if dl != 0 and v2 < min_lc:
-                    continue
-                s2 = si + v2
-                good = True
-                for m in range(2 if dl != 0 else 1):
-                    ln = li if m == 0 else l2
-                    if k < 0:
-                        lo, hi = max(rear, 0), min(s2, R - 1)
-                        if lo <= hi and (pre[ti, ln, hi + 1] != pre[ti, ln, lo] or pre[t2, ln, hi + 1] != pre[t2, ln, lo]):
-                            good = False
-                    else:
-                        for q in range(k + 1):
-                            front = si * k + v2 * q
-                            lo = max(front // k - ego_length + 1, 0)
-                            hi = min(-((-front) // k), R - 1)
-                            if lo <= hi and sub[ti, q, ln, hi + 1] != sub[ti, q, ln, lo]:
-                                good = False
-                                break
-                    if not good:
-                        break
-                if not good:
-                    continue
-                into = cells[l2, min(s2, R - 1)] and t_lo <= t2 <= t_hi and v_lo <= v2 <= v_hi
-                if into:
-                    target[i, j] = goal
-                elif s2 < G:  # past the lattice's last cell only into the region
-                    target[i, j] = ids[t2, s2, l2, v2]
-                else:
-                    continue
+                target[i, j] = goal if to == -1 else flat[to]
                 valid[i, j] = True
+
+    @numba.njit(cache=True, nogil=True)
+    def _reaches_numba(pre, sub, start, actions, cells, window, ego_length, min_lc, G, T):
+        # whether some path leads from start (t, s, lane, v) into the goal region: the graph's
+        # reachability, time layer by time layer, without the graph (the same answer as A*; tested)
+        L, V = pre.shape[1], window[4]
+        seen = np.zeros(T * G * L * V, dtype=np.bool_)
+        seen[((start[0] * G + start[1]) * L + start[2]) * V + start[3]] = True
+        layer = G * L * V
+        for ti in range(start[0], T):
+            for x in range(layer):
+                if not seen[ti * layer + x]:
+                    continue
+                si, li, vi = x // (L * V), (x // V) % L, x % V
+                for j in range(len(actions)):
+                    to = _move_to(pre, sub, cells, window, ego_length, min_lc, G, T, ti, si, li, vi, actions[j, 0], actions[j, 1])
+                    if to == -1:
+                        return True
+                    if to >= 0:  # a node of the lattice: its own footprint free at its time
+                        s2, l2 = si + actions[j, 0] + vi, li + actions[j, 1]
+                        lo, hi = max(s2 - ego_length + 1, 0), min(s2, cells.shape[1] - 1)
+                        if lo > hi or pre[ti + 1, l2, hi + 1] == pre[ti + 1, l2, lo]:
+                            seen[to] = True
+        return False
 
     @numba.njit(cache=True, nogil=True)
     def _csr_numba(valid, target, action_cost, goal, forward):
@@ -154,7 +178,7 @@ try:  # pragma: no cover - exercised when numba is installed
         return indptr, indices, costs
 
 except ImportError:  # pragma: no cover
-    _edges_numba = _csr_numba = None
+    _edges_numba = _csr_numba = _reaches_numba = None
 
 
 def region_ahead(goal_cells: np.ndarray, length: int, road: int) -> np.ndarray:
@@ -297,6 +321,7 @@ class Highway(Domain):
             for dl in (0, -1, 1)
             if self.lanes > 1 or dl == 0
         ]
+        self._action_array = np.array(self._actions, dtype=np.int64).reshape(len(self._actions), 2)
         # min_steps for every distance the lattice holds (the last row: no region cell ahead)
         self._min_steps = np.array(
             [
@@ -457,7 +482,7 @@ class Highway(Domain):
             p = Problem(start, GOAL, context)
             if not self._footprint_free(p, start):
                 continue
-            if astar(self, p).found:
+            if self._reaches(p) if _reaches_numba is not None else astar(self, p).found:
                 return p
         raise ValueError(
             f"could not sample a problem with a reachable goal region in {self.max_resample} tries: "
@@ -533,6 +558,23 @@ class Highway(Domain):
             np.cumsum(occ, axis=3, out=pre[..., 1:])
             problem.cache[self.cache_key("highway.substep_prefix")] = pre
         return pre
+
+    def _reaches(self, problem: Problem) -> bool:
+        """Whether a path leads from the start into the goal region: A*'s answer, without building
+        the lattice (one compiled pass over the states the start reaches, layer by time layer)."""
+        pre = self._prefix(problem).astype(np.int64)
+        sub = (
+            self._substep_prefix(problem).astype(np.int64)
+            if self.substeps is not None
+            else np.zeros((1, 0, 1, 1), dtype=np.int64)
+        )
+        window = np.array([*(int(x) for x in problem.context["goal_window"]), self.max_speed + 1], dtype=np.int64)
+        return bool(
+            _reaches_numba(
+                pre, sub, np.array(problem.start, dtype=np.int64), self._action_array, problem.context["goal_cells"],
+                window, self.ego_length, self.min_lane_change_speed, self.goal_distance, self.horizon,
+            )
+        )  # fmt: skip
 
     def _footprint_free(self, problem: Problem, state: State) -> bool:
         t, s, lane, _ = state
@@ -767,11 +809,11 @@ class Highway(Domain):
         if _edges_numba is not None:  # compiled: about 40x faster on a 400-cell, 80-step road
             A = len(self._actions)
             valid, target = np.zeros((n, A), dtype=bool), np.empty((n, A), dtype=np.int64)
-            window = np.array([t_lo, t_hi, v_lo, v_hi], dtype=np.int64)
+            window = np.array([t_lo, t_hi, v_lo, v_hi, V], dtype=np.int64)
             no_sub = np.zeros((1, 0, 1, 1), dtype=np.int64)
             _edges_numba(
                 pre, sub if self.substeps is not None else no_sub, ids, t, s, lane, v,
-                np.array(self._actions, dtype=np.int64).reshape(A, 2), cells, window,
+                self._action_array, cells, window,
                 self.ego_length, self.min_lane_change_speed, goal, valid, target,
             )  # fmt: skip
             made = (ids, coords, valid, target, np.broadcast_to(costs, (n, A)))

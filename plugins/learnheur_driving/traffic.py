@@ -79,17 +79,25 @@ def occupancy(vehicles: list[Vehicle], *, lanes: int, road: int, horizon: int, m
     """``occ[t, lane, s]`` (bool, ``(horizon, lanes, road)``): covered by a vehicle's footprint
     ``[front - length + 1, front]`` stretched by ``margin`` cells at both ends, in its lane (both
     lanes while it changes)."""
-    occ = np.zeros((horizon, lanes, road), dtype=bool)
-    for veh in vehicles:
-        for t in range(horizon):
-            a = int(veh.front[t]) - veh.length + 1 - margin
-            b = int(veh.front[t]) + margin
-            if b < 0 or a >= road:
-                continue
-            a, b = max(a, 0), min(b, road - 1)
-            occ[t, veh.lane[t], a : b + 1] = True
-            occ[t, veh.lane_to[t], a : b + 1] = True
-    return occ
+    if not vehicles:
+        return np.zeros((horizon, lanes, road), dtype=bool)
+    short = [i for i, veh in enumerate(vehicles) if min(len(veh.front), len(veh.lane), len(veh.lane_to)) < horizon]
+    if short:
+        raise ValueError(f"vehicle {short[0]}'s trajectory has fewer than horizon = {horizon} steps")
+    # every vehicle's stretch at every step as +1 at its first cell and -1 after its last, summed
+    # along the road: covered where the sum is positive (one pass for all vehicles)
+    t = np.tile(np.arange(horizon), len(vehicles))
+    front = np.concatenate([np.asarray(veh.front[:horizon], dtype=np.int64) for veh in vehicles])
+    length = np.repeat([veh.length for veh in vehicles], horizon)
+    a, b = front - length + 1 - margin, front + margin
+    on = (b >= 0) & (a < road)
+    t, a, b = t[on], np.maximum(a[on], 0), np.minimum(b[on], road - 1)
+    edges = np.zeros((horizon, lanes, road + 1), dtype=np.int32)
+    for key in ("lane", "lane_to"):
+        lane = np.concatenate([np.asarray(getattr(veh, key)[:horizon], dtype=np.int64) for veh in vehicles])[on]
+        np.add.at(edges, (t, lane, a), 1)
+        np.add.at(edges, (t, lane, b + 1), -1)
+    return np.cumsum(edges, axis=2)[:, :, :road] > 0
 
 
 def substep_occupancy(
