@@ -3,6 +3,7 @@ against exact backward search, and every planned trajectory keeps clear of the t
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -322,72 +323,62 @@ def test_the_any_lane_bound_is_admissible_and_consistent(seed, lanes, substeps, 
     assert (a.cost, a.expanded) == (b.cost, b.expanded) and a.cost == pytest.approx(exact[p.start])
 
 
-@settings(max_examples=25, deadline=None)
+@contextlib.contextmanager
+def numpy_only(module, *kernels):
+    """``module``'s compiled ``kernels`` set to ``None`` (its numpy paths) inside the block."""
+    kept = [getattr(module, k) for k in kernels]
+    try:
+        for k in kernels:
+            setattr(module, k, None)
+        yield
+    finally:
+        for k, v in zip(kernels, kept):
+            setattr(module, k, v)
+
+
+@settings(max_examples=30, deadline=None)
 @given(
     seed=st.integers(0, 2**31),
     lanes=st.integers(1, 4),
     goals=st.sampled_from(["end", "random"]),
     density=st.sampled_from([0.5, 1.5, 3.0]),
     max_brake=st.integers(1, 3),
-)
-def test_the_compiled_any_lane_table_is_the_numpy_one(seed, lanes, goals, density, max_brake):
-    import learnheur_driving.bounds as bounds
-
-    if bounds._any_lane_numba is None:
-        pytest.skip("numba is not installed")
-    hw = learnheur.make(
-        "Highway-v0", goal_distance=30, horizon=14, max_speed=6, lanes=lanes, density=density,
-        goals=goals, max_brake=max_brake,
-    )
-    p = hw.sample_problem(np.random.default_rng(seed))
-    fast = bounds.any_lane_table(hw, p)
-    p.cache.pop(bounds.CACHE_KEY)
-    kernel = bounds._any_lane_numba
-    try:
-        bounds._any_lane_numba = None
-        slow = bounds.any_lane_table(hw, p)
-    finally:
-        bounds._any_lane_numba = kernel
-    np.testing.assert_array_equal(fast, slow)
-
-
-@settings(max_examples=25, deadline=None)
-@given(
-    seed=st.integers(0, 2**31),
-    lanes=st.integers(1, 4),
-    goals=st.sampled_from(["end", "random"]),
-    density=st.sampled_from([0.5, 1.5, 3.0]),
-    substeps=st.sampled_from([None, 1, 3]),
+    substeps=st.sampled_from([None, None, 1, 3]),
     min_lc=st.integers(1, 3),
     comfort=st.sampled_from([0.0, 0.25]),
 )
-def test_the_compiled_lattice_is_the_numpy_one(seed, lanes, goals, density, substeps, min_lc, comfort):
-    """Every node, move, target and cost of both directions' graphs, compiled and in numpy."""
+def test_the_compiled_lattice_and_any_lane_table_are_the_numpy_ones(
+    seed, lanes, goals, density, max_brake, substeps, min_lc, comfort
+):
+    """Every node, move, target and cost of both directions' graphs, and the any-lane table,
+    compiled and in numpy."""
+    import learnheur_driving.bounds as bounds
     import learnheur_driving.highway as highway
 
-    if highway._edges_numba is None:
+    if highway._edges_numba is None or bounds._any_lane_numba is None:
         pytest.skip("numba is not installed")
     hw = learnheur.make(
         "Highway-v0", goal_distance=30, horizon=14, max_speed=6, lanes=lanes, density=density,
-        goals=goals, substeps=substeps, min_lane_change_speed=min_lc, comfort=comfort,
+        goals=goals, max_brake=max_brake, substeps=substeps, min_lane_change_speed=min_lc, comfort=comfort,
     )  # fmt: skip
     p = hw.sample_problem(np.random.default_rng(seed))
-    fast = [np.asarray(x) for x in hw._edges(p)]
-    graphs = [hw.array_graph(p, direction=d) for d in ("forward", "backward")]
-    kernels = highway._edges_numba, highway._csr_numba
-    p.cache.clear()
-    try:
-        highway._edges_numba = highway._csr_numba = None
-        slow = [np.asarray(x) for x in hw._edges(p)]
-        slow_graphs = [hw.array_graph(p, direction=d) for d in ("forward", "backward")]
-    finally:
-        highway._edges_numba, highway._csr_numba = kernels
+
+    def made():
+        p.cache.clear()
+        edges = [np.asarray(x) for x in hw._edges(p)]
+        graphs = [hw.array_graph(p, direction=d) for d in ("forward", "backward")]
+        return edges, graphs, bounds.any_lane_table(hw, p)
+
+    fast, graphs, table = made()
+    with numpy_only(highway, "_edges_numba", "_csr_numba"), numpy_only(bounds, "_any_lane_numba"):
+        slow, slow_graphs, slow_table = made()
     for a, b in zip(fast, slow):
         np.testing.assert_array_equal(a, b)
     assert (fast[3][fast[2]] >= 0).all()  # every valid move ends at a node (or GOAL)
     for g, h in zip(graphs, slow_graphs):
         for name in ("indptr", "indices", "costs", "coords"):
             np.testing.assert_array_equal(getattr(g, name), getattr(h, name))
+    np.testing.assert_array_equal(table, slow_table)
 
 
 @settings(max_examples=25, deadline=None)
