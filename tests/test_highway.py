@@ -370,8 +370,20 @@ def test_the_compiled_lattice_and_any_lane_table_are_the_numpy_ones(
         return edges, graphs, bounds.any_lane_table(hw, p)
 
     fast, graphs, table = made()
-    with numpy_only(highway, "_edges_numba", "_csr_numba"), numpy_only(bounds, "_any_lane_numba"):
+    index = hw.field_index(graphs[0].coords)
+    with numpy_only(highway, "_edges_numba", "_csr_numba", "_field_index_numba"), numpy_only(bounds, "_any_lane_numba"):
         slow, slow_graphs, slow_table = made()
+        slow_index = hw.field_index(graphs[0].coords)
+    for a, b in zip(index, slow_index):
+        np.testing.assert_array_equal(a, b)
+    # the per-node tables read at each node's state
+    nodes = np.random.default_rng(seed).choice(len(graphs[0].indptr) - 1, size=40)
+    states = [graphs[0].state_of(int(i)) for i in nodes]
+    forward = hw.lower_bound_array(p, GOAL).table
+    backward = hw.lower_bound_array(p, p.start, direction="backward").table
+    for i, x in zip(nodes, states):
+        assert forward[i] == hw.lower_bound(p, x, GOAL) and backward[i] == hw.lower_bound(p, p.start, x)
+    assert forward[-1] == 0.0 and backward[-1] == hw.lower_bound(p, p.start, GOAL)
     for a, b in zip(fast, slow):
         np.testing.assert_array_equal(a, b)
     assert (fast[3][fast[2]] >= 0).all()  # every valid move ends at a node (or GOAL)

@@ -159,9 +159,7 @@ class AnyLaneBound(Heuristic):
             return None
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
-        table = any_lane_table(domain, problem)
-        c = graph.coords[:-1].astype(np.int64)  # GOAL is the last node
-        return ArrayHeuristic(TABLE, table=np.concatenate([table[c[:, 0], c[:, 1], c[:, 3]], [0.0]]))
+        return ArrayHeuristic(TABLE, table=domain.node_table(problem, any_lane_table(domain, problem)))
 
     def __repr__(self) -> str:
         return "AnyLaneBound()"

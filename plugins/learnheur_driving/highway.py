@@ -177,8 +177,20 @@ try:  # pragma: no cover - exercised when numba is installed
                     pos[goal] += 1
         return indptr, indices, costs
 
+    @numba.njit(cache=True, nogil=True)
+    def _field_index_numba(st, V):
+        # Highway.field_index in one pass (the same arrays; tested)
+        n = st.shape[0]
+        slot, row, col = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
+        for i in range(n):
+            if st[i, 0] < 0:
+                slot[i], row[i], col[i] = -1, 0, 0
+            else:
+                slot[i], row[i], col[i] = np.int64(st[i, 2]) * V + np.int64(st[i, 3]), np.int64(st[i, 0]), np.int64(st[i, 1])
+        return slot, row, col
+
 except ImportError:  # pragma: no cover
-    _edges_numba = _csr_numba = _reaches_numba = None
+    _edges_numba = _csr_numba = _reaches_numba = _field_index_numba = None
 
 
 def region_ahead(goal_cells: np.ndarray, length: int, road: int) -> np.ndarray:
@@ -803,6 +815,7 @@ class Highway(Domain):
         n = int(ok.sum())
         ids[tt[ok], ss[ok], ll[ok], vv[ok]] = np.arange(n)
         t, s, lane, v = tt[ok], ss[ok], ll[ok], vv[ok]  # node i, lexicographic in (t, s, lane, v)
+        problem.cache[self.cache_key("highway.tsv")] = (t * G + s) * V + v
         goal = n
         costs = np.array([1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl)) for a, dl in self._actions])
         coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
@@ -854,22 +867,33 @@ class Highway(Domain):
         problem.cache[self.cache_key("highway.edges")] = made
         return made
 
+    def node_table(self, problem: Problem, table: np.ndarray, goal_value: float = 0.0) -> np.ndarray:
+        """A ``(horizon, goal_distance, V)`` table read at every node of the problem's graph (``GOAL``,
+        the last node, gets ``goal_value``): one ``take`` at positions made with the graph."""
+        tsv = problem.cache.get(self.cache_key("highway.tsv"))
+        if tsv is None:  # made with the moves; a cache emptied in part makes it again from the nodes
+            c = self._edges(problem)[1][:-1].astype(np.int64)
+            tsv = problem.cache[self.cache_key("highway.tsv")] = (
+                (c[:, 0] * self.goal_distance + c[:, 1]) * (self.max_speed + 1) + c[:, 3]
+            )
+        out = np.empty(len(tsv) + 1)
+        np.take(np.ascontiguousarray(table, dtype=np.float64).ravel(), tsv, out=out[:-1])
+        out[-1] = goal_value
+        return out
+
     def lower_bound_array(self, problem: Problem, target: State, *, direction: str = "forward"):
         """``lower_bound`` as a table over the graph's nodes (to ``GOAL`` forward, from the start backward)."""
         from learnheur.search.compiled import TABLE, ArrayHeuristic
 
-        c = self._edges(problem)[1][:-1].astype(np.int64)
         if target == GOAL:  # the same for every search of the problem: made once
             table = problem.cache.get(self.cache_key("highway.h_goal"))
             if table is None:
-                table = problem.cache[self.cache_key("highway.h_goal")] = np.concatenate(
-                    [self._bound(problem)[c[:, 0], c[:, 1], c[:, 3]], [0.0]]
-                )
-        else:  # backward: from the source (the start) to each node
+                table = problem.cache[self.cache_key("highway.h_goal")] = self.node_table(problem, self._bound(problem))
+        else:  # backward: from the source (the start) to each node, the difference in time steps
             src = target
-            table = np.concatenate(
-                [np.maximum(0, c[:, 0] - src[0]).astype(np.float64), [self.lower_bound(problem, src, GOAL)]]
-            )
+            steps = np.maximum(0, np.arange(self.horizon, dtype=np.float64) - src[0])
+            by_time = np.broadcast_to(steps[:, None, None], (self.horizon, self.goal_distance, self.max_speed + 1))
+            table = self.node_table(problem, by_time, self.lower_bound(problem, src, GOAL))
         return ArrayHeuristic(TABLE, table=table)
 
     # ------------------------------------------------------------------ map-shaped models
@@ -997,7 +1021,10 @@ class Highway(Domain):
     def field_index(self, states: np.ndarray):
         """Slot ``lane * (max_speed + 1) + v``, row ``t``, column ``s``; ``GOAL`` is outside the field
         (slot -1, cost-to-go 0)."""
-        st = np.asarray(states, dtype=np.int64).reshape(-1, 4)
+        st = np.asarray(states)
+        if _field_index_numba is not None and st.ndim == 2 and st.shape[1] == 4 and st.dtype.kind in "if":
+            return _field_index_numba(np.ascontiguousarray(st), self.max_speed + 1)
+        st = st.astype(np.int64).reshape(-1, 4)
         goal = st[:, 0] < 0
         slot = np.where(goal, -1, st[:, 2] * (self.max_speed + 1) + st[:, 3])
         return slot, np.where(goal, 0, st[:, 0]), np.where(goal, 0, st[:, 1])
