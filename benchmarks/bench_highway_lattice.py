@@ -76,7 +76,9 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     sizes = [_size(s) for s in args.sizes.split(",")]
     rows = [measure(c, t, args.problems, args.seed, args.repeat) for c, t in sizes]
-    command = "python benchmarks/bench_highway_lattice.py " + shlex.join(sys.argv[1:] if argv is None else argv)
+    command = "python benchmarks/bench_highway_lattice.py " + shlex.join(
+        sys.argv[1:] if argv is None else argv
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     result = {"command": command, "date": time.strftime("%Y-%m-%d %H:%M:%S"), "rows": rows}
@@ -89,7 +91,9 @@ def main(argv=None) -> dict:
         "|" + "---|" * len(cols),
     ]
     for r in rows:
-        lines.append("| " + " | ".join(f"{r[c]:,.3g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |")
+        lines.append(
+            "| " + " | ".join(f"{r[c]:,.3g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |"
+        )
     lines += [
         "",
         "sample_s_per_problem: sampling's wall-clock over the problems (its failed tries included); "

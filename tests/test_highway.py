@@ -371,7 +371,10 @@ def test_the_compiled_lattice_and_any_lane_table_are_the_numpy_ones(
 
     fast, graphs, table = made()
     index = hw.field_index(graphs[0].coords)
-    with numpy_only(highway, "_edges_numba", "_csr_numba", "_field_index_numba"), numpy_only(bounds, "_any_lane_numba"):
+    with (
+        numpy_only(highway, "_edges_numba", "_csr_numba", "_field_index_numba"),
+        numpy_only(bounds, "_any_lane_numba"),
+    ):
         slow, slow_graphs, slow_table = made()
         slow_index = hw.field_index(graphs[0].coords)
     for a, b in zip(index, slow_index):
@@ -416,7 +419,12 @@ def test_the_compiled_reachability_test_is_a_stars_answer(seed, lanes, goals, de
     p = hw.sample_problem(rng)
     starts = [p.start, (hw.horizon - 1, 0, 0, 0)]
     while len(starts) < 12:
-        x = (int(rng.integers(hw.horizon)), int(rng.integers(hw.goal_distance)), int(rng.integers(lanes)), int(rng.integers(7)))
+        x = (
+            int(rng.integers(hw.horizon)),
+            int(rng.integers(hw.goal_distance)),
+            int(rng.integers(lanes)),
+            int(rng.integers(7)),
+        )
         if hw._footprint_free(p, x):
             starts.append(x)
     answers = []
@@ -428,7 +436,12 @@ def test_the_compiled_reachability_test_is_a_stars_answer(seed, lanes, goals, de
 
 
 @settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 2**31), lanes=st.integers(1, 4), margin=st.integers(0, 3), density=st.sampled_from([0.3, 1.0, 3.0]))
+@given(
+    seed=st.integers(0, 2**31),
+    lanes=st.integers(1, 4),
+    margin=st.integers(0, 3),
+    density=st.sampled_from([0.3, 1.0, 3.0]),
+)
 def test_the_traffic_grid_covers_each_footprint_and_nothing_else(seed, lanes, margin, density):
     from learnheur_driving.traffic import occupancy, random_traffic
 
@@ -493,7 +506,9 @@ def test_the_lattice_benchmark_reports_every_size(tmp_path):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import bench_highway_lattice
 
-    bench_highway_lattice.main(["--sizes", "20x8,30x10", "--problems", "2", "--repeat", "1", "--out", str(tmp_path)])
+    bench_highway_lattice.main(
+        ["--sizes", "20x8,30x10", "--problems", "2", "--repeat", "1", "--out", str(tmp_path)]
+    )
     rows = json.loads((tmp_path / "highway_lattice.json").read_text())["rows"]
     assert [r["road"] for r in rows] == ["20 x 8", "30 x 10"]
     for r in rows:

@@ -23,9 +23,11 @@ def fixed_set(name: str):
     """The domain and problems ``check.json`` of model ``name`` was measured on."""
     check = json.loads((pretrained.path(name) / "check.json").read_text())
     if check["kind"] in ("random", "double-integrator", "highway"):
-        kind = {"random": "GridWorld-v0", "double-integrator": "DoubleIntegrator-v0", "highway": "Highway-v0"}[
-            check["kind"]
-        ]
+        kind = {
+            "random": "GridWorld-v0",
+            "double-integrator": "DoubleIntegrator-v0",
+            "highway": "Highway-v0",
+        }[check["kind"]]
         domain = learnheur.make(kind, **check.get("params", {}))
         problems = [domain.sample_problem(scenario_rng(check["seed"], i)) for i in range(check["problems"])]
     else:

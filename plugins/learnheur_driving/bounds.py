@@ -53,7 +53,10 @@ try:  # pragma: no cover - exercised when numba is installed
                         b = min(s2, road - 1)
                         held = False
                         for lane in range(lanes):
-                            if pre[t, lane, b + 1] == pre[t, lane, a] and pre[t + 1, lane, b + 1] == pre[t + 1, lane, a]:
+                            if (
+                                pre[t, lane, b + 1] == pre[t, lane, a]
+                                and pre[t + 1, lane, b + 1] == pre[t + 1, lane, a]
+                            ):
                                 held = True
                                 break
                         if not held:

@@ -90,7 +90,9 @@ try:  # pragma: no cover - exercised when numba is installed
             ln = li if m == 0 else l2
             if k < 0:
                 lo, hi = max(rear, 0), min(s2, R - 1)
-                if lo <= hi and (pre[ti, ln, hi + 1] != pre[ti, ln, lo] or pre[t2, ln, hi + 1] != pre[t2, ln, lo]):
+                if lo <= hi and (
+                    pre[ti, ln, hi + 1] != pre[ti, ln, lo] or pre[t2, ln, hi + 1] != pre[t2, ln, lo]
+                ):
                     return -2
             else:
                 for q in range(k + 1):
@@ -106,14 +108,31 @@ try:  # pragma: no cover - exercised when numba is installed
         return ((t2 * G + s2) * L + l2) * V + v2
 
     @numba.njit(cache=True, nogil=True)
-    def _edges_numba(pre, sub, ids, t, s, lane, v, actions, cells, window, ego_length, min_lc, goal, valid, target):
+    def _edges_numba(
+        pre, sub, ids, t, s, lane, v, actions, cells, window, ego_length, min_lc, goal, valid, target
+    ):
         # the numpy pass of Highway._edges, node by node and action by action (the same arrays; tested);
         # window: t_lo, t_hi, v_lo, v_hi and the speeds V
         T, G = ids.shape[0], ids.shape[1]
         flat = ids.ravel()
         for i in range(len(t)):
             for j in range(len(actions)):
-                to = _move_to(pre, sub, cells, window, ego_length, min_lc, G, T, t[i], s[i], lane[i], v[i], actions[j, 0], actions[j, 1])
+                to = _move_to(
+                    pre,
+                    sub,
+                    cells,
+                    window,
+                    ego_length,
+                    min_lc,
+                    G,
+                    T,
+                    t[i],
+                    s[i],
+                    lane[i],
+                    v[i],
+                    actions[j, 0],
+                    actions[j, 1],
+                )
                 if to == -2:
                     target[i, j] = -1
                     continue
@@ -134,7 +153,22 @@ try:  # pragma: no cover - exercised when numba is installed
                     continue
                 si, li, vi = x // (L * V), (x // V) % L, x % V
                 for j in range(len(actions)):
-                    to = _move_to(pre, sub, cells, window, ego_length, min_lc, G, T, ti, si, li, vi, actions[j, 0], actions[j, 1])
+                    to = _move_to(
+                        pre,
+                        sub,
+                        cells,
+                        window,
+                        ego_length,
+                        min_lc,
+                        G,
+                        T,
+                        ti,
+                        si,
+                        li,
+                        vi,
+                        actions[j, 0],
+                        actions[j, 1],
+                    )
                     if to == -1:
                         return True
                     if to >= 0:  # a node of the lattice: its own footprint free at its time
@@ -186,7 +220,11 @@ try:  # pragma: no cover - exercised when numba is installed
             if st[i, 0] < 0:
                 slot[i], row[i], col[i] = -1, 0, 0
             else:
-                slot[i], row[i], col[i] = np.int64(st[i, 2]) * V + np.int64(st[i, 3]), np.int64(st[i, 0]), np.int64(st[i, 1])
+                slot[i], row[i], col[i] = (
+                    np.int64(st[i, 2]) * V + np.int64(st[i, 3]),
+                    np.int64(st[i, 0]),
+                    np.int64(st[i, 1]),
+                )
         return slot, row, col
 
 except ImportError:  # pragma: no cover
@@ -580,7 +618,9 @@ class Highway(Domain):
             if self.substeps is not None
             else np.zeros((1, 0, 1, 1), dtype=np.int64)
         )
-        window = np.array([*(int(x) for x in problem.context["goal_window"]), self.max_speed + 1], dtype=np.int64)
+        window = np.array(
+            [*(int(x) for x in problem.context["goal_window"]), self.max_speed + 1], dtype=np.int64
+        )
         return bool(
             _reaches_numba(
                 pre, sub, np.array(problem.start, dtype=np.int64), self._action_array, problem.context["goal_cells"],
@@ -817,7 +857,9 @@ class Highway(Domain):
         t, s, lane, v = tt[ok], ss[ok], ll[ok], vv[ok]  # node i, lexicographic in (t, s, lane, v)
         problem.cache[self.cache_key("highway.tsv")] = (t * G + s) * V + v
         goal = n
-        costs = np.array([1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl)) for a, dl in self._actions])
+        costs = np.array(
+            [1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl)) for a, dl in self._actions]
+        )
         coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
         if _edges_numba is not None:  # compiled: about 40x faster on a 400-cell, 80-step road
             A = len(self._actions)
@@ -873,9 +915,9 @@ class Highway(Domain):
         tsv = problem.cache.get(self.cache_key("highway.tsv"))
         if tsv is None:  # made with the moves; a cache emptied in part makes it again from the nodes
             c = self._edges(problem)[1][:-1].astype(np.int64)
-            tsv = problem.cache[self.cache_key("highway.tsv")] = (
-                (c[:, 0] * self.goal_distance + c[:, 1]) * (self.max_speed + 1) + c[:, 3]
-            )
+            tsv = problem.cache[self.cache_key("highway.tsv")] = (c[:, 0] * self.goal_distance + c[:, 1]) * (
+                self.max_speed + 1
+            ) + c[:, 3]
         out = np.empty(len(tsv) + 1)
         np.take(np.ascontiguousarray(table, dtype=np.float64).ravel(), tsv, out=out[:-1])
         out[-1] = goal_value
@@ -888,11 +930,15 @@ class Highway(Domain):
         if target == GOAL:  # the same for every search of the problem: made once
             table = problem.cache.get(self.cache_key("highway.h_goal"))
             if table is None:
-                table = problem.cache[self.cache_key("highway.h_goal")] = self.node_table(problem, self._bound(problem))
+                table = problem.cache[self.cache_key("highway.h_goal")] = self.node_table(
+                    problem, self._bound(problem)
+                )
         else:  # backward: from the source (the start) to each node, the difference in time steps
             src = target
             steps = np.maximum(0, np.arange(self.horizon, dtype=np.float64) - src[0])
-            by_time = np.broadcast_to(steps[:, None, None], (self.horizon, self.goal_distance, self.max_speed + 1))
+            by_time = np.broadcast_to(
+                steps[:, None, None], (self.horizon, self.goal_distance, self.max_speed + 1)
+            )
             table = self.node_table(problem, by_time, self.lower_bound(problem, src, GOAL))
         return ArrayHeuristic(TABLE, table=table)
 

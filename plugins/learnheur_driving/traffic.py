@@ -81,7 +81,9 @@ def occupancy(vehicles: list[Vehicle], *, lanes: int, road: int, horizon: int, m
     lanes while it changes)."""
     if not vehicles:
         return np.zeros((horizon, lanes, road), dtype=bool)
-    short = [i for i, veh in enumerate(vehicles) if min(len(veh.front), len(veh.lane), len(veh.lane_to)) < horizon]
+    short = [
+        i for i, veh in enumerate(vehicles) if min(len(veh.front), len(veh.lane), len(veh.lane_to)) < horizon
+    ]
     if short:
         raise ValueError(f"vehicle {short[0]}'s trajectory has fewer than horizon = {horizon} steps")
     # every vehicle's stretch at every step as +1 at its first cell and -1 after its last, summed
@@ -94,7 +96,9 @@ def occupancy(vehicles: list[Vehicle], *, lanes: int, road: int, horizon: int, m
     t, a, b = t[on], np.maximum(a[on], 0), np.minimum(b[on], road - 1)
     edges = np.zeros((horizon, lanes, road + 1), dtype=np.int32)
     for key in ("lane", "lane_to"):
-        lane = np.concatenate([np.asarray(getattr(veh, key)[:horizon], dtype=np.int64) for veh in vehicles])[on]
+        lane = np.concatenate([np.asarray(getattr(veh, key)[:horizon], dtype=np.int64) for veh in vehicles])[
+            on
+        ]
         np.add.at(edges, (t, lane, a), 1)
         np.add.at(edges, (t, lane, b + 1), -1)
     return np.cumsum(edges, axis=2)[:, :, :road] > 0
