@@ -74,10 +74,12 @@ try:  # pragma: no cover - exercised when numba is installed
     import numba
 
     @numba.njit(cache=True, nogil=True, inline="always")
-    def _move_to(pre, sub, cells, window, ego_length, min_lc, G, T, ti, si, li, vi, a, dl):
+    def _move_to(rules, ti, si, li, vi, a, dl):
         # where one move goes: -2 invalid, -1 into the goal region, else the flat (t, s, lane, v)
-        # position of the state it reaches (the rules of Highway._move, in compiled form)
-        L, V, R = pre.shape[1], window[4], cells.shape[1]
+        # position of the state it reaches (the rules of Highway._move, in compiled form); rules as
+        # Highway._move_rules makes them
+        pre, sub, cells, window, ego_length, min_lc, G, T, V = rules
+        L, R = pre.shape[1], cells.shape[1]
         k = sub.shape[1] - 1  # sub-step instants a step (-1: no sub-steps, the sweep at t and t + 1)
         v2, l2, t2 = vi + a, li + dl, ti + 1
         if v2 < 0 or v2 >= V or l2 < 0 or l2 >= L or t2 >= T:
@@ -108,31 +110,12 @@ try:  # pragma: no cover - exercised when numba is installed
         return ((t2 * G + s2) * L + l2) * V + v2
 
     @numba.njit(cache=True, nogil=True)
-    def _edges_numba(
-        pre, sub, ids, t, s, lane, v, actions, cells, window, ego_length, min_lc, goal, valid, target
-    ):
-        # the numpy pass of Highway._edges, node by node and action by action (the same arrays; tested);
-        # window: t_lo, t_hi, v_lo, v_hi and the speeds V
-        T, G = ids.shape[0], ids.shape[1]
+    def _edges_numba(rules, ids, t, s, lane, v, actions, goal, valid, target):
+        # the numpy pass of Highway._edges, node by node and action by action (the same arrays; tested)
         flat = ids.ravel()
         for i in range(len(t)):
             for j in range(len(actions)):
-                to = _move_to(
-                    pre,
-                    sub,
-                    cells,
-                    window,
-                    ego_length,
-                    min_lc,
-                    G,
-                    T,
-                    t[i],
-                    s[i],
-                    lane[i],
-                    v[i],
-                    actions[j, 0],
-                    actions[j, 1],
-                )
+                to = _move_to(rules, t[i], s[i], lane[i], v[i], actions[j, 0], actions[j, 1])
                 if to == -2:
                     target[i, j] = -1
                     continue
@@ -140,10 +123,12 @@ try:  # pragma: no cover - exercised when numba is installed
                 valid[i, j] = True
 
     @numba.njit(cache=True, nogil=True)
-    def _reaches_numba(pre, sub, start, actions, cells, window, ego_length, min_lc, G, T):
+    def _reaches_numba(rules, start, actions):
         # whether some path leads from start (t, s, lane, v) into the goal region: the graph's
-        # reachability, time layer by time layer, without the graph (the same answer as A*; tested)
-        L, V = pre.shape[1], window[4]
+        # reachability, time layer by time layer, without the graph (the same answer as A*; tested).
+        # A move's sweep covers the footprint it ends in, so every position it reaches is a node.
+        pre, G, T, V = rules[0], rules[6], rules[7], rules[8]
+        L = pre.shape[1]
         seen = np.zeros(T * G * L * V, dtype=np.bool_)
         seen[((start[0] * G + start[1]) * L + start[2]) * V + start[3]] = True
         layer = G * L * V
@@ -153,29 +138,11 @@ try:  # pragma: no cover - exercised when numba is installed
                     continue
                 si, li, vi = x // (L * V), (x // V) % L, x % V
                 for j in range(len(actions)):
-                    to = _move_to(
-                        pre,
-                        sub,
-                        cells,
-                        window,
-                        ego_length,
-                        min_lc,
-                        G,
-                        T,
-                        ti,
-                        si,
-                        li,
-                        vi,
-                        actions[j, 0],
-                        actions[j, 1],
-                    )
+                    to = _move_to(rules, ti, si, li, vi, actions[j, 0], actions[j, 1])
                     if to == -1:
                         return True
-                    if to >= 0:  # a node of the lattice: its own footprint free at its time
-                        s2, l2 = si + actions[j, 0] + vi, li + actions[j, 1]
-                        lo, hi = max(s2 - ego_length + 1, 0), min(s2, cells.shape[1] - 1)
-                        if lo > hi or pre[ti + 1, l2, hi + 1] == pre[ti + 1, l2, lo]:
-                            seen[to] = True
+                    if to >= 0:
+                        seen[to] = True
         return False
 
     @numba.njit(cache=True, nogil=True)
@@ -187,7 +154,7 @@ try:  # pragma: no cover - exercised when numba is installed
             for j in range(A):
                 if valid[i, j]:
                     counts[(i if forward else target[i, j]) + 1] += 1
-        indptr = np.cumsum(counts)[: n + 2]
+        indptr = np.cumsum(counts)
         m = indptr[n + 1]
         indices, costs = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.float64)
         pos = indptr[:-1].copy()
@@ -609,24 +576,26 @@ class Highway(Domain):
             problem.cache[self.cache_key("highway.substep_prefix")] = pre
         return pre
 
-    def _reaches(self, problem: Problem) -> bool:
-        """Whether a path leads from the start into the goal region: A*'s answer, without building
-        the lattice (one compiled pass over the states the start reaches, layer by time layer)."""
+    def _move_rules(self, problem: Problem) -> tuple:
+        """What the compiled moves read (``_move_to``): the traffic's prefix sums (and the sub-steps',
+        empty without them), the goal cells and window, the car's limits and the lattice's size."""
         pre = self._prefix(problem).astype(np.int64)
         sub = (
             self._substep_prefix(problem).astype(np.int64)
             if self.substeps is not None
             else np.zeros((1, 0, 1, 1), dtype=np.int64)
         )
-        window = np.array(
-            [*(int(x) for x in problem.context["goal_window"]), self.max_speed + 1], dtype=np.int64
-        )
-        return bool(
-            _reaches_numba(
-                pre, sub, np.array(problem.start, dtype=np.int64), self._action_array, problem.context["goal_cells"],
-                window, self.ego_length, self.min_lane_change_speed, self.goal_distance, self.horizon,
-            )
+        window = np.array([int(x) for x in problem.context["goal_window"]], dtype=np.int64)
+        return (
+            pre, sub, problem.context["goal_cells"], window, self.ego_length, self.min_lane_change_speed,
+            self.goal_distance, self.horizon, self.max_speed + 1,
         )  # fmt: skip
+
+    def _reaches(self, problem: Problem) -> bool:
+        """Whether a path leads from the start into the goal region: A*'s answer, without building
+        the lattice (one compiled pass over the states the start reaches, layer by time layer)."""
+        start = np.array(problem.start, dtype=np.int64)
+        return bool(_reaches_numba(self._move_rules(problem), start, self._action_array))
 
     def _footprint_free(self, problem: Problem, state: State) -> bool:
         t, s, lane, _ = state
@@ -779,7 +748,7 @@ class Highway(Domain):
             return graph
         from learnheur.search.compiled import ArrayGraph
 
-        ids, coords, valid, target, cost = self._edges(problem)
+        ids, coords, valid, target, cost, _ = self._edges(problem)
         n = len(coords) - 1
         goal = n
         T, G, L, V = ids.shape
@@ -823,14 +792,15 @@ class Highway(Domain):
         return graph
 
     def _edges(self, problem: Problem):
-        """Node ids over ``(t, s, lane, v)``, node coordinates (``GOAL`` last), and every node's
-        move per action: valid mask, target node and cost (``(n, actions)``); once per problem, for
-        both directions."""
+        """Node ids over ``(t, s, lane, v)``, node coordinates (``GOAL`` last), every node's move per
+        action: valid mask, target node and cost (``(n, actions)``), and each node's flat position in
+        a ``(t, s, v)`` table; once per problem, for both directions."""
         made = problem.cache.get(self.cache_key("highway.edges"))
         if made is not None:
             return made
         T, G, L, V = self.horizon, self.goal_distance, self.lanes, self.max_speed + 1
-        pre = self._prefix(problem).astype(np.int64)
+        rules = self._move_rules(problem)
+        pre, sub = rules[0], rules[1]
         R = self.road
         cells = problem.context["goal_cells"]
         t_lo, t_hi, v_lo, v_hi = (int(x) for x in problem.context["goal_window"])
@@ -844,7 +814,6 @@ class Highway(Domain):
             return pre[t, lane, b + 1] == pre[t, lane, a]
 
         if self.substeps is not None:
-            sub = self._substep_prefix(problem).astype(np.int64)
 
             def sub_free(t, j, lane, a, b):
                 a, b = np.maximum(a, 0), np.minimum(b, R - 1)
@@ -855,23 +824,19 @@ class Highway(Domain):
         n = int(ok.sum())
         ids[tt[ok], ss[ok], ll[ok], vv[ok]] = np.arange(n)
         t, s, lane, v = tt[ok], ss[ok], ll[ok], vv[ok]  # node i, lexicographic in (t, s, lane, v)
-        problem.cache[self.cache_key("highway.tsv")] = (t * G + s) * V + v
         goal = n
         costs = np.array(
             [1.0 + self.comfort * (abs(a) / self.max_accel + abs(dl)) for a, dl in self._actions]
         )
         coords = np.concatenate([np.stack([t, s, lane, v], axis=1), [list(GOAL)]]).astype(np.float64)
+        tsv = (t * G + s) * V + v  # each node's flat position in a (t, s, v) table
         if _edges_numba is not None:  # compiled: about 40x faster on a 400-cell, 80-step road
             A = len(self._actions)
             valid, target = np.zeros((n, A), dtype=bool), np.empty((n, A), dtype=np.int64)
-            window = np.array([t_lo, t_hi, v_lo, v_hi, V], dtype=np.int64)
-            no_sub = np.zeros((1, 0, 1, 1), dtype=np.int64)
             _edges_numba(
-                pre, sub if self.substeps is not None else no_sub, ids, t, s, lane, v,
-                self._action_array, cells, window,
-                self.ego_length, self.min_lane_change_speed, goal, valid, target,
-            )  # fmt: skip
-            made = (ids, coords, valid, target, np.broadcast_to(costs, (n, A)))
+                self._move_rules(problem), ids, t, s, lane, v, self._action_array, goal, valid, target
+            )
+            made = (ids, coords, valid, target, np.broadcast_to(costs, (n, A)), tsv)
             problem.cache[self.cache_key("highway.edges")] = made
             return made
         fwd_valid, fwd_target = [], []
@@ -905,19 +870,14 @@ class Highway(Domain):
         valid = np.stack(fwd_valid, axis=1)  # (n, actions)
         target = np.stack(fwd_target, axis=1)
         cost = np.broadcast_to(costs, (n, len(costs)))
-        made = (ids, coords, valid, target, cost)
+        made = (ids, coords, valid, target, cost, tsv)
         problem.cache[self.cache_key("highway.edges")] = made
         return made
 
     def node_table(self, problem: Problem, table: np.ndarray, goal_value: float = 0.0) -> np.ndarray:
         """A ``(horizon, goal_distance, V)`` table read at every node of the problem's graph (``GOAL``,
         the last node, gets ``goal_value``): one ``take`` at positions made with the graph."""
-        tsv = problem.cache.get(self.cache_key("highway.tsv"))
-        if tsv is None:  # made with the moves; a cache emptied in part makes it again from the nodes
-            c = self._edges(problem)[1][:-1].astype(np.int64)
-            tsv = problem.cache[self.cache_key("highway.tsv")] = (c[:, 0] * self.goal_distance + c[:, 1]) * (
-                self.max_speed + 1
-            ) + c[:, 3]
+        tsv = self._edges(problem)[5]
         out = np.empty(len(tsv) + 1)
         np.take(np.ascontiguousarray(table, dtype=np.float64).ravel(), tsv, out=out[:-1])
         out[-1] = goal_value
