@@ -22,12 +22,8 @@ MP = dict(size=32, connectivity=8, diagonal_cost=1.0, corner_cutting=True)
 def fixed_set(name: str):
     """The domain and problems ``check.json`` of model ``name`` was measured on."""
     check = json.loads((pretrained.path(name) / "check.json").read_text())
-    if check["kind"] in ("random", "double-integrator", "highway"):
-        kind = {
-            "random": "GridWorld-v0",
-            "double-integrator": "DoubleIntegrator-v0",
-            "highway": "Highway-v0",
-        }[check["kind"]]
+    if check["kind"] in ("random", "double-integrator"):
+        kind = "GridWorld-v0" if check["kind"] == "random" else "DoubleIntegrator-v0"
         domain = learnheur.make(kind, **check.get("params", {}))
         problems = [domain.sample_problem(scenario_rng(check["seed"], i)) for i in range(check["problems"])]
     else:

@@ -895,11 +895,10 @@ class Highway(Domain):
                 )
         else:  # backward: from the source (the start) to each node, the difference in time steps
             src = target
-            steps = np.maximum(0, np.arange(self.horizon, dtype=np.float64) - src[0])
-            by_time = np.broadcast_to(
-                steps[:, None, None], (self.horizon, self.goal_distance, self.max_speed + 1)
+            t = self._edges(problem)[5] // (self.goal_distance * (self.max_speed + 1))
+            table = np.append(
+                np.maximum(0, t - src[0]).astype(np.float64), self.lower_bound(problem, src, GOAL)
             )
-            table = self.node_table(problem, by_time, self.lower_bound(problem, src, GOAL))
         return ArrayHeuristic(TABLE, table=table)
 
     # ------------------------------------------------------------------ map-shaped models
