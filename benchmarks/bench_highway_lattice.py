@@ -1,8 +1,8 @@
 """Highway-v0's per-problem set-up: sampling a procedural problem and building its lattice.
 
-Sampling draws traffic until the goal region is reachable, and each try runs A* on the whole
-lattice, so on long roads the lattice's construction is what sampling, data generation and every
-benchmark wait for. Per road size of ``--sizes`` (``cells x steps``): the time to sample
+Sampling draws traffic until the goal region is reachable (a compiled reachability pass; older
+versions ran A* on the whole lattice at each try), and planning on a problem builds its lattice, so
+on long roads these are what data generation and every benchmark wait for. Per road size of ``--sizes`` (``cells x steps``): the time to sample
 ``--problems`` problems (seeded by ``--seed``, the tries that failed included), then per problem the
 fastest of ``--repeat`` builds of the forward graph (the moves and the CSR) and of the backward one,
 each from an empty problem cache. It uses only the domain's public methods, so the same command runs
