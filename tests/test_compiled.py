@@ -232,45 +232,80 @@ def _random_int_graph(rng, n, zero_costs):
     zero_costs=st.booleans(),
     manhattan=st.booleans(),
     prolong=st.sampled_from([1.0, 2.0, 4.25, float("inf")]),
+    limit=st.sampled_from([np.inf, 3.0]),
+    first_room=st.sampled_from([1, 4, None]),
 )
-def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong):
+def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong, limit, first_room):
     # Random graphs make Manhattan inconsistent (and zero costs make it worse): the bucket loop must
     # then hand over to the heap loop; where it finishes itself, every array must be the heap loop's.
+    # Several searches share one workspace, whose entries start too small (first_room) and must grow,
+    # and which must come out of each search as clean as a fresh one.
     rng = np.random.default_rng(seed)
     graph = _random_int_graph(rng, n, zero_costs)
-    root, target = (int(x) for x in rng.integers(0, n, 2))
-    tx, ty = (float(x) for x in rng.integers(0, 4, 2))
-    h = (
-        compiled.ArrayHeuristic(compiled.OCTILE, 0.0, (tx, ty))
-        if manhattan
-        else compiled.ArrayHeuristic(compiled.ZERO)
-    )
-    kw = dict(weight=1.0, prolong=prolong, limit=np.inf, reopen=True, rel_tol=0.0)
-    fast = compiled.run_csr(graph, h, root, target, **kw)
-    ref = compiled._loop(
-        graph.indptr,
-        graph.indices,
-        graph.costs,
-        graph.coords,
-        h.kind,
-        0.0,
-        tx,
-        ty,
-        np.zeros(1),
-        compiled._NO_INDEX,
-        compiled._NO_LM,
-        root,
-        target,
-        1.0,
-        prolong,
-        np.inf,
-        True,
-        0.0,
-        len(graph.indices) + n + 1,
-        *(lambda ws: (ws.g, ws.parent, ws.closed, ws.last_close, ws.reach))(compiled.CSRWorkspace(n)),
-    )
-    for a, b in zip(fast, ref):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    ws = compiled.CSRWorkspace(n)
+    real_room = compiled._first_room
+    if first_room is not None:
+        compiled._first_room = lambda n_nodes: first_room
+    try:
+        for _ in range(3):
+            root, target = (int(x) for x in rng.integers(0, n, 2))
+            tx, ty = (float(x) for x in rng.integers(0, 4, 2))
+            h = (
+                compiled.ArrayHeuristic(compiled.OCTILE, 0.0, (tx, ty))
+                if manhattan
+                else compiled.ArrayHeuristic(compiled.ZERO)
+            )
+            kw = dict(weight=1.0, prolong=prolong, limit=limit, reopen=True, rel_tol=0.0)
+            fast = [np.asarray(a).copy() for a in compiled.run_csr(graph, h, root, target, workspace=ws, **kw)]
+            ws.reset(fast[4])
+            fresh = compiled.CSRWorkspace(n)
+            for name in ("g", "parent", "closed", "last_close"):
+                np.testing.assert_array_equal(getattr(ws, name), getattr(fresh, name))
+            if ws._bucket is not None:  # the bucket loop's own arrays: clean after every search
+                assert np.all(ws._bucket[0] == 2**31 - 1) and np.all(ws._bucket[1] == -1)
+            ref = compiled._loop(
+                graph.indptr,
+                graph.indices,
+                graph.costs,
+                graph.coords,
+                h.kind,
+                0.0,
+                tx,
+                ty,
+                np.zeros(1),
+                compiled._NO_INDEX,
+                compiled._NO_LM,
+                root,
+                target,
+                1.0,
+                prolong,
+                limit,
+                True,
+                0.0,
+                len(graph.indices) + n + 1,
+                *(lambda w: (w.g, w.parent, w.closed, w.last_close, w.reach))(fresh),
+            )
+            for a, b in zip(fast, ref):
+                np.testing.assert_array_equal(a, np.asarray(b))
+    finally:
+        compiled._first_room = real_room
+
+
+def test_the_bucket_queue_grows_its_entries_and_keeps_them(grid, monkeypatch, csr_only):
+    # the bucket loop's entry arrays start small, grow when a search outgrows them (the search runs
+    # again), and stay with the graph's workspace for the next search
+    q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
+    monkeypatch.setattr(compiled, "_first_room", lambda n: 4)
+    calls = []
+    real = compiled._bucket_loop
+    monkeypatch.setattr(compiled, "_bucket_loop", lambda *a: calls.append(len(a[-1])) or real(*a))
+    same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
+    assert calls[:3] == [4, 16, 64] and len(set(calls)) == len(calls)
+    (ws,) = grid.array_graph(q).__dict__["_csr_workspaces"]
+    grown = ws._room
+    calls.clear()
+    same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
+    assert calls == [grown]  # one run, in the room the first search grew
 
 
 def test_lattice_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch):

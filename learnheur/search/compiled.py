@@ -654,7 +654,31 @@ if _NUMBA:
 
     @numba.njit(cache=True, nogil=True)
     def _bucket_loop(
-        indptr, indices, icosts, icoords, hkind, tx, ty, root, target, prolong, limit, cap, fcap
+        indptr,
+        indices,
+        icosts,
+        icoords,
+        hkind,
+        tx,
+        ty,
+        root,
+        target,
+        prolong,
+        limit,
+        g,
+        parent,
+        closed,
+        last_close,
+        reach_list,
+        gi,
+        head,
+        count,
+        close_list,
+        eg,
+        en,
+        nxt,
+        keys,
+        order,
     ):
         """The same search as ``_loop`` for whole-number costs and a whole-number consistent heuristic
         (zero or Manhattan on integer coordinates) at weight 1, with a bucket queue (Dial) on f.
@@ -663,27 +687,24 @@ if _NUMBA:
         sorted once when it becomes current; afterwards a push into it has a g at least that of every
         entry it held (g does not fall along an edge), so it is inserted among the few entries pushed
         by the same expansion, at its place in the order. Returns status 4 when a child's f falls below the current bucket or a closed node gets
-        cheaper (the heuristic is inconsistent here): the caller then runs ``_loop``, which re-opens.
-        Costs, f values and entry ids must stay below 2**31 (the caller checks); all per-node and
-        per-entry arrays are int32, half the memory traffic of the heap loop.
+        cheaper (the heuristic is inconsistent here): the caller then runs ``_loop``, which re-opens;
+        status 3 when the entries outgrow ``eg`` (the caller grows them and runs it again).
+
+        Runs in a :class:`CSRWorkspace`: ``g``, ``parent``, ``closed``, ``last_close`` and
+        ``reach_list`` are the heap loop's (they come clean and go out holding the search's values,
+        as ``_loop`` leaves them; the caller resets them at the nodes reached); ``gi`` (int32 g, 2**31 - 1
+        where unreached) and ``head`` (-1 per bucket) are this loop's own, clean in and out;
+        ``count``, ``close_list`` (a slot per node) and the entry arrays ``eg`` .. ``order`` are
+        scratch. Costs, f values and entry ids must stay below 2**31 (the caller checks); the loop's
+        per-node g and every per-entry array are int32, half the memory traffic of the heap loop.
         """
-        n = len(indptr) - 1
         BIG = np.int32(2**31 - 1)
-        gi = np.full(n, BIG, np.int32)
-        parent = np.full(n, -1, np.int32)
-        last_close = np.full(n, -1, np.int32)
-        reach_list = np.empty(n, np.int32)
-        close_list = np.empty(cap, np.int32)
-        eg = np.empty(cap, np.int32)
-        en = np.empty(cap, np.int32)
-        nxt = np.empty(cap, np.int32)
-        keys = np.empty(cap, np.int64)
-        order = np.empty(cap, np.int32)
-        count = np.zeros(fcap + 1, np.int32)
-        head = np.full(fcap, -1, np.int32)
+        cap = len(eg)
+        fcap = len(head)
         closed_at_target = -1
         # f0 < fcap: the caller's _bucket_form bounds every heuristic value by 2 * span.
         f0 = 0 if hkind == ZERO else abs(icoords[root, 0] - tx) + abs(icoords[root, 1] - ty)
+        fhi = f0  # the largest bucket pushed to: head is reset up to it at the end
         eg[0] = 0
         en[0] = root
         nxt[0] = -1
@@ -716,9 +737,6 @@ if _NUMBA:
                 continue
             if expanded >= limit:
                 status = NODE_LIMIT
-                break
-            if n_events == cap:
-                status = OUT_OF_ROOM
                 break
             close_list[n_events] = k
             last_close[k] = n_events
@@ -754,6 +772,8 @@ if _NUMBA:
                 if f < cur or f >= fcap:  # f < cur: inconsistent; f >= fcap cannot happen, guards the write
                     status = HAND_OVER
                     break
+                if f > fhi:
+                    fhi = f
                 new = n_entries
                 n_entries += 1
                 eg[new] = g2
@@ -780,15 +800,19 @@ if _NUMBA:
                 break
         if closed_at_target >= 0 and status < 3:
             status = FOUND
-        g = np.full(n, np.inf)
-        for i in range(n_reached):
+        for f in range(f0, fhi + 1):
+            head[f] = -1
+        for i in range(n_reached):  # the heap loop's outputs, and this loop's own arrays clean again
             v = reach_list[i]
             g[v] = float(gi[v])
+            gi[v] = BIG
+        for i in range(n_events):
+            closed[close_list[i]] = True
         return (
             status,
             g,
             parent,
-            last_close >= 0,
+            closed,
             reach_list[:n_reached],
             close_list[:n_events],
             last_close,
@@ -821,6 +845,51 @@ if _NUMBA:
                         hi += 1
             count += 1
         return label
+
+
+if _NUMBA:
+
+    @numba.njit(cache=True, nogil=True)
+    def _harvest(g, parent, closed, last_close, reached, events, root, target, found):
+        """A CSR search's outputs, read out of its workspace, which goes out clean (g inf, parent and
+        last closing -1, closed False at the nodes reached): g and the closed flag per reached node;
+        the nodes closed at the end in the order of their last closing (:func:`final_close_order`);
+        the path, root to target, and the target's g when found (else an empty path and inf). One
+        pass each, where numpy took four gathers, a filter and four scatters (40 ms of a 126 ms
+        exhaustive search over 1.15 million states)."""
+        m = 0
+        keep = np.empty(len(events), np.int32)
+        for i in range(len(events)):
+            v = events[i]
+            if last_close[v] == i and closed[v]:
+                keep[m] = v
+                m += 1
+        length = 0
+        if found:
+            length = 1
+            v = target
+            while v != root:
+                v = parent[v]
+                length += 1
+        path = np.empty(length, np.int32)
+        v = target
+        for i in range(length - 1, -1, -1):
+            path[i] = v
+            if i:
+                v = parent[v]
+        tcost = g[target] if found else np.inf
+        nr = len(reached)
+        g_r = np.empty(nr)
+        closed_r = np.empty(nr, np.bool_)
+        for i in range(nr):  # read out and reset in one pass
+            v = reached[i]
+            g_r[i] = g[v]
+            closed_r[i] = closed[v]
+            g[v] = np.inf
+            parent[v] = -1
+            closed[v] = False
+            last_close[v] = -1
+        return g_r, closed_r, keep[:m].copy(), path, tcost
 
 
 def components(graph: ArrayGraph) -> np.ndarray:
@@ -976,30 +1045,23 @@ def run(
                 workspace=ws,
             )
         )
-        path = np.empty(0, np.int32)
-        if status == FOUND:
-            chain = [int(target)]
-            v = int(target)
-            while v != int(root):
-                v = int(parent[v])
-                chain.append(v)
-            path = np.asarray(chain[::-1], dtype=np.int32)
-        reached = reached.copy()  # a view of the workspace's list otherwise
+        g_r, closed_r, order, path, tcost = _harvest(
+            ws.g, ws.parent, ws.closed, ws.last_close, reached, events, int(root), int(target), status == FOUND
+        )
         outcome = Outcome(
             int(status),
             int(expanded),
             int(generated),
             int(reopened),
             int(at_target),
-            reached,
-            g[reached],
-            closed[reached],
-            final_close_order(events, last_close, closed),
+            reached.copy(),  # a view of the workspace's list otherwise
+            g_r,
+            closed_r,
+            order,
             path,
             n,
-            float(g[target]) if status == FOUND else math.inf,
+            float(tcost),
         )
-        ws.reset(reached)
     except BaseException:
         ws = None  # its state is unknown: dropped
         raise
@@ -1010,14 +1072,17 @@ def run(
 
 
 class CSRWorkspace:
-    """The per-node arrays of the CSR heap loop, kept with a graph between searches: allocating and
+    """The per-node arrays of the CSR loops, kept with a graph between searches: allocating and
     filling them costs about 1.4 ms a search on the 1.35 million states of a 256x256
     ``DoubleIntegrator-v0`` map, more than many whole searches. Clean between searches (``g = inf``,
     ``parent = last_close = -1``, ``closed = False``): :meth:`reset` restores the entries a search
-    reached. A graph keeps up to :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`; searches
-    running at the same time each take their own."""
+    reached. The bucket queue's own arrays (:meth:`bucket_arrays`) are made on its first search and
+    kept too: made on every call, their time depended on what the allocator had at hand (52 against
+    91 ms for the same six searches on a 593,000-node graph). A graph keeps up to
+    :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`; searches running at the same time each take
+    their own."""
 
-    __slots__ = ("g", "parent", "closed", "last_close", "reach")
+    __slots__ = ("g", "parent", "closed", "last_close", "reach", "_bucket", "_entries", "_room")
 
     def __init__(self, n: int):
         self.g = np.full(n, np.inf)
@@ -1025,6 +1090,9 @@ class CSRWorkspace:
         self.closed = np.zeros(n, np.bool_)
         self.last_close = np.full(n, -1, np.int32)
         self.reach = np.empty(n, np.int32)
+        self._bucket = None  # (gi, head, count, close_list) once the bucket queue has run here
+        self._entries = None  # (eg, en, nxt, keys, order)
+        self._room = 0
 
     def reset(self, reached: np.ndarray) -> None:
         """Clean the entries of ``reached`` (every node a search wrote to) again."""
@@ -1033,11 +1101,40 @@ class CSRWorkspace:
         self.closed[reached] = False
         self.last_close[reached] = -1
 
+    def bucket_arrays(self, fcap: int, room: int) -> tuple:
+        """The bucket loop's arrays after the heap loop's five: its int32 g and buckets (clean between
+        searches, as the loop leaves them), the sort's histogram and the closing list, and entry
+        arrays with room for at least ``room`` pushes (grown, never shrunk)."""
+        n = len(self.g)
+        if self._bucket is None or len(self._bucket[1]) != fcap:
+            self._bucket = (
+                np.full(n, 2**31 - 1, np.int32),
+                np.full(fcap, -1, np.int32),
+                np.zeros(fcap + 1, np.int32),
+                np.empty(max(n, 1), np.int32),
+            )
+        if room > self._room:
+            self._room = room
+            self._entries = (
+                np.empty(room, np.int32),
+                np.empty(room, np.int32),
+                np.empty(room, np.int32),
+                np.empty(room, np.int64),
+                np.empty(room, np.int32),
+            )
+        return (self.g, self.parent, self.closed, self.last_close, self.reach) + self._bucket + self._entries
+
+
+def _first_room(n: int) -> int:
+    """Entries the bucket loop's first search on an ``n``-node graph gets room for: a push per edge at
+    most, but searches push about twice per node; a search that needs more grows it (by 4x)."""
+    return 2 * n + 64
+
 
 def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, rel_tol, workspace=None):
-    """The CSR loops (bucket queue where it serves, else the heap); returns their raw arrays, the heap
-    loop's in ``workspace`` (a clean :class:`CSRWorkspace`; a new one by default), which the caller
-    resets."""
+    """The CSR loops (bucket queue where it serves, else the heap); returns their raw arrays, in
+    ``workspace`` (a clean :class:`CSRWorkspace`; a new one by default), which the caller resets at
+    the nodes reached (the fifth output)."""
     ws = CSRWorkspace(len(graph.indptr) - 1) if workspace is None else workspace
     table = heuristic.table if heuristic.table is not None else np.zeros(1)
     # Without re-opening a node is pushed at most once per incoming edge and closed once.
@@ -1045,23 +1142,28 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
     bucket = _bucket_form(graph, heuristic) if weight == 1.0 else None
     if bucket is not None:
         icosts, icoords, fcap = bucket
-        out = _bucket_loop(
-            graph.indptr,
-            graph.indices,
-            icosts,
-            icoords,
-            heuristic.kind,
-            int(heuristic.target[0]) if heuristic.kind != ZERO else 0,
-            int(heuristic.target[1]) if heuristic.kind != ZERO else 0,
-            int(root),
-            int(target),
-            prolong,
-            limit,
-            cap,
-            fcap,
-        )
-        if out[0] < OUT_OF_ROOM:  # found, unreachable or node limit; otherwise the heap loop runs
-            return out
+        room = min(cap, max(ws._room, _first_room(len(graph.indptr) - 1)))
+        while True:
+            out = _bucket_loop(
+                graph.indptr,
+                graph.indices,
+                icosts,
+                icoords,
+                heuristic.kind,
+                int(heuristic.target[0]) if heuristic.kind != ZERO else 0,
+                int(heuristic.target[1]) if heuristic.kind != ZERO else 0,
+                int(root),
+                int(target),
+                prolong,
+                limit,
+                *ws.bucket_arrays(fcap, room),
+            )
+            if out[0] < OUT_OF_ROOM:  # found, unreachable or node limit
+                return out
+            ws.reset(out[4])  # the heap loop, or a rerun with more room, starts clean
+            if out[0] == HAND_OVER or room >= cap:
+                break
+            room = min(cap, 4 * room)
     while True:
         out = _loop(
             graph.indptr,
