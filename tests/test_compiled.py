@@ -704,3 +704,25 @@ def test_the_csr_workspace_is_clean_after_every_search(grid, csr_only, monkeypat
             np.testing.assert_array_equal(getattr(ws, name), getattr(fresh, name))
         ref = learnheur.astar(grid, problem, h, engine="python", **kw)
         assert (r.cost, r.expanded, r.path, r.reopened) == (ref.cost, ref.expanded, ref.path, ref.reopened)
+
+
+def test_the_csr_search_benchmark_reports_every_domain(tmp_path):
+    import json
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import bench_csr_search
+
+    bench_csr_search.main(
+        ["--domains", "di30,highway30", "--problems", "1", "--repeat", "1", "--out", str(tmp_path)]
+    )
+    rows = json.loads((tmp_path / "csr_search.json").read_text())["rows"]
+    assert [r["domain"] for r in rows] == ["di30", "highway30"]
+    for r in rows:
+        # the exhaustive search closes at least what A* closes, and every time is positive
+        assert r["dijkstra_expanded_mean"] >= r["astar_h_adm_expanded_mean"] > 0
+        assert min(r["dijkstra_fastest_ms"], r["astar_h_adm_fastest_ms"]) > 0
+    assert "| highway30 |" in (tmp_path / "csr_search.md").read_text()
+    with pytest.raises(SystemExit):
+        bench_csr_search.main(["--domains", "di31", "--out", str(tmp_path)])
