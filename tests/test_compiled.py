@@ -456,10 +456,11 @@ def test_float_bucket_queue_equals_heap_loop(seed, variant, size, density, h, pr
 
 
 @settings(max_examples=100, deadline=None)
-@given(seed=st.integers(0, 2**31), m=st.integers(0, 90), distinct=st.sampled_from([1, 3, 1000]))
+@given(seed=st.integers(0, 2**31), m=st.integers(1, 90), distinct=st.sampled_from([1, 3, 1000]))
 def test_float_bucket_sort_orders_by_the_heap_key(seed, m, distinct):
-    """Both branches (insertion sort up to 32 entries, merge sort above) give the heap's order: f
-    ascending, then g descending, then the later push; f values one rounding error apart stay apart."""
+    """The long lists' merge sort gives the heap's order: f ascending, then g descending, then the
+    later push; f values one rounding error apart stay apart. (``_fbucket`` sorts lists of up to 32
+    entries in its own body, which the searches' equality with the heap loop checks.)"""
     from learnheur.search import lattice
 
     rng = np.random.default_rng(seed)
@@ -473,12 +474,45 @@ def test_float_bucket_sort_orders_by_the_heap_key(seed, m, distinct):
         nxt[e] = ring[1]
         ring[1] = e
     order, scratch = np.empty(m + 5, np.int32), np.empty(m + 5, np.int32)
-    lattice._fsort(ring, 1, f, g, nxt, order, scratch)
+    order[:m] = ids[::-1]  # the list gathered, latest push first, as the loop gathers it
+    lattice._fsort_long(ring, 1, f, g, nxt, order, scratch, m)
     got, e = [], ring[1]
     while e >= 0:
         got.append(int(e))
         e = nxt[e]
     assert got == sorted(ids.tolist(), key=lambda i: (f[i], -g[i], -int(i)))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), density=st.sampled_from([0.0, 0.2, 0.35]), size=st.integers(2, 24))
+def test_octile_searches_take_the_heaps_order_with_every_bucket_size(seed, density, size):
+    """Open 8-connected maps put many entries in one bucket (equal f up to a rounding error): the
+    float bucket loop must expand exactly the heap loop's sequence, path, counters and all."""
+    from learnheur.search import lattice
+
+    grid8 = learnheur.make("GridWorld-v0", connectivity=8)
+    rng = np.random.default_rng(seed)
+    occ = rng.random((size, size)) < density
+    free = np.argwhere(~occ)
+    if len(free) < 2:
+        return
+    a, b = (tuple(int(x) for x in free[i]) for i in rng.choice(len(free), 2, replace=False))
+    q = grid8.problem(occ, a, b)
+    graph = grid8.array_graph(q)
+    h = grid8.lower_bound_array(q, b)
+    kw = dict(weight=1.0, prolong=2.0, limit=np.inf, reopen=True, rel_tol=1e-9)
+    fast = lattice.run(graph, h, graph.node_of(a), graph.node_of(b), **kw)
+    assert lattice._fbucket_serves(h.kind, 1.0)
+    ws = lattice.workspace(graph)
+    try:  # the heap loop on the same workspace, by hand
+        cells = graph.lattice.cell_of_node
+        par = (graph.lattice.width, h.kind, int(cells[graph.node_of(a)]), int(cells[graph.node_of(b)]), 1)
+        par += (float(h.target[0]), float(h.target[1]), float(h.k), 1.0, 2.0, np.inf, 1e-9, 1)
+        ref = lattice._heap(ws.lat_args, ws.args, par, np.zeros(1))
+    finally:
+        ws.lock.release()
+    for x, y in zip(fast, ref):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
 def test_lattice_float_bucket_queue_serves_octile_searches(monkeypatch):

@@ -675,61 +675,43 @@ if _NUMBA:
             head[f] = -1
         return (status, expanded, n_entries - 1, 0, closed_at_target, n_out, m, length, tcost, buf, gvals)
 
-    @numba.njit(cache=True, nogil=True, inline="always")
-    def _fsort(ring, slot, ef, egf, nxt, order, scratch):
-        """Order bucket ``slot``'s list by the heap's key: f ascending, then g descending, then the
-        later push (entry ids are push ids). Insertion sort for a short list, else a bottom-up merge
-        sort; the key is a strict total order, so neither needs to be stable. Inlined into the loop: a
-        call passed its seven arrays on the stack, about 3 % of the 8-connected loop's time."""
-        m = 0
-        e = ring[_u(slot)]
-        while e >= 0:
-            order[_u(m)] = e
-            m += 1
-            e = nxt[_u(e)]
-        if m < 2:
-            return
+    @numba.njit(cache=True, nogil=True)
+    def _fsort_long(ring, slot, ef, egf, nxt, order, scratch, m):
+        """Order bucket ``slot``'s list, its ``m`` entries gathered in ``order``, by the heap's key (f
+        ascending, then g descending, then the later push; entry ids are push ids) with a bottom-up
+        merge sort, and link it in that order. The key is a strict total order, so the sort need not be
+        stable. ``_fbucket`` sorts a list of up to 32 entries itself (insertion sort, in its own
+        body): a call increfs every array it takes, two atomic operations each, which cost the
+        8-connected loop about a tenth of its time when every sort was one."""
         src = order
-        if m <= 32:
-            for i in range(1, m):
-                x = order[_u(i)]
-                j = i - 1
-                while j >= 0:
-                    y = order[_u(j)]
-                    if not _before(ef[_u(x)], egf[_u(x)], x, ef[_u(y)], egf[_u(y)], y):
-                        break
-                    order[_u(j + 1)] = y
-                    j -= 1
-                order[_u(j + 1)] = x
-        else:
-            dst = scratch
-            width = 1
-            while width < m:
-                lo = 0
-                while lo < m:
-                    mid = min(lo + width, m)
-                    hi = min(lo + 2 * width, m)
-                    a, b, k = lo, mid, lo
-                    while a < mid and b < hi:
-                        x, y = src[_u(a)], src[_u(b)]
-                        if _before(ef[_u(y)], egf[_u(y)], y, ef[_u(x)], egf[_u(x)], x):
-                            dst[_u(k)] = y
-                            b += 1
-                        else:
-                            dst[_u(k)] = x
-                            a += 1
-                        k += 1
-                    while a < mid:
-                        dst[_u(k)] = src[_u(a)]
-                        a += 1
-                        k += 1
-                    while b < hi:
-                        dst[_u(k)] = src[_u(b)]
+        dst = scratch
+        width = 1
+        while width < m:
+            lo = 0
+            while lo < m:
+                mid = min(lo + width, m)
+                hi = min(lo + 2 * width, m)
+                a, b, k = lo, mid, lo
+                while a < mid and b < hi:
+                    x, y = src[_u(a)], src[_u(b)]
+                    if _before(ef[_u(y)], egf[_u(y)], y, ef[_u(x)], egf[_u(x)], x):
+                        dst[_u(k)] = y
                         b += 1
-                        k += 1
-                    lo += 2 * width
-                src, dst = dst, src
-                width *= 2
+                    else:
+                        dst[_u(k)] = x
+                        a += 1
+                    k += 1
+                while a < mid:
+                    dst[_u(k)] = src[_u(a)]
+                    a += 1
+                    k += 1
+                while b < hi:
+                    dst[_u(k)] = src[_u(b)]
+                    b += 1
+                    k += 1
+                lo += 2 * width
+            src, dst = dst, src
+            width *= 2
         for i in range(m - 1):
             nxt[src[_u(i)]] = src[_u(i + 1)]
         nxt[src[_u(m - 1)]] = -1
@@ -789,8 +771,30 @@ if _NUMBA:
             slot = cur & mask
             top = ring[_u(slot)]
             if sorted_cur != cur:
-                if nxt[_u(top)] >= 0:  # two or more entries: sort them (one needs no call)
-                    _fsort(ring, slot, ef, egf, nxt, order, scratch)
+                if nxt[_u(top)] >= 0:  # two or more entries: sort them by the heap's key
+                    ms = 0
+                    se = top
+                    while se >= 0:
+                        order[_u(ms)] = se
+                        ms += 1
+                        se = nxt[_u(se)]
+                    if ms <= 32:  # insertion sort, here: a call would incref every array it takes
+                        for si in range(1, ms):
+                            sx = order[_u(si)]
+                            sj = si - 1
+                            while sj >= 0:
+                                sy = order[_u(sj)]
+                                if not _before(ef[_u(sx)], egf[_u(sx)], sx, ef[_u(sy)], egf[_u(sy)], sy):
+                                    break
+                                order[_u(sj + 1)] = sy
+                                sj -= 1
+                            order[_u(sj + 1)] = sx
+                        for si in range(ms - 1):
+                            nxt[_u(order[_u(si)])] = order[_u(si + 1)]
+                        nxt[_u(order[_u(ms - 1)])] = -1
+                        ring[_u(slot)] = order[0]
+                    else:
+                        _fsort_long(ring, slot, ef, egf, nxt, order, scratch, ms)
                     top = ring[_u(slot)]
                 sorted_cur = cur
             ring[_u(slot)] = nxt[_u(top)]
@@ -914,15 +918,10 @@ if _NUMBA:
     def _view2(t, i, dtype, rows):
         return numba.carray(_pointer(t[2 * i], dtype), (rows, t[2 * i + 1]))
 
-    @numba.njit(cache=True, nogil=True)
-    def _one(t, par, table, bucket_ok):
-        """One search, its arrays read from the address table ``t`` (``Workspace.table``): the
-        single-query entry point, whose dispatch costs one array instead of 22. ``par`` as for
-        ``_heap`` with ``full = 0``, except that root and target are node ids (mapped to cells here).
-        Runs the bucket loop where it serves (``bucket_ok``: whole-number move costs; weight 1; zero
-        or Manhattan h towards a whole-number target), else the heap loop. Returns ``(status,
-        expanded, generated, reopened, closed_at_target, path_length, g_target, path)``, the path
-        in node ids, root to target."""
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _views(t):
+        """The arrays of a workspace's address table (``Workspace.table``), in ``_TABLE_DTYPES``'s
+        order: ``(lat_args, args, cell_of_node, ring)``."""
         u8, i32, i64, f64 = numba.uint8, numba.int32, numba.int64, numba.float64
         lat = (
             _view(t, 0, u8),
@@ -950,8 +949,18 @@ if _NUMBA:
             _view(t, 20, i32),
             _view(t, 21, i32),
         )
-        cell_of_node = _view(t, 22, i64)
-        ring = _view(t, 23, i32)
+        return lat, ws, _view(t, 22, i64), _view(t, 23, i32)
+
+    @numba.njit(cache=True, nogil=True)
+    def _one(t, par, table, bucket_ok):
+        """One search, its arrays read from the address table ``t`` (``Workspace.table``): the
+        single-query entry point, whose dispatch costs one array instead of 22. ``par`` as for
+        ``_heap`` with ``full = 0``, except that root and target are node ids (mapped to cells here).
+        Runs the bucket loop where it serves (``bucket_ok``: whole-number move costs; weight 1; zero
+        or Manhattan h towards a whole-number target), else the heap loop. Returns ``(status,
+        expanded, generated, reopened, closed_at_target, path_length, g_target, path)``, the path
+        in node ids, root to target."""
+        lat, ws, cell_of_node, ring = _views(t)
         width, hkind, root, target, reopen, tx, ty, hk, weight, prolong, limit, rel, _full = par
         par = (
             width,
@@ -978,7 +987,19 @@ if _NUMBA:
         return st, ex, ge, ro, at, length, tc, buf[len(buf) - length :]
 
     @numba.njit(cache=True, nogil=True)
+    def _batch_t(t, par, roots, goals, targets, bucket_ok, table):
+        """``_batch`` with its arrays read from a workspace's address table (see ``_one``): a dispatch
+        of one array instead of 23, about 10 us a call."""
+        lat, ws, _cell_of_node, ring = _views(t)
+        return _batch_body(lat, ws, par, roots, goals, targets, bucket_ok, ring, table)
+
+    @numba.njit(cache=True, nogil=True)
     def _batch(lat, ws, par, roots, goals, targets, bucket_ok, ring, table):
+        """``_batch_body`` for workspaces without an address table (masks wider than a byte)."""
+        return _batch_body(lat, ws, par, roots, goals, targets, bucket_ok, ring, table)
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _batch_body(lat, ws, par, roots, goals, targets, bucket_ok, ring, table):
         """Many queries, one call: query ``q`` searches ``roots[q] -> goals[q]`` (cells) with the
         closed-form h towards ``targets[q]`` (``LANDMARK``: raised to the landmark bound of ``table``
         towards the goal); ``par`` as for one search (its root, target and h target are replaced per
@@ -1166,7 +1187,10 @@ def _batch_in_workspace(graph, par, roots, goals, targets, table):
     ws = workspace(graph)
     try:
         while True:
-            out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None, ws.ring, table)
+            if ws.one_ok:
+                out = _batch_t(ws.table, par, roots, goals, targets, ws.icosts is not None, table)
+            else:
+                out = _batch(ws.lat_args, ws.args, par, roots, goals, targets, ws.icosts is not None, ws.ring, table)
             if not (out[0] == OUT_OF_ROOM).any():
                 return out
             ws.grow()
