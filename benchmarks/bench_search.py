@@ -4,8 +4,9 @@ For each map the same 4-connected (or 8-connected octile, ``--connectivity 8``) 
 spread over the map's ``.scen`` file, plus as many random connected free-cell pairs) run through
 
 * learnheur's A*, one query per call (``learnheur.astar``, compiled engine, ``h_adm``);
-* learnheur's batch API, all queries of the map in one call (``learnheur.astar_many``), on one
-  thread and, as ``batch_threads``, split over ``--threads`` threads (0: not run);
+* learnheur's batch API, all queries of the map in one call (``learnheur.astar_many``, the
+  queries given as arrays: ``base.queries(starts, goals)``, made before timing), on one thread and,
+  as ``batch_threads``, split over ``--threads`` threads (0: not run);
 * ``nano-astar`` and ``pyastar2d`` (``pip install -e ".[bench]"``), given a prepared grid;
 * ``networkx.astar_path_length`` (graph built beforehand, not timed) and learnheur's Python engine,
   on the ``.scen`` queries only (they are slow);
@@ -219,12 +220,21 @@ def main(argv=None):
         occ = base.context["occupancy"]
         problems = scen_problems + random_queries(grid, base, args.queries, seed=len(rows))
         fns = planners(grid, eight, occ)
-        fns["batch"] = lambda ps: learnheur.astar_many(grid, ps)
+        # the batch columns take the queries as arrays (base.queries(starts, goals)), made before
+        # timing as a user holding them would: every list timed below has its Queries here
+        a = base.start
+        nb = next(s for s, _ in grid.successors(base, a))
+        tiny = [base.with_endpoints(a, nb)] * 200
+        as_queries = {
+            id(ps): base.queries([p.start for p in ps], [p.goal for p in ps]) for ps in (problems, tiny)
+        }
+        fns["batch"] = lambda ps, q=as_queries: learnheur.astar_many(grid, q[id(ps)])
         if args.threads:
-            fns["batch_threads"] = lambda ps: learnheur.astar_many(grid, ps, threads=args.threads)
+            fns["batch_threads"] = lambda ps, q=as_queries: learnheur.astar_many(grid, q[id(ps)], threads=args.threads)
         # JIT, graph and workspace warm-up, not timed
         learnheur.astar(grid, base, engine="compiled")
         learnheur.astar_many(grid, problems[:2])
+        learnheur.astar_many(grid, as_queries[id(problems)][:2])
         if args.threads:
             learnheur.astar_many(grid, problems, threads=args.threads)  # the threads' workspaces
         best, answers = timed_rounds(fns, problems, args.repeat)
@@ -243,10 +253,7 @@ def main(argv=None):
         for k, got in answers.items():
             assert np.allclose(got, ours, rtol=0, atol=1e-6), (m, k)
         expansions = learnheur.astar_many(grid, problems).expanded
-        # the fixed cost of one call: a query whose goal is next to its start
-        a = base.start
-        nb = next(s for s, _ in grid.successors(base, a))
-        tiny = [base.with_endpoints(a, nb)] * 200
+        # the fixed cost of one call: a query whose goal is next to its start (tiny, made above)
         tiny_best, _ = timed_rounds({k: v for k, v in fns.items()}, tiny, args.repeat)
         row = {
             "map": m,
@@ -362,7 +369,7 @@ def write(args, argv, eight, rows):
     lines.append(
         "Columns: *_total_ms = sum over the map's queries of each query's fastest round; *_median_us = the "
         "median query; *_call_us = a one-step query (the fixed cost of a call); batch = astar_many, all "
-        "queries of the map in one call (its per-query time is the call over the queries; batch_over_*_median "
+        "queries of the map in one call, given as arrays (base.queries(starts, goals)) (its per-query time is the call over the queries; batch_over_*_median "
         "compares that with the peer's median query); batch_threads = the same split over "
         f"{args.threads} threads (this machine has {os.cpu_count()} cores)."
     )

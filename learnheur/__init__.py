@@ -13,7 +13,7 @@ The layers, in the order data flows through them:
 """
 
 from learnheur import pretrained
-from learnheur.domain import Domain, DomainSpecs, Problem
+from learnheur.domain import Domain, DomainSpecs, Problem, Queries
 from learnheur.registry import list_domains, make, register
 from learnheur.search import BatchResult, SearchResult, astar, astar_many
 
@@ -24,6 +24,7 @@ __all__ = [
     "Domain",
     "DomainSpecs",
     "Problem",
+    "Queries",
     "SearchResult",
     "__version__",
     "astar",

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Domain", "DomainSpecs", "Problem", "State", "Transition"]
+__all__ = ["Domain", "DomainSpecs", "Problem", "Queries", "State", "Transition"]
 
 #: A state is any value the domain understands; it must be hashable or the domain must define :meth:`Domain.key`.
 State = Any
@@ -159,6 +159,49 @@ class Problem:
     def with_endpoints(self, start: State, goal: State) -> Problem:
         """The same scenario with another start and goal (the derived cache is shared)."""
         return Problem(start, goal, self.context, self.cache)
+
+    def queries(self, starts, goals) -> Queries:
+        """Many queries of this scenario, their starts and goals given as ``(m, d)`` integer arrays:
+        a :class:`Queries`, the form :func:`~learnheur.astar_many` plans without per-query Python."""
+        return Queries(self, starts, goals)
+
+
+class Queries(Sequence[Problem]):
+    """``m`` start-goal pairs on one scenario, held as two ``(m, d)`` int64 arrays (read-only).
+
+    A sequence of problems: item ``i`` is ``base.with_endpoints(starts[i], goals[i])``, each state a
+    tuple of ``d`` Python ints (the state form of the grid, ``DoubleIntegrator-v0`` and ``Highway-v0``),
+    and a slice is a :class:`Queries` again. Every function that takes a list of problems takes it;
+    :func:`~learnheur.astar_many` reads the arrays directly, without making the problems (on a 32x32
+    map that is about a third of a batch call's Python). Made with :meth:`Problem.queries`.
+
+    Raises :class:`ValueError` unless ``starts`` and ``goals`` are integer arrays of one ``(m, d)``
+    shape.
+    """
+
+    def __init__(self, base: Problem, starts, goals):
+        s, g = np.asarray(starts), np.asarray(goals)
+        for name, a in (("starts", s), ("goals", g)):
+            if a.ndim != 2 or (a.size and a.dtype.kind not in "iu"):
+                raise ValueError(f"Queries: {name} must be an (m, d) integer array, got shape {a.shape}, dtype {a.dtype}")
+        if s.shape != g.shape:
+            raise ValueError(f"Queries: starts {s.shape} and goals {g.shape} differ in shape")
+        self.base = base
+        self.starts = s.astype(np.int64)  # a copy: the caller's array may change afterwards
+        self.goals = g.astype(np.int64)
+        self.starts.flags.writeable = False
+        self.goals.flags.writeable = False
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return Queries(self.base, self.starts[i], self.goals[i])
+        return self.base.with_endpoints(tuple(self.starts[i].tolist()), tuple(self.goals[i].tolist()))
+
+    def __repr__(self) -> str:
+        return f"Queries({len(self)} on one scenario)"
 
 
 class Domain(ABC):

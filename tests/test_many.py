@@ -52,8 +52,11 @@ def queries(grid, occ, rng, n):
     limit=st.sampled_from([None, None, 0, 3, 30]),
     zero=st.booleans(),
     threads=st.sampled_from([1, 1, 2, 3]),
+    arrays=st.booleans(),
 )
-def test_batch_equals_one_query_at_a_time(seed, variant, direction, weight, size, density, limit, zero, threads):
+def test_batch_equals_one_query_at_a_time(
+    seed, variant, direction, weight, size, density, limit, zero, threads, arrays
+):
     grid = learnheur.make("GridWorld-v0", **variant)
     rng = np.random.default_rng(seed)
     occ = rng.random((size, size + 1)) < density
@@ -63,7 +66,9 @@ def test_batch_equals_one_query_at_a_time(seed, variant, direction, weight, size
     kw = dict(
         direction=direction, weight=weight, max_expansions=limit, heuristic=ZeroHeuristic() if zero else None
     )
-    batch = learnheur.astar_many(grid, probs, threads=threads, **kw)
+    # as problems, or as one scenario's arrays of starts and goals (Queries)
+    given_as = probs[0].queries([p.start for p in probs], [p.goal for p in probs]) if arrays else probs
+    batch = learnheur.astar_many(grid, given_as, threads=threads, **kw)
     if compiled.available():
         assert batch.engine == "batch"
     agree(batch, [learnheur.astar(grid, p, engine="python", **kw) for p in probs])
@@ -208,3 +213,38 @@ def test_batch_names_the_bad_query():
         learnheur.astar_many(grid, [p])[1]
     with pytest.raises(ValueError, match="weight"):
         learnheur.astar_many(grid, [p], weight=0.5)
+
+
+def test_queries_are_a_sequence_of_problems_on_one_scenario():
+    grid = learnheur.make("GridWorld-v0")
+    occ = np.zeros((5, 5), bool)
+    occ[2, 2] = True
+    base = grid.problem(occ, (0, 0), (4, 4))
+    starts = np.array([[0, 0], [4, 0], [1, 1]])
+    q = base.queries(starts, [[4, 4], [0, 4], [3, 3]])
+    starts[0] = (3, 3)  # the caller's array changing later changes nothing
+    assert isinstance(q, learnheur.Queries) and len(q) == 3
+    assert q[0].start == (0, 0) and type(q[0].start[0]) is int and q[-1].goal == (3, 3)
+    assert q[0].cache is base.cache and q[0].context is base.context
+    assert [p.goal for p in q] == [(4, 4), (0, 4), (3, 3)]
+    part = q[1:]
+    assert isinstance(part, learnheur.Queries) and [p.start for p in part] == [(4, 0), (1, 1)]
+    with pytest.raises(ValueError):
+        q.starts[0, 0] = 1  # read-only
+    batch = learnheur.astar_many(grid, q)
+    agree(batch, [learnheur.astar(grid, p, engine="python") for p in q])
+    with pytest.raises(IndexError):
+        q[3]
+    for starts, goals, match in [
+        ([[0, 0]], [[1, 1], [2, 2]], "differ in shape"),
+        ([[0.5, 0]], [[1, 1]], "integer array"),
+        ([0, 0], [1, 1], r"\(m, d\) integer array"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            base.queries(starts, goals)
+    empty = base.queries(np.zeros((0, 2), int), np.zeros((0, 2), int))
+    assert len(learnheur.astar_many(grid, empty)) == 0
+    with pytest.raises(ValueError, match=r"query 1: goal \(2, 2\) is a blocked cell"):
+        learnheur.astar_many(grid, base.queries([[0, 0], [0, 0]], [[4, 4], [2, 2]]))
+    with pytest.raises(ValueError, match="query 0: start"):
+        learnheur.astar_many(grid, base.queries([[9, 9]], [[0, 0]]))

@@ -13,13 +13,14 @@ import array
 import dataclasses
 import itertools
 import math
+import operator
 import time
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from learnheur.domain import Domain, Problem, State
+from learnheur.domain import Domain, Problem, Queries, State
 from learnheur.heuristics.base import AdmissibleHeuristic, ZeroHeuristic, as_heuristic
 from learnheur.search.astar import _REL_TOL, _bounded, _engine, best_first, check_search_arguments
 
@@ -78,7 +79,8 @@ class BatchResult:
     engine: str
     _paths: list = dataclasses.field(repr=False)  # per query: a list of states, or None
     #: Per batch call: ``(graph, path nodes, path offsets, forward)``; ``_where[i] = (call, j)`` names
-    #: query ``i``'s path there (``-1``: ``_paths[i]`` holds it), built into states on first read.
+    #: query ``i``'s path there (``-1``: ``_paths[i]`` holds it), built into states on first read;
+    #: ``_where is None`` with one call: query ``i`` is that call's entry ``i``.
     _groups: list = dataclasses.field(default_factory=list, repr=False)
     _where: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
@@ -93,12 +95,20 @@ class BatchResult:
     def path(self, i: int) -> list[State] | None:
         """The path of query ``i`` (start first), or ``None``."""
         p = self._paths[i]
-        if p is None and self._where is not None and self._where[i, 0] >= 0:
+        if p is not None or not self._groups:
+            return p
+        if self._where is None:  # one batch call ran every query: query i is its entry i
+            if self.status[i] != "found":
+                return None
+            call, j = 0, i
+        else:
+            if self._where[i, 0] < 0:
+                return None
             call, j = self._where[i].tolist()
-            graph, nodes, ptr, forward = self._groups[call]
-            seg = nodes[ptr[j] : ptr[j + 1]]
-            p = self._paths[i] = graph.states(seg if forward else seg[::-1])
             self._where[i, 0] = -1
+        graph, nodes, ptr, forward = self._groups[call]
+        seg = nodes[ptr[j] : ptr[j + 1]]
+        p = self._paths[i] = graph.states(seg if forward else seg[::-1])
         return p
 
     def __getitem__(self, i: int) -> QueryResult:
@@ -138,7 +148,9 @@ def astar_many(
     identical; the test suite checks it). Queries on one map (problems made with
     ``with_endpoints``, or otherwise sharing the domain's cached graph) with a closed-form heuristic
     (the domain's ``h_adm`` or zero) on a grid-shaped graph run in one compiled call, which saves the
-    per-call cost of Python; any other query runs through ``astar`` one by one.
+    per-call cost of Python; any other query runs through ``astar`` one by one. ``problems`` given
+    as :class:`~learnheur.Queries` (``base.queries(starts, goals)``: one scenario, its starts and
+    goals as integer arrays) skip the per-query Python that remains, about 0.45 us a query.
 
     ``threads`` (an int, or -1 for every core) splits each map's compiled call over that many
     threads, at most one a core; the compiled loops release the GIL, so on n free cores a batch
@@ -157,13 +169,39 @@ def astar_many(
     >>> batch = learnheur.astar_many(grid, [base.with_endpoints((0, 0), g) for g in [(7, 7), (0, 5)]])
     >>> batch.cost.tolist(), batch.status.tolist(), batch[1].path[-1]
     ([14.0, 5.0], ['found', 'found'], (0, 5))
+    >>> learnheur.astar_many(grid, base.queries([[0, 0], [0, 0]], [[7, 7], [0, 5]])).cost.tolist()
+    [14.0, 5.0]
     """
     t0 = time.perf_counter()
-    problems = list(problems)
+    if not isinstance(problems, Queries):
+        problems = list(problems)
     check_search_arguments(direction, weight, 1.0, max_expansions, engine)
     threads = _threads(threads)
     h = as_heuristic(_bounded(heuristic, eps))
     m = len(problems)
+    compiled = _engine()
+    if engine != "python" and m and compiled.available():
+        groups = _by_map(problems)
+        if len(groups) == 1:  # one map: its compiled call's arrays are the result, as they come
+            ran = _run_group(
+                domain, problems, groups[0], h, direction, weight, max_expansions, reopen, threads
+            )
+            if ran is not None:
+                st, cnt, cst, group = ran
+                return BatchResult(
+                    cost=cst,
+                    status=_STATUS[np.minimum(st, 2)],
+                    expanded=cnt[:, 0].copy(),
+                    generated=cnt[:, 1].copy(),
+                    reopened=cnt[:, 2].copy(),
+                    time_s=time.perf_counter() - t0,
+                    engine="batch",
+                    _paths=[None] * m,
+                    _groups=[group],
+                    _where=None,
+                )
+    else:
+        groups = []
     out = {
         "cost": np.full(m, math.inf),
         "status": np.empty(m, dtype="<U11"),
@@ -174,14 +212,26 @@ def astar_many(
     }
     engines: set[str] = set()
     rest = list(range(m))
-    compiled = _engine()
-    if engine != "python" and m and compiled.available():
+    if groups:
         rest = []
-        for idx in _by_map(problems):
-            if _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, threads, out):
-                engines.add("batch")
-            else:
+        for idx in groups:
+            ran = None
+            if len(groups) > 1:  # a single group that could not run in one call has been tried
+                ran = _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, threads)
+            if ran is None:
                 rest.extend(idx)
+                continue
+            engines.add("batch")
+            st, cnt, cst, group = ran
+            where = np.asarray(idx, dtype=np.int64)
+            out["cost"][where] = cst
+            out["status"][where] = _STATUS[np.minimum(st, 2)]
+            out["counts"][where] = cnt
+            found = np.flatnonzero(st == compiled.FOUND)
+            at = out["where"]
+            at[where[found], 0] = len(out["groups"])
+            at[where[found], 1] = found
+            out["groups"].append(group)
         rest.sort()
     for i in rest:
         try:  # best_first checks the query's start and goal; its error is named after the query
@@ -216,9 +266,11 @@ def astar_many(
     )
 
 
-def _by_map(problems: list[Problem]) -> list:
+def _by_map(problems: list[Problem] | Queries) -> list:
     """The queries grouped by map, as lists of indices (a ``range`` when all share one): problems
     sharing a cache share the domain's graph."""
+    if isinstance(problems, Queries):
+        return [range(len(problems))]
     first = problems[0].cache
     for p in problems:  # a plain loop: half the time of all() over a generator
         if p.cache is not first:
@@ -245,22 +297,26 @@ def _cores() -> int:
     return CORES
 
 
-def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, threads, out) -> bool:
-    """Run the queries ``idx`` (one map) in one compiled batch call; ``False`` when this group cannot
-    (no lattice graph, no closed-form heuristic, no vectorised state check), leaving them untouched."""
+def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, threads):
+    """Run the queries ``idx`` (one map) in one compiled batch call: ``(status, counts, cost, (graph,
+    path nodes, path offsets, forward))``, in the order of ``idx``; ``None`` when this group cannot (no
+    lattice graph, no closed-form heuristic, no vectorised state check)."""
     compiled = _engine()
-    rep = problems[idx[0]]
+    arrays = isinstance(problems, Queries)  # one scenario, its endpoints as arrays already
+    rep = problems.base if arrays else problems[idx[0]]
     graph = domain.array_graph(rep, direction=direction)
     if graph is None or graph.lattice is None or graph.nodes_of is None:
-        return False
-    whole = len(idx) == len(problems)  # every query (idx is then range(len(problems)))
-    group = problems if whole else [problems[i] for i in idx]
+        return None
+    group = problems if len(idx) == len(problems) else [problems[i] for i in idx]
     n = len(group)
-    states = [p.start for p in group]
-    states += [p.goal for p in group]
-    rows = _as_rows(states)
+    if arrays:
+        rows = np.concatenate([problems.starts, problems.goals])
+    else:
+        states = list(map(_START, group))
+        states += map(_GOAL, group)
+        rows = _as_rows(states)
     if rows is None:
-        return False  # states that are not rows of integers: the per-query path checks them
+        return None  # states that are not rows of integers: the per-query path checks them
     starts, goals = rows[:n], rows[n:]
     ends = graph.nodes_of(rows)
     start_nodes, goal_nodes = ends[:n], ends[n:]
@@ -273,7 +329,7 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
             domain.validate_state(p, p.goal, role="goal")
         except ValueError as err:
             raise ValueError(f"query {i}: {err}") from None
-        return False
+        return None
     forward = direction == "forward"
     form = _closed_form(
         domain,
@@ -285,7 +341,7 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
         goal_nodes if forward else start_nodes,
     )
     if form is None:
-        return False
+        return None
     kind, k, xy, table = form
     limit = math.inf if max_expansions is None else float(max_expansions)
     st, cnt, cst, ptr, nodes = compiled.lattice.batch(
@@ -302,17 +358,11 @@ def _run_group(domain, problems, idx, h, direction, weight, max_expansions, reop
         threads=threads,
         table=table,
     )
-    where = slice(None) if whole else np.asarray(idx, dtype=np.int64)
-    out["cost"][where] = cst
-    out["status"][where] = _STATUS[np.minimum(st, 2)]
-    out["counts"][where] = cnt
-    found = np.flatnonzero(st == compiled.FOUND)
-    rows_found = found if whole else where[found]
-    at = out["where"]
-    at[rows_found, 0] = len(out["groups"])
-    at[rows_found, 1] = found
-    out["groups"].append((graph, nodes, ptr, forward))
-    return True
+    return st, cnt, cst, (graph, nodes, ptr, forward)
+
+
+_START = operator.attrgetter("start")
+_GOAL = operator.attrgetter("goal")
 
 
 def _as_rows(states):

@@ -469,11 +469,15 @@ class GridWorld(Domain):
         def states_of(nodes: np.ndarray) -> list[Cell]:
             return list(zip(cell_rows[nodes].tolist(), cell_cols[nodes].tolist()))
 
+        flat_ids = inner_ids.ravel()
+
         def nodes_of(cells: np.ndarray) -> np.ndarray:
             """Node ids of an ``(m, 2)`` integer array of cells; -1 for a blocked or outside cell."""
+            try:  # all inside (the common case): one checked C call, no masks
+                return flat_ids.take(np.ravel_multi_index(cells.T, (h, w))).astype(np.int64, copy=False)
+            except ValueError:
+                pass
             r, c = cells[:, 0], cells[:, 1]
-            if len(cells) and cells.min() >= 0 and r.max() < h and c.max() < w:
-                return inner_ids[r, c].astype(np.int64, copy=False)  # all inside: no masks
             inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
             out = np.full(len(cells), -1, dtype=np.int64)
             out[inside] = inner_ids[r[inside], c[inside]]
