@@ -73,7 +73,8 @@ def main(argv=None):
         "Highway-v0", density=args.density, goal_distance=args.goal_distance, horizon=args.horizon
     )
     problems = [hw.sample_problem(scenario_rng(args.seed, i)) for i in range(args.problems)]
-    for p in problems:  # graphs built before timing (sampling built the forward one)
+    for p in problems:  # both graphs built before timing (sampling builds neither)
+        hw.array_graph(p)
         hw.array_graph(p, direction="backward")
     learnheur.astar(hw, problems[0])
     runs = {

@@ -515,3 +515,18 @@ def test_the_lattice_benchmark_reports_every_size(tmp_path):
         assert r["nodes_mean"] > 0 and r["edges_mean"] > 0
         assert min(r["sample_s_per_problem"], r["forward_graph_ms"], r["backward_graph_ms"]) > 0
     assert "| 30 x 10 |" in (tmp_path / "highway_lattice.md").read_text()
+
+
+def test_domains_that_differ_only_in_the_field_base_share_a_problems_lattice():
+    # field_base shapes the learned field's inputs, not the lattice: the same cached graph, the same
+    # plans; any other parameter keys a lattice of its own
+    hw = learnheur.make("Highway-v0", **SMALL)
+    other = learnheur.make("Highway-v0", **{**SMALL, "field_base": "any-lane"})
+    costly = learnheur.make("Highway-v0", **{**SMALL, "comfort": 0.5})
+    p = hw.sample_problem(np.random.default_rng(3))
+    for direction in ("forward", "backward"):
+        assert other.array_graph(p, direction=direction) is hw.array_graph(p, direction=direction)
+        assert costly.array_graph(p, direction=direction) is not hw.array_graph(p, direction=direction)
+    a, b = learnheur.astar(hw, p), learnheur.astar(other, p)
+    assert (a.path, a.cost, a.expanded) == (b.path, b.cost, b.expanded)
+    assert learnheur.astar(costly, p).cost >= a.cost

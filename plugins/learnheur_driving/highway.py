@@ -371,6 +371,20 @@ class Highway(Domain):
             "field_base": self.field_base,
         }
 
+    def cache_key(self, name: str) -> tuple:
+        """As :meth:`Domain.cache_key`, without ``field_base``: it shapes the learned field's inputs
+        only, never the lattice or its tables, so two domains that differ in it (a learned run on the
+        any-lane base beside an ``h_adm`` one) share a problem's lattice instead of building it twice
+        (135 ms a problem on a 400-cell, 80-step road)."""
+        tag = self.__dict__.get("_learnheur_cache_tag")
+        if tag is None:
+            import json
+
+            lattice_params = {k: v for k, v in self.params().items() if k != "field_base"}
+            tag = (type(self).__qualname__, json.dumps(lattice_params, sort_keys=True, default=str))
+            self.__dict__["_learnheur_cache_tag"] = tag
+        return (name, tag)
+
     # ------------------------------------------------------------------ problems
     def problem(
         self,
