@@ -203,16 +203,17 @@ def test_compiled_reruns_with_more_room_when_reopening_overflows(grid, monkeypat
     caps = []
 
     def spy(*args):
-        at = 18  # the capacity's position, before the workspace's five arrays
-        caps.append(args[at])
-        return real(*args[:at], 8 if len(caps) == 1 else args[at], *args[at + 1 :])
+        at = 18  # the scratch arrays' position (closing list, heap rows), before the workspace's five
+        caps.append(len(args[at]))
+        small = (np.empty(8, np.int32), np.empty((8, 4)))
+        return real(*args[:at], *(small if len(caps) == 1 else args[at : at + 2]), *args[at + 2 :])
 
     monkeypatch.setattr(compiled, "_loop", spy)
     # Weight 1.5 keeps the bucket queue out (it serves weight 1 only): this exercises the heap loop.
     a = best_first(grid, q, weight=1.5, engine="compiled")
     monkeypatch.setattr(compiled, "_loop", real)
     same(a, best_first(grid, q, weight=1.5, engine="python"))
-    assert len(caps) == 2
+    assert len(caps) == 2 and caps[1] >= caps[0]
 
 
 def _random_int_graph(rng, n, zero_costs):
@@ -242,7 +243,7 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong, 
     # and which must come out of each search as clean as a fresh one.
     rng = np.random.default_rng(seed)
     graph = _random_int_graph(rng, n, zero_costs)
-    ws = compiled.CSRWorkspace(n)
+    ws, sc = compiled.CSRWorkspace(n), compiled.Scratch()
     real_room = compiled._first_room
     if first_room is not None:
         compiled._first_room = lambda n_nodes: first_room
@@ -256,13 +257,13 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong, 
                 else compiled.ArrayHeuristic(compiled.ZERO)
             )
             kw = dict(weight=1.0, prolong=prolong, limit=limit, reopen=True, rel_tol=0.0)
-            fast = [np.asarray(a).copy() for a in compiled.run_csr(graph, h, root, target, workspace=ws, **kw)]
+            out = compiled.run_csr(graph, h, root, target, workspace=ws, scratch=sc, **kw)
+            fast = [np.asarray(a).copy() for a in out]
             ws.reset(fast[4])
             fresh = compiled.CSRWorkspace(n)
             for name in ("g", "parent", "closed", "last_close"):
                 np.testing.assert_array_equal(getattr(ws, name), getattr(fresh, name))
-            if ws._bucket is not None:  # the bucket loop's own arrays: clean after every search
-                assert np.all(ws._bucket[0] == 2**31 - 1) and np.all(ws._bucket[1] == -1)
+            assert np.all(sc.head == -1)  # the buckets: clean after every search, whatever its status
             ref = compiled._loop(
                 graph.indptr,
                 graph.indices,
@@ -282,7 +283,8 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong, 
                 limit,
                 True,
                 0.0,
-                len(graph.indices) + n + 1,
+                np.empty(len(graph.indices) + n + 1, np.int32),
+                np.empty((len(graph.indices) + n + 1, 4)),
                 *(lambda w: (w.g, w.parent, w.closed, w.last_close, w.reach))(fresh),
             )
             for a, b in zip(fast, ref):
@@ -293,7 +295,8 @@ def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong, 
 
 def test_the_bucket_queue_grows_its_entries_and_keeps_them(grid, monkeypatch, csr_only):
     # the bucket loop's entry arrays start small, grow when a search outgrows them (the search runs
-    # again), and stay with the graph's workspace for the next search
+    # again), and stay in the shared scratch for the next search, on this graph or another
+    monkeypatch.setattr(compiled, "_SCRATCH", [])
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
     monkeypatch.setattr(compiled, "_first_room", lambda n: 4)
     calls = []
@@ -301,11 +304,35 @@ def test_the_bucket_queue_grows_its_entries_and_keeps_them(grid, monkeypatch, cs
     monkeypatch.setattr(compiled, "_bucket_loop", lambda *a: calls.append(len(a[-1])) or real(*a))
     same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
     assert calls[:3] == [4, 16, 64] and len(set(calls)) == len(calls)
-    (ws,) = grid.array_graph(q).__dict__["_csr_workspaces"]
-    grown = ws._room
+    (sc,) = compiled._SCRATCH
+    grown = len(sc.entries[0])
     calls.clear()
-    same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
-    assert calls == [grown]  # one run, in the room the first search grew
+    walled = np.zeros((15, 15), bool)
+    walled[3:12, 7] = True
+    for problem in (q, grid.problem(walled, (0, 0), (14, 14))):  # this graph, then another
+        same(learnheur.astar(grid, problem, engine="compiled"), learnheur.astar(grid, problem, engine="python"))
+    assert calls == [grown, grown]  # one run each, in the room the first search grew
+    assert len(compiled._SCRATCH) == 1 and compiled._SCRATCH[0] is sc
+
+
+def test_the_heap_loops_scratch_is_kept_and_shared_by_every_graph(grid, monkeypatch, csr_only):
+    # the heap loop's closing list and heap rows are made once, not per search or per graph
+    monkeypatch.setattr(compiled, "_SCRATCH", [])
+    q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
+    first = learnheur.astar(grid, q, weight=1.5, engine="compiled")
+    (sc,) = compiled._SCRATCH
+    kept = sc.hp
+    assert len(kept) >= compiled._first_room(225)
+    walled = np.zeros((15, 15), bool)
+    walled[3:12, 7] = True
+    for problem in (q.with_endpoints((0, 0), (14, 0)), grid.problem(walled, (0, 0), (14, 14))):
+        r = learnheur.astar(grid, problem, weight=1.5, engine="compiled")
+        same(r, learnheur.astar(grid, problem, weight=1.5, engine="python"))
+    assert len(compiled._SCRATCH) == 1 and compiled._SCRATCH[0] is sc and sc.hp is kept
+    same(learnheur.astar(grid, q, weight=1.5, engine="compiled"), first)
+    monkeypatch.setattr(compiled, "MAX_SCRATCH_BYTES", 0)  # a scratch past the limit is dropped
+    learnheur.astar(grid, q, weight=1.5, engine="compiled")
+    assert not compiled._SCRATCH
 
 
 def test_lattice_reruns_with_more_room_when_reopening_overflows(grid, monkeypatch):
@@ -722,7 +749,8 @@ def test_the_csr_workspace_is_clean_after_every_search(grid, csr_only, monkeypat
 
     def small_first(*args):  # the first search of the reopening case runs out of room once
         calls.append(1)
-        return real(*args[:18], 8 if len(calls) == 1 else args[18], *args[19:])
+        small = (np.empty(8, np.int32), np.empty((8, 4)))
+        return real(*args[:18], *(small if len(calls) == 1 else args[18:20]), *args[20:])
 
     cases = [(q, noisy, {}, True), (q, None, {"weight": 1.5}, False), (cut, None, {"weight": 1.5}, False)]
     cases += [(q, noisy, {"max_expansions": 5}, False)]

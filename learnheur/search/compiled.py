@@ -471,7 +471,8 @@ if _NUMBA:
         limit,
         reopen,
         rel,
-        cap,
+        close_list,
+        hp,
         g,
         parent,
         closed,
@@ -479,14 +480,14 @@ if _NUMBA:
         reach_list,
     ):
         # g, parent, closed and last_close come clean (inf, -1, False, -1: a CSRWorkspace), reach_list
-        # with room for every node; the caller resets the entries of the nodes reached afterwards
-        close_list = np.empty(cap, np.int32)
+        # with room for every node; the caller resets the entries of the nodes reached afterwards.
+        # close_list and hp (a (cap, 4) array) are scratch with room for cap closings and pushes.
         # The binary heap holds its keys inline (f, g, push id) next to the node, so a sift reads
         # neighbouring memory instead of following entry ids. Push ids grow with every push, so "pushed
         # later" is "larger id": the tie-break needs no counter of its own. Arrays are sized once
-        # (reassigning them inside the loop costs numba dearly); when re-opening needs more room the loop
-        # returns status 3 and the caller runs it again with a larger cap.
-        hp = np.empty((cap, 4))  # one row per heap slot: f, g, push id, node (ids exact in float64)
+        # (reassigning them inside the loop costs numba dearly); when the search needs more room the loop
+        # returns status 3 and the caller runs it again with larger arrays.
+        cap = min(len(close_list), len(hp))  # hp: one row per heap slot: f, g, push id, node
 
         n_pushed = 1
         _put(hp, 0, weight * _h(hkind, hk, tx, ty, table, index, coords, root, target, lm), 0.0, 0, root)
@@ -670,7 +671,6 @@ if _NUMBA:
         closed,
         last_close,
         reach_list,
-        gi,
         head,
         count,
         close_list,
@@ -692,13 +692,13 @@ if _NUMBA:
 
         Runs in a :class:`CSRWorkspace`: ``g``, ``parent``, ``closed``, ``last_close`` and
         ``reach_list`` are the heap loop's (they come clean and go out holding the search's values,
-        as ``_loop`` leaves them; the caller resets them at the nodes reached); ``gi`` (int32 g, 2**31 - 1
-        where unreached) and ``head`` (-1 per bucket) are this loop's own, clean in and out;
-        ``count``, ``close_list`` (a slot per node) and the entry arrays ``eg`` .. ``order`` are
-        scratch. Costs, f values and entry ids must stay below 2**31 (the caller checks); the loop's
-        per-node g and every per-entry array are int32, half the memory traffic of the heap loop.
+        as ``_loop`` leaves them; the caller resets them at the nodes reached; g holds whole numbers,
+        exact in float64). The rest is a :class:`Scratch`: ``head`` (-1 per bucket, at least
+        ``fcap`` of them) comes in and goes out all -1, whatever the status; ``count``,
+        ``close_list`` (a slot per node) and the entry arrays ``eg`` .. ``order`` are written before
+        they are read. Costs, f values and entry ids must stay below 2**31 (the caller checks); every
+        per-entry array is int32, half the memory traffic of the heap loop's rows.
         """
-        BIG = np.int32(2**31 - 1)
         cap = len(eg)
         fcap = len(head)
         closed_at_target = -1
@@ -712,7 +712,7 @@ if _NUMBA:
         n_entries = 1
         cur = f0
         remaining = 1
-        gi[root] = 0
+        g[root] = 0.0
         reach_list[0] = root
         n_reached = 1
         expanded = 0
@@ -732,7 +732,7 @@ if _NUMBA:
             k = en[top]
             if last_close[k] >= 0:  # closed (this loop never re-opens)
                 continue
-            gk = gi[k]
+            gk = np.int32(g[k])
             if eg[top] > gk:
                 continue
             if expanded >= limit:
@@ -750,8 +750,8 @@ if _NUMBA:
             for e in range(indptr[k], indptr[k + 1]):
                 v = indices[e]
                 g2 = gk + icosts[e]
-                old = gi[v]
-                if old != BIG:
+                old = g[v]
+                if old != np.inf:
                     if g2 >= old:
                         continue
                     if last_close[v] >= 0:
@@ -760,7 +760,7 @@ if _NUMBA:
                 else:
                     reach_list[n_reached] = v
                     n_reached += 1
-                gi[v] = g2
+                g[v] = g2
                 parent[v] = k
                 if n_entries == cap:
                     status = OUT_OF_ROOM
@@ -800,13 +800,9 @@ if _NUMBA:
                 break
         if closed_at_target >= 0 and status < 3:
             status = FOUND
-        for f in range(f0, fhi + 1):
+        for f in range(f0, fhi + 1):  # the buckets clean again for the next search
             head[f] = -1
-        for i in range(n_reached):  # the heap loop's outputs, and this loop's own arrays clean again
-            v = reach_list[i]
-            g[v] = float(gi[v])
-            gi[v] = BIG
-        for i in range(n_events):
+        for i in range(n_events):  # the heap loop's closed flags
             closed[close_list[i]] = True
         return (
             status,
@@ -1030,6 +1026,7 @@ def run(
         ws = pool.pop()  # atomic: a search running beside this one has taken another, or makes its own
     except IndexError:
         ws = CSRWorkspace(n)
+    scratch = _take_scratch()
     try:
         status, g, parent, closed, reached, events, last_close, expanded, generated, reopened, at_target = (
             run_csr(
@@ -1043,6 +1040,7 @@ def run(
                 reopen=reopen,
                 rel_tol=rel_tol,
                 workspace=ws,
+                scratch=scratch,
             )
         )
         g_r, closed_r, order, path, tcost = _harvest(
@@ -1068,6 +1066,7 @@ def run(
     finally:
         if ws is not None and len(pool) < lattice.MAX_KEPT_WORKSPACES:
             pool.append(ws)
+        _give_scratch(scratch)  # scratch is never read before it is written: safe even after an error
     return outcome
 
 
@@ -1076,13 +1075,12 @@ class CSRWorkspace:
     filling them costs about 1.4 ms a search on the 1.35 million states of a 256x256
     ``DoubleIntegrator-v0`` map, more than many whole searches. Clean between searches (``g = inf``,
     ``parent = last_close = -1``, ``closed = False``): :meth:`reset` restores the entries a search
-    reached. The bucket queue's own arrays (:meth:`bucket_arrays`) are made on its first search and
-    kept too: made on every call, their time depended on what the allocator had at hand (52 against
-    91 ms for the same six searches on a 593,000-node graph). A graph keeps up to
-    :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`; searches running at the same time each take
-    their own."""
+    reached. What need not be clean (the closing list, the bucket queue's entries and buckets, the
+    heap) is a :class:`Scratch`, shared by every graph. A graph keeps up to
+    :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`; searches running at the same time each
+    take their own."""
 
-    __slots__ = ("g", "parent", "closed", "last_close", "reach", "_bucket", "_entries", "_room")
+    __slots__ = ("g", "parent", "closed", "last_close", "reach")
 
     def __init__(self, n: int):
         self.g = np.full(n, np.inf)
@@ -1090,9 +1088,6 @@ class CSRWorkspace:
         self.closed = np.zeros(n, np.bool_)
         self.last_close = np.full(n, -1, np.int32)
         self.reach = np.empty(n, np.int32)
-        self._bucket = None  # (gi, head, count, close_list) once the bucket queue has run here
-        self._entries = None  # (eg, en, nxt, keys, order)
-        self._room = 0
 
     def reset(self, reached: np.ndarray) -> None:
         """Clean the entries of ``reached`` (every node a search wrote to) again."""
@@ -1101,48 +1096,98 @@ class CSRWorkspace:
         self.closed[reached] = False
         self.last_close[reached] = -1
 
-    def bucket_arrays(self, fcap: int, room: int) -> tuple:
-        """The bucket loop's arrays after the heap loop's five: its int32 g and buckets (clean between
-        searches, as the loop leaves them), the sort's histogram and the closing list, and entry
-        arrays with room for at least ``room`` pushes (grown, never shrunk)."""
-        n = len(self.g)
-        if self._bucket is None or len(self._bucket[1]) != fcap:
-            self._bucket = (
-                np.full(n, 2**31 - 1, np.int32),
-                np.full(fcap, -1, np.int32),
-                np.zeros(fcap + 1, np.int32),
-                np.empty(max(n, 1), np.int32),
-            )
-        if room > self._room:
-            self._room = room
-            self._entries = (
-                np.empty(room, np.int32),
-                np.empty(room, np.int32),
-                np.empty(room, np.int32),
-                np.empty(room, np.int64),
-                np.empty(room, np.int32),
-            )
-        return (self.g, self.parent, self.closed, self.last_close, self.reach) + self._bucket + self._entries
+    @property
+    def arrays(self) -> tuple:
+        """``(g, parent, closed, last_close, reach)``: the per-node arguments of both loops."""
+        return self.g, self.parent, self.closed, self.last_close, self.reach
+
+
+class Scratch:
+    """What a CSR search writes before it reads and nobody reads after: the closing list, the bucket
+    queue's entries and sort histogram, the heap's rows; and the bucket queue's buckets, which its
+    loop leaves all -1 after every search. Sized by the search, not the graph, so one
+    serves every graph: kept in a pool of :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`,
+    grown on demand (never shrunk), and not kept once past :data:`MAX_SCRATCH_BYTES`. Made per
+    search, the heap rows of a 593,000-node lattice were 87 MB mapped and unmapped each time; kept
+    per graph, they held memory for every problem a caller still holds."""
+
+    __slots__ = ("close", "entries", "hp", "count", "head")
+
+    def __init__(self):
+        self.head = np.empty(0, np.int32)
+        self.close = np.empty(0, np.int32)
+        self.entries = tuple(np.empty(0, dt) for dt in (np.int32, np.int32, np.int32, np.int64, np.int32))
+        self.hp = np.empty((0, 4))
+        self.count = np.zeros(1 << 16, np.int32)  # the bucket sort's histogram (zeroed where it is used)
+
+    def closes(self, n: int) -> np.ndarray:
+        if len(self.close) < n:
+            self.close = np.empty(n, np.int32)
+        return self.close
+
+    def bucket(self, fcap: int, n: int, room: int) -> tuple:
+        """At least ``fcap`` buckets (all -1), ``count``, a closing list for ``n`` nodes and entry
+        arrays (``eg, en, nxt, keys, order``) for ``room`` pushes: the bucket loop's arguments after
+        its per-node ones."""
+        if len(self.head) < fcap:
+            self.head = np.full(fcap, -1, np.int32)
+        if len(self.entries[0]) < room:
+            self.entries = tuple(np.empty(room, a.dtype) for a in self.entries)
+        return (self.head, self.count, self.closes(n)) + self.entries
+
+    def heap(self, room: int) -> tuple:
+        """A closing list and ``(room, 4)`` heap rows: the heap loop's scratch."""
+        if len(self.hp) < room:
+            self.hp = np.empty((room, 4))
+        return self.closes(room), self.hp
+
+    @property
+    def nbytes(self) -> int:
+        parts = (self.head, self.close, self.hp, self.count) + self.entries
+        return sum(a.nbytes for a in parts)
+
+
+#: A :class:`Scratch` grown past this many bytes is dropped after its search instead of kept.
+MAX_SCRATCH_BYTES = 256 << 20
+
+_SCRATCH: list[Scratch] = []
+
+
+def _take_scratch() -> Scratch:
+    try:
+        return _SCRATCH.pop()  # atomic: a search beside this one takes another, or makes its own
+    except IndexError:
+        return Scratch()
+
+
+def _give_scratch(scratch: Scratch) -> None:
+    if scratch.nbytes <= MAX_SCRATCH_BYTES and len(_SCRATCH) < lattice.MAX_KEPT_WORKSPACES:
+        _SCRATCH.append(scratch)
 
 
 def _first_room(n: int) -> int:
-    """Entries the bucket loop's first search on an ``n``-node graph gets room for: a push per edge at
-    most, but searches push about twice per node; a search that needs more grows it (by 4x)."""
+    """Entries a search on an ``n``-node graph first gets room for: a push per edge at most, but
+    searches push about twice per node; a search that needs more grows it (by 4x) and runs again."""
     return 2 * n + 64
 
 
-def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, rel_tol, workspace=None):
+def run_csr(
+    graph, heuristic, root, target, *, weight, prolong, limit, reopen, rel_tol, workspace=None, scratch=None
+):
     """The CSR loops (bucket queue where it serves, else the heap); returns their raw arrays, in
     ``workspace`` (a clean :class:`CSRWorkspace`; a new one by default), which the caller resets at
-    the nodes reached (the fifth output)."""
+    the nodes reached (the fifth output), and ``scratch`` (a :class:`Scratch`; a new one by
+    default), which holds the closing order (the sixth) until the caller lets it go."""
     ws = CSRWorkspace(len(graph.indptr) - 1) if workspace is None else workspace
+    sc = Scratch() if scratch is None else scratch
+    n = len(graph.indptr) - 1
     table = heuristic.table if heuristic.table is not None else np.zeros(1)
     # Without re-opening a node is pushed at most once per incoming edge and closed once.
     cap = len(graph.indices) + len(graph.indptr) + 1
+    room = min(cap, max(_first_room(n), len(sc.entries[0]), len(sc.hp)))
     bucket = _bucket_form(graph, heuristic) if weight == 1.0 else None
     if bucket is not None:
         icosts, icoords, fcap = bucket
-        room = min(cap, max(ws._room, _first_room(len(graph.indptr) - 1)))
         while True:
             out = _bucket_loop(
                 graph.indptr,
@@ -1156,7 +1201,8 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
                 int(target),
                 prolong,
                 limit,
-                *ws.bucket_arrays(fcap, room),
+                *ws.arrays,
+                *sc.bucket(fcap, n, room),
             )
             if out[0] < OUT_OF_ROOM:  # found, unreachable or node limit
                 return out
@@ -1165,6 +1211,7 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
                 break
             room = min(cap, 4 * room)
     while True:
+        close_list, hp = sc.heap(room)
         out = _loop(
             graph.indptr,
             graph.indices,
@@ -1184,7 +1231,8 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
             limit,
             bool(reopen),
             float(rel_tol),
-            cap,
+            close_list,
+            hp,
             ws.g,
             ws.parent,
             ws.closed,
@@ -1194,7 +1242,7 @@ def run_csr(graph, heuristic, root, target, *, weight, prolong, limit, reopen, r
         if out[0] != OUT_OF_ROOM:
             return out
         ws.reset(out[4])  # the nodes it reached, before the run with more room
-        cap *= 4
+        room = 4 * min(len(close_list), len(hp))  # past cap only when re-opening pushes more
 
 
 _NO_INDEX = np.zeros(1, np.int64)
