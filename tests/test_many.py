@@ -248,3 +248,15 @@ def test_queries_are_a_sequence_of_problems_on_one_scenario():
         learnheur.astar_many(grid, base.queries([[0, 0], [0, 0]], [[4, 4], [2, 2]]))
     with pytest.raises(ValueError, match="query 0: start"):
         learnheur.astar_many(grid, base.queries([[9, 9]], [[0, 0]]))
+
+
+def test_queries_on_a_domain_without_a_grid_lattice_run_one_by_one():
+    # DoubleIntegrator-v0's states are 4-tuples on a CSR graph: Queries still plan, query by query
+    di = learnheur.make("DoubleIntegrator-v0", size=(12, 12), density=0.1)
+    rng = np.random.default_rng(0)
+    made = [di.sample_problem(rng) for _ in range(3)]
+    base = made[0]
+    others = [base.with_endpoints(base.start, base.goal), base.with_endpoints(base.goal, base.start)]
+    q = base.queries([p.start for p in others], [p.goal for p in others])
+    batch = learnheur.astar_many(di, q)
+    agree(batch, [learnheur.astar(di, p, engine="python") for p in others])
