@@ -18,7 +18,6 @@ Writes ``csr_search.json``/``.md`` (``--out-name``) to ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import shlex
 import sys
@@ -30,6 +29,9 @@ import numpy as np
 import learnheur
 from learnheur.heuristics import ZeroHeuristic
 from learnheur.search.astar import best_first
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import write_rows  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -103,27 +105,17 @@ def main(argv=None) -> dict:
         ap.error(f"unknown domain(s) {', '.join(unknown)}; choose from {', '.join(DOMAINS)}")
     rows = [measure(n, args.problems, args.seed, args.repeat) for n in names]
     command = "python benchmarks/bench_csr_search.py " + shlex.join(sys.argv[1:] if argv is None else argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    result = {"command": command, "date": time.strftime("%Y-%m-%d %H:%M:%S"), "rows": rows}
-    (out / f"{args.out_name}.json").write_text(json.dumps(result, indent=1))
-    cols = [c for c in rows[0] if c not in ("env", "params")]
-    lines = [
-        f"Command: `{command}` ({result['date']})",
-        "",
-        "| " + " | ".join(cols) + " |",
-        "|" + "---|" * len(cols),
-    ]
-    for r in rows:
-        lines.append("| " + " | ".join(_cell(r[c]) for c in cols) + " |")
-    lines += [
-        "",
-        "Per problem, each search's fastest and median of the rounds, then the mean over the problems; "
+    result = write_rows(
+        args.out,
+        args.out_name,
+        command,
+        rows,
+        cols=[c for c in rows[0] if c not in ("env", "params")],
+        cell=_cell,
+        notes="Per problem, each search's fastest and median of the rounds, then the mean over the problems; "
         "ns_per_expansion: the fastest rounds' total over the expansions. dijkstra: exhaustive backward "
         "search from the goal (zero heuristic); astar_h_adm: the domain's admissible heuristic, forward.",
-    ]
-    (out / f"{args.out_name}.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    )
     return result
 
 

@@ -18,7 +18,6 @@ Writes ``highway_lattice.json``/``.md`` (``--out-name``) to ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 import time
@@ -27,6 +26,9 @@ from pathlib import Path
 import numpy as np
 
 import learnheur
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import write_rows  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -79,28 +81,15 @@ def main(argv=None) -> dict:
     command = "python benchmarks/bench_highway_lattice.py " + shlex.join(
         sys.argv[1:] if argv is None else argv
     )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    result = {"command": command, "date": time.strftime("%Y-%m-%d %H:%M:%S"), "rows": rows}
-    (out / f"{args.out_name}.json").write_text(json.dumps(result, indent=1))
-    cols = list(rows[0])
-    lines = [
-        f"Command: `{command}` ({result['date']})",
-        "",
-        "| " + " | ".join(cols) + " |",
-        "|" + "---|" * len(cols),
-    ]
-    for r in rows:
-        lines.append(
-            "| " + " | ".join(f"{r[c]:,.3g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |"
-        )
-    lines += [
-        "",
-        "sample_s_per_problem: sampling's wall-clock over the problems (its failed tries included); "
+    result = write_rows(
+        args.out,
+        args.out_name,
+        command,
+        rows,
+        cell=lambda x: f"{x:,.3g}" if isinstance(x, float) else str(x),
+        notes="sample_s_per_problem: sampling's wall-clock over the problems (its failed tries included); "
         "*_graph_ms: the mean over the problems of each build's fastest round, from an empty cache.",
-    ]
-    (out / f"{args.out_name}.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    )
     return result
 
 
