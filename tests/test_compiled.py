@@ -234,84 +234,76 @@ def _random_int_graph(rng, n, zero_costs):
     manhattan=st.booleans(),
     prolong=st.sampled_from([1.0, 2.0, 4.25, float("inf")]),
     limit=st.sampled_from([np.inf, 3.0]),
-    first_room=st.sampled_from([1, 4, None]),
 )
-def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong, limit, first_room):
+def test_bucket_queue_equals_heap_loop(seed, n, zero_costs, manhattan, prolong, limit):
     # Random graphs make Manhattan inconsistent (and zero costs make it worse): the bucket loop must
     # then hand over to the heap loop; where it finishes itself, every array must be the heap loop's.
-    # Several searches share one workspace, whose entries start too small (first_room) and must grow,
-    # and which must come out of each search as clean as a fresh one.
+    # Several searches share one workspace and one scratch; the workspace must come out of each
+    # search as clean as a fresh one, the scratch's buckets all -1.
     rng = np.random.default_rng(seed)
     graph = _random_int_graph(rng, n, zero_costs)
     ws, sc = compiled.CSRWorkspace(n), compiled.Scratch()
-    real_room = compiled._first_room
-    if first_room is not None:
-        compiled._first_room = lambda n_nodes: first_room
-    try:
-        for _ in range(3):
-            root, target = (int(x) for x in rng.integers(0, n, 2))
-            tx, ty = (float(x) for x in rng.integers(0, 4, 2))
-            h = (
-                compiled.ArrayHeuristic(compiled.OCTILE, 0.0, (tx, ty))
-                if manhattan
-                else compiled.ArrayHeuristic(compiled.ZERO)
-            )
-            kw = dict(weight=1.0, prolong=prolong, limit=limit, reopen=True, rel_tol=0.0)
-            out = compiled.run_csr(graph, h, root, target, workspace=ws, scratch=sc, **kw)
-            fast = [np.asarray(a).copy() for a in out]
-            ws.reset(fast[4])
-            fresh = compiled.CSRWorkspace(n)
-            for name in ("g", "parent", "closed", "last_close"):
-                np.testing.assert_array_equal(getattr(ws, name), getattr(fresh, name))
-            assert np.all(sc.head == -1)  # the buckets: clean after every search, whatever its status
-            ref = compiled._loop(
-                graph.indptr,
-                graph.indices,
-                graph.costs,
-                graph.coords,
-                h.kind,
-                0.0,
-                tx,
-                ty,
-                np.zeros(1),
-                compiled._NO_INDEX,
-                compiled._NO_LM,
-                root,
-                target,
-                1.0,
-                prolong,
-                limit,
-                True,
-                0.0,
-                np.empty(len(graph.indices) + n + 1, np.int32),
-                np.empty((len(graph.indices) + n + 1, 4)),
-                *(lambda w: (w.g, w.parent, w.closed, w.last_close, w.reach))(fresh),
-            )
-            for a, b in zip(fast, ref):
-                np.testing.assert_array_equal(a, np.asarray(b))
-    finally:
-        compiled._first_room = real_room
+    for _ in range(3):
+        root, target = (int(x) for x in rng.integers(0, n, 2))
+        tx, ty = (float(x) for x in rng.integers(0, 4, 2))
+        h = (
+            compiled.ArrayHeuristic(compiled.OCTILE, 0.0, (tx, ty))
+            if manhattan
+            else compiled.ArrayHeuristic(compiled.ZERO)
+        )
+        kw = dict(weight=1.0, prolong=prolong, limit=limit, reopen=True, rel_tol=0.0)
+        out = compiled.run_csr(graph, h, root, target, workspace=ws, scratch=sc, **kw)
+        fast = [np.asarray(a).copy() for a in out]
+        ws.reset(fast[4])
+        fresh = compiled.CSRWorkspace(n)
+        for name in ("g", "parent", "closed", "last_close"):
+            np.testing.assert_array_equal(getattr(ws, name), getattr(fresh, name))
+        assert np.all(sc.head == -1)  # the buckets: clean after every search, whatever its status
+        ref = compiled._loop(
+            graph.indptr,
+            graph.indices,
+            graph.costs,
+            graph.coords,
+            h.kind,
+            0.0,
+            tx,
+            ty,
+            np.zeros(1),
+            compiled._NO_INDEX,
+            compiled._NO_LM,
+            root,
+            target,
+            1.0,
+            prolong,
+            limit,
+            True,
+            0.0,
+            np.empty(len(graph.indices) + n + 1, np.int32),
+            np.empty((len(graph.indices) + n + 1, 4)),
+            *(lambda w: (w.g, w.parent, w.closed, w.last_close, w.reach))(fresh),
+        )
+        for a, b in zip(fast, ref):
+            np.testing.assert_array_equal(a, np.asarray(b))
 
 
-def test_the_bucket_queue_grows_its_entries_and_keeps_them(grid, monkeypatch, csr_only):
-    # the bucket loop's entry arrays start small, grow when a search outgrows them (the search runs
-    # again), and stay in the shared scratch for the next search, on this graph or another
+def test_the_bucket_queues_scratch_is_kept_and_shared_by_every_graph(grid, monkeypatch, csr_only):
+    # the bucket loop's entry arrays (room for a push per edge) are made once, then serve every
+    # search, on this graph or another
     monkeypatch.setattr(compiled, "_SCRATCH", [])
     q = grid.problem(np.zeros((15, 15), bool), (0, 0), (14, 14))
-    monkeypatch.setattr(compiled, "_first_room", lambda n: 4)
-    calls = []
+    seen = []
     real = compiled._bucket_loop
-    monkeypatch.setattr(compiled, "_bucket_loop", lambda *a: calls.append(len(a[-1])) or real(*a))
+    monkeypatch.setattr(compiled, "_bucket_loop", lambda *a: seen.append(a[-5]) or real(*a))
     same(learnheur.astar(grid, q, engine="compiled"), learnheur.astar(grid, q, engine="python"))
-    assert calls[:3] == [4, 16, 64] and len(set(calls)) == len(calls)
     (sc,) = compiled._SCRATCH
-    grown = len(sc.entries[0])
-    calls.clear()
+    graph = grid.array_graph(q)
+    assert len(seen) == 1 and len(seen[0]) >= len(graph.indices) + len(graph.indptr)
+    assert 0 < sc.used <= len(seen[0]) and sc.resident_bytes >= 60 * sc.used
     walled = np.zeros((15, 15), bool)
     walled[3:12, 7] = True
     for problem in (q, grid.problem(walled, (0, 0), (14, 14))):  # this graph, then another
         same(learnheur.astar(grid, problem, engine="compiled"), learnheur.astar(grid, problem, engine="python"))
-    assert calls == [grown, grown]  # one run each, in the room the first search grew
+    assert len(seen) == 3 and all(a is seen[0] for a in seen)
     assert len(compiled._SCRATCH) == 1 and compiled._SCRATCH[0] is sc
 
 
@@ -322,7 +314,8 @@ def test_the_heap_loops_scratch_is_kept_and_shared_by_every_graph(grid, monkeypa
     first = learnheur.astar(grid, q, weight=1.5, engine="compiled")
     (sc,) = compiled._SCRATCH
     kept = sc.hp
-    assert len(kept) >= compiled._first_room(225)
+    graph = grid.array_graph(q)
+    assert len(kept) >= len(graph.indices) + len(graph.indptr)
     walled = np.zeros((15, 15), bool)
     walled[3:12, 7] = True
     for problem in (q.with_endpoints((0, 0), (14, 0)), grid.problem(walled, (0, 0), (14, 14))):

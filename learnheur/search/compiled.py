@@ -1105,13 +1105,15 @@ class CSRWorkspace:
 class Scratch:
     """What a CSR search writes before it reads and nobody reads after: the closing list, the bucket
     queue's entries and sort histogram, the heap's rows; and the bucket queue's buckets, which its
-    loop leaves all -1 after every search. Sized by the search, not the graph, so one
-    serves every graph: kept in a pool of :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`,
-    grown on demand (never shrunk), and not kept once past :data:`MAX_SCRATCH_BYTES`. Made per
-    search, the heap rows of a 593,000-node lattice were 87 MB mapped and unmapped each time; kept
-    per graph, they held memory for every problem a caller still holds."""
+    loop leaves all -1 after every search. Sized by the graph's bound on pushes (an edge each, plus
+    the root), one serves every graph: kept in a pool of
+    :data:`~learnheur.search.lattice.MAX_KEPT_WORKSPACES`, grown when a larger graph or a re-opening
+    search needs more (never shrunk). The arrays are mapped, not filled, so what they hold is what
+    searches wrote (:attr:`resident_bytes`); a scratch past :data:`MAX_SCRATCH_BYTES` of it is dropped
+    after its search. Made per search, the heap rows of a 593,000-node lattice were 87 MB mapped and
+    unmapped each time; kept per graph, they held memory for every problem a caller still holds."""
 
-    __slots__ = ("close", "entries", "hp", "count", "head")
+    __slots__ = ("close", "entries", "hp", "count", "head", "used")
 
     def __init__(self):
         self.head = np.empty(0, np.int32)
@@ -1119,6 +1121,7 @@ class Scratch:
         self.entries = tuple(np.empty(0, dt) for dt in (np.int32, np.int32, np.int32, np.int64, np.int32))
         self.hp = np.empty((0, 4))
         self.count = np.zeros(1 << 16, np.int32)  # the bucket sort's histogram (zeroed where it is used)
+        self.used = 0  # the most entries a search has written here
 
     def closes(self, n: int) -> np.ndarray:
         if len(self.close) < n:
@@ -1142,12 +1145,14 @@ class Scratch:
         return self.closes(room), self.hp
 
     @property
-    def nbytes(self) -> int:
-        parts = (self.head, self.close, self.hp, self.count) + self.entries
-        return sum(a.nbytes for a in parts)
+    def resident_bytes(self) -> int:
+        """At most what the arrays hold in memory: the entries searches have written (heap row,
+        closing, bucket entry: 60 bytes each), the buckets and the histogram."""
+        return 60 * self.used + self.head.nbytes + self.count.nbytes
 
 
-#: A :class:`Scratch` grown past this many bytes is dropped after its search instead of kept.
+#: A :class:`Scratch` whose searches have written more than this many bytes is dropped after its
+#: search instead of kept.
 MAX_SCRATCH_BYTES = 256 << 20
 
 _SCRATCH: list[Scratch] = []
@@ -1161,14 +1166,8 @@ def _take_scratch() -> Scratch:
 
 
 def _give_scratch(scratch: Scratch) -> None:
-    if scratch.nbytes <= MAX_SCRATCH_BYTES and len(_SCRATCH) < lattice.MAX_KEPT_WORKSPACES:
+    if scratch.resident_bytes <= MAX_SCRATCH_BYTES and len(_SCRATCH) < lattice.MAX_KEPT_WORKSPACES:
         _SCRATCH.append(scratch)
-
-
-def _first_room(n: int) -> int:
-    """Entries a search on an ``n``-node graph first gets room for: a push per edge at most, but
-    searches push about twice per node; a search that needs more grows it (by 4x) and runs again."""
-    return 2 * n + 64
 
 
 def run_csr(
@@ -1184,32 +1183,29 @@ def run_csr(
     table = heuristic.table if heuristic.table is not None else np.zeros(1)
     # Without re-opening a node is pushed at most once per incoming edge and closed once.
     cap = len(graph.indices) + len(graph.indptr) + 1
-    room = min(cap, max(_first_room(n), len(sc.entries[0]), len(sc.hp)))
     bucket = _bucket_form(graph, heuristic) if weight == 1.0 else None
     if bucket is not None:
         icosts, icoords, fcap = bucket
-        while True:
-            out = _bucket_loop(
-                graph.indptr,
-                graph.indices,
-                icosts,
-                icoords,
-                heuristic.kind,
-                int(heuristic.target[0]) if heuristic.kind != ZERO else 0,
-                int(heuristic.target[1]) if heuristic.kind != ZERO else 0,
-                int(root),
-                int(target),
-                prolong,
-                limit,
-                *ws.arrays,
-                *sc.bucket(fcap, n, room),
-            )
-            if out[0] < OUT_OF_ROOM:  # found, unreachable or node limit
-                return out
-            ws.reset(out[4])  # the heap loop, or a rerun with more room, starts clean
-            if out[0] == HAND_OVER or room >= cap:
-                break
-            room = min(cap, 4 * room)
+        out = _bucket_loop(
+            graph.indptr,
+            graph.indices,
+            icosts,
+            icoords,
+            heuristic.kind,
+            int(heuristic.target[0]) if heuristic.kind != ZERO else 0,
+            int(heuristic.target[1]) if heuristic.kind != ZERO else 0,
+            int(root),
+            int(target),
+            prolong,
+            limit,
+            *ws.arrays,
+            *sc.bucket(fcap, n, cap),  # room for every push: it never re-opens
+        )
+        sc.used = max(sc.used, out[8] + 1)
+        if out[0] < OUT_OF_ROOM:  # found, unreachable or node limit
+            return out
+        ws.reset(out[4])  # handed over (an inconsistent heuristic): the heap loop starts clean
+    room = cap
     while True:
         close_list, hp = sc.heap(room)
         out = _loop(
@@ -1239,6 +1235,7 @@ def run_csr(
             ws.last_close,
             ws.reach,
         )
+        sc.used = max(sc.used, out[8] + 1)
         if out[0] != OUT_OF_ROOM:
             return out
         ws.reset(out[4])  # the nodes it reached, before the run with more room
