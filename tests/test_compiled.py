@@ -302,7 +302,9 @@ def test_the_bucket_queues_scratch_is_kept_and_shared_by_every_graph(grid, monke
     walled = np.zeros((15, 15), bool)
     walled[3:12, 7] = True
     for problem in (q, grid.problem(walled, (0, 0), (14, 14))):  # this graph, then another
-        same(learnheur.astar(grid, problem, engine="compiled"), learnheur.astar(grid, problem, engine="python"))
+        same(
+            learnheur.astar(grid, problem, engine="compiled"), learnheur.astar(grid, problem, engine="python")
+        )
     assert len(seen) == 3 and all(a is seen[0] for a in seen)
     assert len(compiled._SCRATCH) == 1 and compiled._SCRATCH[0] is sc
 
@@ -352,7 +354,12 @@ def test_single_query_entry_point_regrows_its_address_table(grid):
     for weight in (1.5, 1.0):
         fast = learnheur.astar(grid, q, weight=weight, engine="compiled")
         ref = learnheur.astar(grid, q, weight=weight, engine="python")
-        assert (fast.path, fast.cost, fast.expanded, fast.generated) == (ref.path, ref.cost, ref.expanded, ref.generated)
+        assert (fast.path, fast.cost, fast.expanded, fast.generated) == (
+            ref.path,
+            ref.cost,
+            ref.expanded,
+            ref.generated,
+        )
     assert ws.cap > 8 and not np.array_equal(ws.table, old_table)
     assert ws.table[2 * 12] == ws.close.ctypes.data  # the table names the arrays the workspace holds now
 
@@ -548,7 +555,10 @@ def test_lattice_float_bucket_queue_serves_octile_searches(monkeypatch):
     same(learnheur.astar(grid8, q, engine="compiled"), learnheur.astar(grid8, q, engine="python"))
     assert calls, "an 8-connected octile search on a grid should take the float bucket queue"
     calls.clear()
-    same(learnheur.astar(grid8, q, weight=1.5, engine="compiled"), learnheur.astar(grid8, q, weight=1.5, engine="python"))
+    same(
+        learnheur.astar(grid8, q, weight=1.5, engine="compiled"),
+        learnheur.astar(grid8, q, weight=1.5, engine="python"),
+    )
     assert not calls, "weighted searches run the heap loop"
 
 
@@ -617,7 +627,11 @@ def test_a_lattice_of_more_than_64_moves_is_refused(grid):
     p = grid.sample_problem(np.random.default_rng(0))
     lat = grid.array_graph(p).lattice
     many = dataclasses.replace(
-        lat, dr=np.zeros(65, np.int64), dc=np.ones(65, np.int64), costs=np.ones(65), guard=np.zeros(65, np.uint8)
+        lat,
+        dr=np.zeros(65, np.int64),
+        dc=np.ones(65, np.int64),
+        costs=np.ones(65),
+        guard=np.zeros(65, np.uint8),
     )
     with pytest.raises(ValueError, match="at most 64 moves"):
         lattice.Workspace(many, 10)
@@ -733,7 +747,8 @@ def test_the_csr_workspace_is_clean_after_every_search(grid, csr_only, monkeypat
     class Table(FunctionHeuristic):  # inconsistent: re-opens
         def array_form(self, domain, problem, graph, *, direction="forward"):
             return compiled.ArrayHeuristic(
-                compiled.TABLE, table=np.array([table[graph.state_of(v)] for v in range(len(graph.indptr) - 1)])
+                compiled.TABLE,
+                table=np.array([table[graph.state_of(v)] for v in range(len(graph.indptr) - 1)]),
             )
 
     noisy = BoundedHeuristic(Table(table.__getitem__), eps=3.0)
@@ -781,3 +796,28 @@ def test_the_csr_search_benchmark_reports_every_domain(tmp_path):
     assert "| highway30 |" in (tmp_path / "csr_search.md").read_text()
     with pytest.raises(SystemExit):
         bench_csr_search.main(["--domains", "di31", "--out", str(tmp_path)])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(0, 60), outside=st.floats(0.0, 1.0))
+def test_field_positions_are_the_flat_index_of_each_nodes_slot(seed, n, outside):
+    # the compiled pass and numpy's arithmetic agree, nodes outside the field (slot -1) included
+    rng = np.random.default_rng(seed)
+    v, h, w = (int(x) for x in rng.integers(1, 6, 3))
+    slot = np.where(rng.random(n) < outside, -1, rng.integers(0, v, n))
+    r, c = rng.integers(0, h, n), rng.integers(0, w, n)
+
+    class Fake:
+        def field_index(self, coords):
+            return slot, r, c
+
+    graph = compiled.ArrayGraph(
+        np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((n, 2)), None, None
+    )
+    pos, mask = compiled.field_positions(Fake(), graph, (v, h, w))
+    expect = np.where(slot < 0, 0, (slot * h + r) * w + c)
+    np.testing.assert_array_equal(pos, expect)
+    if (slot < 0).any():
+        np.testing.assert_array_equal(mask, slot < 0)
+    else:
+        assert mask is None
