@@ -271,16 +271,22 @@ class Domain(ABC):
         """JSON-serialisable parameters that rebuild this domain with :func:`learnheur.make`."""
         return {}
 
+    def cache_params(self) -> dict[str, Any]:
+        """The parameters that shape what the domain caches on a problem (:meth:`cache_key`):
+        :meth:`params` by default. A domain leaves out a parameter that only changes what is read from
+        that data (a learned field's inputs, say), so domains differing in it share the data."""
+        return self.params()
+
     def cache_key(self, name: str) -> tuple:
         """A key of ``problem.cache`` for data that depends on this domain's parameters (a graph, a
         move table). Problems, and their caches, outlive the domain that made them: one map's queries
         may be planned with a 4- and an 8-connected grid, so the key says which domain's data it is
-        (its class and :meth:`params`, read once: parameters are fixed once a domain is built)."""
+        (its class and :meth:`cache_params`, read once: parameters are fixed once a domain is built)."""
         tag = self.__dict__.get("_learnheur_cache_tag")
         if tag is None:
             import json
 
-            tag = (type(self).__qualname__, json.dumps(self.params(), sort_keys=True, default=str))
+            tag = (type(self).__qualname__, json.dumps(self.cache_params(), sort_keys=True, default=str))
             self.__dict__["_learnheur_cache_tag"] = tag
         return (name, tag)
 

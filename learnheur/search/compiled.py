@@ -687,8 +687,8 @@ if _NUMBA:
         sorted once when it becomes current; afterwards a push into it has a g at least that of every
         entry it held (g does not fall along an edge), so it is inserted among the few entries pushed
         by the same expansion, at its place in the order. Returns status 4 when a child's f falls below the current bucket or a closed node gets
-        cheaper (the heuristic is inconsistent here): the caller then runs ``_loop``, which re-opens;
-        status 3 when the entries outgrow ``eg`` (the caller grows them and runs it again).
+        cheaper (the heuristic is inconsistent here): the caller then runs ``_loop``, which re-opens.
+        ``eg`` .. ``order`` need room for a push per edge plus the root (status 3 guards the writes).
 
         Runs in a :class:`CSRWorkspace`: ``g``, ``parent``, ``closed``, ``last_close`` and
         ``reach_list`` are the heap loop's (they come clean and go out holding the search's values,
@@ -849,7 +849,7 @@ if _NUMBA:
     def _harvest(g, parent, closed, last_close, reached, events, root, target, found):
         """A CSR search's outputs, read out of its workspace, which goes out clean (g inf, parent and
         last closing -1, closed False at the nodes reached): g and the closed flag per reached node;
-        the nodes closed at the end in the order of their last closing (:func:`final_close_order`);
+        the nodes closed at the end, in the order of their last closing (what a dict of CLOSED iterates);
         the path, root to target, and the target's g when found (else an empty path and inf). One
         pass each, where numpy took four gathers, a filter and four scatters (40 ms of a 126 ms
         exhaustive search over 1.15 million states)."""
@@ -1098,7 +1098,7 @@ class CSRWorkspace:
 
     @property
     def arrays(self) -> tuple:
-        """``(g, parent, closed, last_close, reach)``: the per-node arguments of both loops."""
+        """``(g, parent, closed, last_close, reach)``: the last arguments of both loops."""
         return self.g, self.parent, self.closed, self.last_close, self.reach
 
 
@@ -1229,11 +1229,7 @@ def run_csr(
             float(rel_tol),
             close_list,
             hp,
-            ws.g,
-            ws.parent,
-            ws.closed,
-            ws.last_close,
-            ws.reach,
+            *ws.arrays,
         )
         sc.used = max(sc.used, out[8] + 1)
         if out[0] != OUT_OF_ROOM:
@@ -1306,10 +1302,3 @@ class NodeMap(Mapping):
     def nodes(self) -> np.ndarray:
         """The node ids, in iteration order."""
         return self._order
-
-
-def final_close_order(close_events: np.ndarray, last_close: np.ndarray, closed: np.ndarray) -> np.ndarray:
-    """Nodes closed at the end, in the order of their last closing (what a dict of CLOSED iterates)."""
-    idx = np.arange(len(close_events))
-    keep = (last_close[close_events] == idx) & closed[close_events]
-    return close_events[keep]

@@ -180,28 +180,26 @@ def astar_many(
     h = as_heuristic(_bounded(heuristic, eps))
     m = len(problems)
     compiled = _engine()
+    ran = []  # (indices, the batch call's arrays or None) per map
     if engine != "python" and m and compiled.available():
-        groups = _by_map(problems)
-        if len(groups) == 1:  # one map: its compiled call's arrays are the result, as they come
-            ran = _run_group(
-                domain, problems, groups[0], h, direction, weight, max_expansions, reopen, threads
-            )
-            if ran is not None:
-                st, cnt, cst, group = ran
-                return BatchResult(
-                    cost=cst,
-                    status=_STATUS[np.minimum(st, 2)],
-                    expanded=cnt[:, 0].copy(),
-                    generated=cnt[:, 1].copy(),
-                    reopened=cnt[:, 2].copy(),
-                    time_s=time.perf_counter() - t0,
-                    engine="batch",
-                    _paths=[None] * m,
-                    _groups=[group],
-                    _where=None,
-                )
-    else:
-        groups = []
+        ran = [
+            (idx, _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, threads))
+            for idx in _by_map(problems)
+        ]
+    if len(ran) == 1 and ran[0][1] is not None:  # one map: its compiled call's arrays are the result
+        st, cnt, cst, group = ran[0][1]
+        return BatchResult(
+            cost=cst,
+            status=_STATUS[np.minimum(st, 2)],
+            expanded=cnt[:, 0].copy(),
+            generated=cnt[:, 1].copy(),
+            reopened=cnt[:, 2].copy(),
+            time_s=time.perf_counter() - t0,
+            engine="batch",
+            _paths=[None] * m,
+            _groups=[group],
+            _where=None,
+        )
     out = {
         "cost": np.full(m, math.inf),
         "status": np.empty(m, dtype="<U11"),
@@ -211,28 +209,23 @@ def astar_many(
         "where": np.full((m, 2), -1, dtype=np.int64),
     }
     engines: set[str] = set()
-    rest = list(range(m))
-    if groups:
-        rest = []
-        for idx in groups:
-            ran = None
-            if len(groups) > 1:  # a single group that could not run in one call has been tried
-                ran = _run_group(domain, problems, idx, h, direction, weight, max_expansions, reopen, threads)
-            if ran is None:
-                rest.extend(idx)
-                continue
-            engines.add("batch")
-            st, cnt, cst, group = ran
-            where = np.asarray(idx, dtype=np.int64)
-            out["cost"][where] = cst
-            out["status"][where] = _STATUS[np.minimum(st, 2)]
-            out["counts"][where] = cnt
-            found = np.flatnonzero(st == compiled.FOUND)
-            at = out["where"]
-            at[where[found], 0] = len(out["groups"])
-            at[where[found], 1] = found
-            out["groups"].append(group)
-        rest.sort()
+    rest = [] if ran else list(range(m))
+    for idx, batch in ran:
+        if batch is None:
+            rest.extend(idx)
+            continue
+        engines.add("batch")
+        st, cnt, cst, group = batch
+        where = np.asarray(idx, dtype=np.int64)
+        out["cost"][where] = cst
+        out["status"][where] = _STATUS[np.minimum(st, 2)]
+        out["counts"][where] = cnt
+        found = np.flatnonzero(st == compiled.FOUND)
+        at = out["where"]
+        at[where[found], 0] = len(out["groups"])
+        at[where[found], 1] = found
+        out["groups"].append(group)
+    rest.sort()
     for i in rest:
         try:  # best_first checks the query's start and goal; its error is named after the query
             r = best_first(

@@ -371,19 +371,12 @@ class Highway(Domain):
             "field_base": self.field_base,
         }
 
-    def cache_key(self, name: str) -> tuple:
-        """As :meth:`Domain.cache_key`, without ``field_base``: it shapes the learned field's inputs
-        only, never the lattice or its tables, so two domains that differ in it (a learned run on the
-        any-lane base beside an ``h_adm`` one) share a problem's lattice instead of building it twice
-        (135 ms a problem on a 400-cell, 80-step road)."""
-        tag = self.__dict__.get("_learnheur_cache_tag")
-        if tag is None:
-            import json
-
-            lattice_params = {k: v for k, v in self.params().items() if k != "field_base"}
-            tag = (type(self).__qualname__, json.dumps(lattice_params, sort_keys=True, default=str))
-            self.__dict__["_learnheur_cache_tag"] = tag
-        return (name, tag)
+    def cache_params(self) -> dict[str, Any]:
+        """:meth:`params` without ``field_base``: it shapes the learned field's inputs only, never the
+        lattice or its tables, so two domains that differ in it (a learned run on the any-lane base
+        beside an ``h_adm`` one) share a problem's lattice instead of building it twice (135 ms a
+        problem on a 400-cell, 80-step road)."""
+        return {k: v for k, v in self.params().items() if k != "field_base"}
 
     # ------------------------------------------------------------------ problems
     def problem(
@@ -847,9 +840,7 @@ class Highway(Domain):
         if _edges_numba is not None:  # compiled: about 40x faster on a 400-cell, 80-step road
             A = len(self._actions)
             valid, target = np.zeros((n, A), dtype=bool), np.empty((n, A), dtype=np.int64)
-            _edges_numba(
-                self._move_rules(problem), ids, t, s, lane, v, self._action_array, goal, valid, target
-            )
+            _edges_numba(rules, ids, t, s, lane, v, self._action_array, goal, valid, target)
             made = (ids, coords, valid, target, np.broadcast_to(costs, (n, A)), tsv)
             problem.cache[self.cache_key("highway.edges")] = made
             return made
