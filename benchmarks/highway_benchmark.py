@@ -8,7 +8,8 @@ traffic-blind minimum time), weighted A* at eps 2, the traffic-aware any-lane bo
 factor its run chose on validation problems (``calibration.json``): total expansions against
 ``h_adm``'s, mean and worst cost over the optimum, and wall-clock including each heuristic's set-up
 (the field's forward pass, the oracle's search). Every cost is checked against Dijkstra's. The
-lattice's transition arrays, the same for every heuristic, are built before timing.
+lattice's transition arrays, the same for every heuristic, are built before timing, one problem at
+a time: each is built, timed with every row and dropped.
 
 Usage::
 
@@ -21,6 +22,7 @@ Writes ``highway.json`` and ``highway.md`` (``--out-name``) to ``--out``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -43,6 +45,14 @@ from learnheur_driving.bounds import CACHE_KEY as ANY_LANE_CACHE  # noqa: E402
 from learnheur_driving.bounds import AnyLaneBound  # noqa: E402
 
 _LEARNED: dict = {}
+
+
+@dataclasses.dataclass(frozen=True)
+class _Done:
+    """What the tables read of a search (a result would keep its problem's lattice alive)."""
+
+    cost: float
+    expanded: int
 
 
 def _learned(ck: str, factor: float, clip: str = "h_adm") -> LearnedHeuristic:
@@ -73,10 +83,6 @@ def main(argv=None):
         "Highway-v0", density=args.density, goal_distance=args.goal_distance, horizon=args.horizon
     )
     problems = [hw.sample_problem(scenario_rng(args.seed, i)) for i in range(args.problems)]
-    for p in problems:  # both graphs built before timing (sampling builds neither)
-        hw.array_graph(p)
-        hw.array_graph(p, direction="backward")
-    learnheur.astar(hw, problems[0])
     runs = {
         "dijkstra": lambda p: learnheur.astar(hw, p, ZeroHeuristic()),
         "h_adm": lambda p: learnheur.astar(hw, p),
@@ -111,16 +117,24 @@ def main(argv=None):
     warm = hw.sample_problem(scenario_rng(args.seed + 1_000_000, 0))  # torch and numba warm up here
     for fn in runs.values():
         fn(warm)
-    out = {}
-    for name, fn in runs.items():
-        res, secs = [], []
-        for p in problems:  # each row pays for its own any-lane table
-            p.cache.pop(ANY_LANE_CACHE, None)
-        for p in problems:
+    del warm
+    out = {name: {"s": 0.0, "res": [], "per": []} for name in runs}
+    for p in problems:
+        # One problem held at a time, as a planner holds its scenario: both lattices built before
+        # timing, every row timed on it, then the problem and its caches dropped. (Holding all of
+        # them, several GB of graphs, made every fresh array's page faults cost more as the process
+        # grew, and most for the rows that allocate per problem.)
+        hw.array_graph(p)
+        hw.array_graph(p, direction="backward")
+        for name, fn in runs.items():
+            p.cache.pop(ANY_LANE_CACHE, None)  # each row pays for its own any-lane table
             t0 = time.perf_counter()
-            res.append(fn(p))
-            secs.append(time.perf_counter() - t0)
-        out[name] = {"s": float(sum(secs)), "res": res, "per": secs}
+            r = fn(p)
+            secs = time.perf_counter() - t0
+            out[name]["res"].append(_Done(r.cost, r.expanded))
+            out[name]["per"].append(secs)
+            out[name]["s"] += secs
+        p.cache.clear()
     opt = np.array([r.cost for r in out["dijkstra"]["res"]])
     base = sum(r.expanded for r in out["h_adm"]["res"])
     rows = []

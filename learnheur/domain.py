@@ -429,6 +429,17 @@ class Domain(ABC):
         heuristics give them 0 (admissible for any state)."""
         raise NotImplementedError(f"{type(self).__name__} does not define a field encoder")
 
+    def field_positions(self, states: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+        """Each row's flat position in a ``(V, H, W)`` field, int64: ``(slot * H + row) * W + col``
+        from :meth:`field_index`, and ``V * H * W`` (the *outside slot*, one past the field) for a
+        state the field does not hold. The compiled engine reads a field at these positions, made once
+        per graph. The default combines :meth:`field_index` in one pass; a domain may override it
+        with one pass over its states (``Highway-v0``); :func:`~learnheur.testing.check_domain`
+        checks that the two agree."""
+        from learnheur.search.compiled import flat_positions
+
+        return flat_positions(*self.field_index(states), shape)
+
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
         return f"{type(self).__name__}({args})"

@@ -297,6 +297,24 @@ def _check_fields(
                 "lower bound to the goal is not 0",
             )
             return
+    from learnheur.search.compiled import flat_positions
+
+    shape = (int(info["values_per_cell"]), *lb.shape[2:]) if lb.ndim == 4 else (0, 0, 0)
+    array = domain.states_to_array(states)
+    try:
+        pos = np.asarray(domain.field_positions(array, shape))
+    except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
+        fail("field encoder", f"problem {n}: field_positions failed: {type(exc).__name__}: {exc}")
+        return
+    want_pos = flat_positions(slot, r, c, shape)
+    if pos.shape != want_pos.shape or not np.array_equal(pos, want_pos):
+        i = int(np.flatnonzero(pos != want_pos)[0]) if pos.shape == want_pos.shape else 0
+        fail(
+            "field encoder",
+            f"problem {n}: field_positions gives {pos[i] if pos.shape == want_pos.shape else pos.shape} for "
+            f"{states[i]!r}, field_index's slot, row and column give {want_pos[i]} in a field of shape {shape}",
+        )
+        return
     states = [s for s, keep in zip(states, inside) if keep]
     slot, r, c = slot[inside], r[inside], c[inside]
     if x.ndim != 4 or x.shape[:2] != (1, len(info["channels"])) or not np.all(np.isfinite(x)):

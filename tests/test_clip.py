@@ -183,28 +183,18 @@ def test_batch_norm_folds_into_the_convolutions_at_inference():
     inflation=st.sampled_from([0.5, 1.0, 1.7]),
 )
 def test_the_one_pass_table_equals_the_clip_array_by_array(field, seed, eps, inflation):
-    from learnheur.search import compiled
-
     di = learnheur.make("DoubleIntegrator-v0", size=20, family="rooms", density=0.25)
     p = di.sample_problem(np.random.default_rng(seed))
     graph = di.array_graph(p)
     h = field.with_inflation(inflation)
     fused = BoundedHeuristic(h, eps, lower=h.base_bound()).array_form(di, p, graph).values(graph.coords)
-    inner = h.array_form(di, p, graph).table
+    inner = h.array_form(di, p, graph).values(graph.coords)
     lo = h.base_bound().array_form(di, p, graph).values(graph.coords)
     np.testing.assert_array_equal(fused, np.minimum(np.maximum(inner, lo), eps * lo))
-    # and the numpy fallback gives the same values as the compiled kernel
-    values, base = h.field(di, p), h.field_base(di, p)
-    pos, outside = compiled.field_positions(di, graph, values.shape)
-    args = (values.ravel(), inflation, base.ravel(), pos, outside, di.lower_bound_array(p, p.goal).table, eps)
-    saved = compiled._NUMBA
-    try:
-        compiled._NUMBA = False
-        slow, bad = compiled.clipped_field_table(*args)
-    finally:
-        compiled._NUMBA = saved
-    assert bad == -1
-    np.testing.assert_array_equal(slow, fused)
+    # and against the state-by-state path: the field and its base at each node's slot
+    states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
+    np.testing.assert_array_equal(inner, h.predict(di, p, states))
+    np.testing.assert_array_equal(lo, h.base_bound().bind(di, p)(states))
 
 
 @settings(max_examples=8, deadline=None)
@@ -226,17 +216,15 @@ def test_the_clip_in_the_fields_layout_is_the_clip_at_every_node(seed, eps, infl
     form = BoundedHeuristic(h, eps).array_form(di, p, graph)
     assert form.kind == compiled.INDEXED
     values, base = h.field(di, p), h.field_base(di, p)
-    pos, outside = compiled.field_positions(di, graph, values.shape)
-    assert outside is None
-    lower = di.lower_bound_array(p, p.goal).table
-    ref, bad = compiled.clipped_field_table(values.ravel(), inflation, base.ravel(), pos, None, lower, eps)
-    assert bad == -1
-    np.testing.assert_array_equal(form.values(graph.coords), ref)
+    pos = compiled.field_positions(di, graph, values.shape)
+    assert pos.max() < values.size  # every node of the double integrator has a slot
+    val, lo = values.ravel().take(pos) * inflation, base.ravel().take(pos).astype(np.float64)
+    np.testing.assert_array_equal(form.values(graph.coords), np.minimum(np.maximum(val, lo), eps * lo))
     assert h.forward_passes == 1 and BoundedHeuristic(h, eps).array_form(di, p, graph).table is form.table
     saved = compiled._NUMBA
     try:  # the numpy fallback
         compiled._NUMBA = False
-        slow, bad = compiled.clipped_field(h._pass(di, p, h._slot(di, p), h._field_slot(di, p)), h.window_box(di, p), base, inflation, eps)
+        slow, bad, _ = compiled.clipped_field(h._pass(di, p, h._slot(di, p), h._field_slot(di, p)), h.window_box(di, p), base, inflation, eps)
     finally:
         compiled._NUMBA = saved
     assert bad == -1
@@ -266,3 +254,26 @@ def test_the_one_pass_table_names_a_non_finite_value(field, numba, monkeypatch):
     state = (r, c, *di._velocities[3])
     with pytest.raises(NonFiniteHeuristicError, match=rf"returned nan for state {re.escape(repr(state))}"):
         BoundedHeuristic(h, 2).array_form(di, p, di.array_graph(p))
+
+
+@pytest.mark.parametrize("clip", ["h_adm", "base"])
+def test_a_grid_field_in_its_own_layout_plans_as_the_python_engine_does(clip):
+    # A grid's base is h_adm in whole steps, so both clips run in the field's layout; the lattice
+    # loops read it gathered per node. Queries of one map share its cache (with_endpoints).
+    from learnheur.search import compiled
+
+    h = learnheur.pretrained.load("gridworld-4")
+    h = LearnedHeuristic(h.checkpoint, inflation=1.3, clip=clip, symmetrize=False)
+    grid = learnheur.make("GridWorld-v0")
+    p = grid.sample_problem(np.random.default_rng(77))
+    free = np.argwhere(p.context["occupancy"] == 0)
+    rng = np.random.default_rng(1)
+    bounded = BoundedHeuristic(h, 2.0)
+    assert bounded.array_form(grid, p, grid.array_graph(p)).kind == compiled.TABLE
+    for _ in range(8):
+        a, b = (tuple(int(x) for x in free[i]) for i in rng.integers(len(free), size=2))
+        q = p.with_endpoints(a, b)
+        fast = learnheur.astar(grid, q, bounded)
+        slow = learnheur.astar(grid, q, bounded, engine="python")
+        assert (fast.cost, fast.expanded, fast.path) == (slow.cost, slow.expanded, slow.path)
+        assert fast.cost <= 2.0 * learnheur.astar(grid, q).cost

@@ -801,23 +801,50 @@ def test_the_csr_search_benchmark_reports_every_domain(tmp_path):
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**31), n=st.integers(0, 60), outside=st.floats(0.0, 1.0))
 def test_field_positions_are_the_flat_index_of_each_nodes_slot(seed, n, outside):
-    # the compiled pass and numpy's arithmetic agree, nodes outside the field (slot -1) included
+    # the compiled pass and numpy's arithmetic agree; nodes outside the field (slot -1) read the
+    # outside slot, one past the field
+    import learnheur.domain
+
     rng = np.random.default_rng(seed)
     v, h, w = (int(x) for x in rng.integers(1, 6, 3))
     slot = np.where(rng.random(n) < outside, -1, rng.integers(0, v, n))
     r, c = rng.integers(0, h, n), rng.integers(0, w, n)
 
     class Fake:
+        field_positions = learnheur.domain.Domain.field_positions  # the default, on field_index
+
         def field_index(self, coords):
             return slot, r, c
 
     graph = compiled.ArrayGraph(
         np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros((n, 2)), None, None
     )
-    pos, mask = compiled.field_positions(Fake(), graph, (v, h, w))
-    expect = np.where(slot < 0, 0, (slot * h + r) * w + c)
+    pos = compiled.field_positions(Fake(), graph, (v, h, w))
+    expect = np.where(slot < 0, v * h * w, (slot * h + r) * w + c)
     np.testing.assert_array_equal(pos, expect)
-    if (slot < 0).any():
-        np.testing.assert_array_equal(mask, slot < 0)
-    else:
-        assert mask is None
+    assert compiled.field_positions(Fake(), graph, (v, h, w)) is pos  # kept with the graph
+    saved = compiled._NUMBA
+    try:  # the numpy fallback gives the same positions
+        compiled._NUMBA = False
+        np.testing.assert_array_equal(compiled.flat_positions(slot, r, c, (v, h, w)), expect)
+    finally:
+        compiled._NUMBA = saved
+
+
+@pytest.mark.parametrize("numba", [True, False])
+def test_the_field_clip_says_whether_its_base_is_whole(numba, monkeypatch):
+    # whole: float32 holds the bound exactly, so the h_adm clip may run in the field's layout
+    monkeypatch.setattr(compiled, "_NUMBA", numba and compiled.available())
+    rng = np.random.default_rng(3)
+    base = rng.integers(0, 40, (3, 5, 7)).astype(np.float32)
+    out = (base[:, 1:4, 2:6] * rng.uniform(0.5, 3, (3, 3, 4))).astype(np.float32)
+    table, bad, whole = compiled.clipped_field(out, (1, 4, 2, 6), base, 1.3, 2.0)
+    assert bad == -1 and whole and table[-1] == 0.0 and len(table) == base.size + 1
+    lo = base.astype(np.float64)
+    val = lo * 1.3
+    val[:, 1:4, 2:6] = out.astype(np.float64) * 1.3
+    np.testing.assert_array_equal(table[:-1], np.minimum(np.maximum(val, lo), 2 * lo).ravel())
+    for odd in (0.5, 2.0**24, 1 + np.sqrt(2)):
+        b = base.copy()
+        b[2, 4, 6] = odd
+        assert not compiled.clipped_field(out, (1, 4, 2, 6), b, 1.3, 2.0)[2]

@@ -77,6 +77,11 @@ class BaseBelowBound(GridWorld):
         return 0.5 * super().base_fields(context, goal)
 
 
+class FieldPositionsDisagree(GridWorld):
+    def field_positions(self, states, shape):
+        return super().field_positions(states, shape)[::-1].copy()
+
+
 class FieldInputsDisagree(GridWorld):
     def field_inputs(self, context, goal):
         x, base = super().field_inputs(context, goal)
@@ -88,6 +93,7 @@ class FieldInputsDisagree(GridWorld):
     [
         (FieldBoundDisagrees, "lower_bound_fields gives"),
         (FieldInputsDisagree, "field_inputs differs from"),
+        (FieldPositionsDisagree, "field_positions gives"),
         (BaseOverestimates, "base_fields exceeds the exact cost-to-go"),
         (BaseBelowBound, "base_fields is below lower_bound_fields"),
         (Inadmissible, "exceeds the exact cost-to-go"),

@@ -171,7 +171,8 @@ def test_a_shared_cache_keeps_the_latest_goals_only(run):
     assert h.forward_passes == 3
     slots = p.cache[(h._token, "per-goal")]
     assert len(slots) == 2 and a.goal not in slots  # the oldest goal went, with its tables
-    assert len(p.cache[("learnheur.bounded", "per-goal")]) == 3  # one clipped table per goal searched
+    # the clip to h_adm (whole steps: the field's base) is made with the field, in the model's cache
+    assert ("learnheur.bounded", "per-goal") not in p.cache
     h.field(grid, c)
     assert h.forward_passes == 3  # kept
     again = h.field(grid, a)  # dropped: recomputed, and the same field

@@ -4,6 +4,7 @@ against exact backward search, and every planned trajectory keeps clear of the t
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 
 import numpy as np
@@ -284,9 +285,23 @@ def test_a_learned_field_trains_and_stays_within_eps(tmp_path):
     learned = LearnedHeuristic(str(tmp_path / "r"))
     graph = hw.array_graph(p)
     states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
-    table = learned.array_form(hw, p, graph).table
+    table = learned.array_form(hw, p, graph).values(graph.coords)
     np.testing.assert_array_equal(table, learned.predict(hw, p, states))
     assert table[graph.node_of(GOAL)] == 0.0
+    # the field's base is h_adm in whole steps: the h_adm clip runs in the field's layout (one pass,
+    # read at node positions) and equals the clip node by node, GOAL included
+    from learnheur.heuristics import AdmissibleHeuristic
+    from learnheur.search.compiled import INDEXED
+
+    lo = AdmissibleHeuristic().array_form(hw, p, graph).values(graph.coords)
+    np.testing.assert_array_equal(learned.base_bound().array_form(hw, p, graph).values(graph.coords), lo)
+    for factor in (1.0, 1.5):
+        inflated = learned.with_inflation(factor)
+        form = BoundedHeuristic(inflated, 2.0).array_form(hw, p, graph)
+        assert form.kind == INDEXED
+        expect = np.minimum(np.maximum(table * factor, lo), 2.0 * lo)
+        np.testing.assert_array_equal(form.values(graph.coords), expect)
+        np.testing.assert_array_equal(BoundedHeuristic(inflated, 2.0).bind(hw, p)(states), expect)
 
 
 @settings(max_examples=20, deadline=None)
@@ -530,3 +545,47 @@ def test_domains_that_differ_only_in_the_field_base_share_a_problems_lattice():
     a, b = learnheur.astar(hw, p), learnheur.astar(other, p)
     assert (a.path, a.cost, a.expanded) == (b.path, b.cost, b.expanded)
     assert learnheur.astar(costly, p).cost >= a.cost
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31), lanes=st.integers(1, 3))
+def test_the_one_pass_field_positions_are_field_index_combined(seed, lanes):
+    # Highway's own pass over the states against the default on field_index, GOAL in the outside slot
+    from learnheur.domain import Domain
+
+    hw = learnheur.make("Highway-v0", lanes=lanes)
+    p = hw.sample_problem(np.random.default_rng(seed))
+    coords = hw.array_graph(p).coords
+    shape = (lanes * (hw.max_speed + 1), hw.horizon, hw.goal_distance)
+    pos = hw.field_positions(coords, shape)
+    np.testing.assert_array_equal(pos, Domain.field_positions(hw, coords, shape))
+    assert pos[-1] == np.prod(shape)  # GOAL, the last node
+    assert pos[:-1].max() < np.prod(shape)
+
+
+def test_the_highway_benchmark_reports_every_row_within_the_bound(tmp_path):
+    # one problem held at a time; every cost checked against Dijkstra's inside the benchmark
+    pytest.importorskip("torch")
+    import sys
+    from pathlib import Path
+
+    from learnheur.data.generation import generate
+    from learnheur.explore import BackwardPHS
+    from learnheur.models.training import TrainConfig, train
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import highway_benchmark
+
+    hw = learnheur.make("Highway-v0", goal_distance=30, horizon=12)
+    generate(hw, BackwardPHS(4.25), scenarios=8, seed=1, out=tmp_path / "d", workers=1, progress=False)
+    train(tmp_path / "d", tmp_path / "r", TrainConfig(steps=2, batch_size=4, calibrate=False), progress=False)
+    args = ["--checkpoint", str(tmp_path / "r"), "--problems", "3", "--seed", "5", "--goal-distance", "30"]
+    highway_benchmark.main(
+        args + ["--horizon", "12", "--long", "1", "--out", str(tmp_path), "--out-name", "hw"]
+    )
+    rows = {r["heuristic"]: r for r in json.loads((tmp_path / "hw.json").read_text())["rows"]}
+    assert {"dijkstra", "h_adm", "oracle (clipped, backward search included)", "learned r x1"} <= set(rows)
+    assert rows["dijkstra"]["cost_max"] == 1.0 and rows["h_adm"]["expanded_vs_h_adm"] == 1.0
+    for r in rows.values():
+        assert len(r["per_problem"]["seconds"]) == 3 and 1.0 <= r["cost_mean"] <= r["cost_max"] <= 2.0 + 1e-9
+    assert "Problems where h_adm expands 1 states or more: 3 of 3" in (tmp_path / "hw.md").read_text()

@@ -15,7 +15,14 @@ import numpy as np
 
 from learnheur._cache import CACHED_GOALS, LRU, per_goal
 from learnheur.domain import D4, Domain, Problem, State, d4_transform, require_d4
-from learnheur.heuristics.base import BatchFn, Heuristic, NonFiniteHeuristicError, ZeroHeuristic, with_scalar
+from learnheur.heuristics.base import (
+    AdmissibleHeuristic,
+    BatchFn,
+    Heuristic,
+    NonFiniteHeuristicError,
+    ZeroHeuristic,
+    with_scalar,
+)
 
 __all__ = ["FieldBaseBound", "LearnedHeuristic", "OracleHeuristic"]
 
@@ -199,67 +206,50 @@ class LearnedHeuristic(Heuristic):
 
     def clipped_form(self, domain, problem, graph, lower, eps):
         """The array form of ``BoundedHeuristic(self, eps, lower)`` over ``graph``, made in one pass,
-        when ``lower`` is this model's own :class:`FieldBaseBound`; ``None`` otherwise (the general
-        path gives the same values array by array). Cached with the field.
+        when ``lower`` is this model's own :class:`FieldBaseBound`, or the domain's ``h_adm`` where
+        the field's base is ``h_adm`` itself and holds it exactly (whole numbers, as time steps and
+        4-connected grid steps are: the float32 base then equals the float64 ``h_adm``, which the
+        clip's pass checks); ``None`` otherwise (the general path gives the same values array by
+        array). Cached with the field.
 
-        Where every node of ``graph`` has a slot in the field (``DoubleIntegrator-v0``, grids), the
-        clip runs in the field's own ``(V, H, W)`` layout, from the forward pass's box and the base
-        outside it, and the search reads it at each node's position (``INDEXED``): nothing is gathered
-        over every node per goal, and no full-map copy of the field is made. Else one table per node.
+        The clip runs in the field's own ``(V, H, W)`` layout, from the forward pass's box and the
+        base outside it, and the search reads it at each node's position (``INDEXED``; a state the
+        field does not hold reads the outside slot, 0): nothing is gathered over every node per
+        goal, and no full-map copy of the field is made.
         """
-        if (
-            self.kind != "field"
-            or not isinstance(lower, FieldBaseBound)
-            or lower.learned._token is not self._token
+        if self.kind != "field":
+            return None
+        own = isinstance(lower, FieldBaseBound) and lower.learned._token is self._token
+        if not own and not (
+            type(lower) is AdmissibleHeuristic
+            and domain.field_encoder_info().get("base", "h_adm") in (None, "h_adm")
         ):
             return None
-        from learnheur.search.compiled import (
-            INDEXED,
-            TABLE,
-            ArrayHeuristic,
-            clipped_field,
-            clipped_field_table,
-            field_positions,
-        )
+        from learnheur.search.compiled import INDEXED, ArrayHeuristic, clipped_field, field_positions
 
         self.check(domain)
         slot = self._slot(domain, problem)
         fslot = self._field_slot(domain, problem, slot)
         base = self.field_base(domain, problem)
-        pos, outside = field_positions(domain, graph, base.shape)
-        if outside is None:
-            key = ("clipped-field", self.inflation, float(eps))
-            table = fslot.get(key)
-            if table is None:
-                out = self._pass(domain, problem, slot, fslot)
-                table, bad = clipped_field(out, fslot.get("box"), base, self.inflation, eps)
-                if bad >= 0:
-                    k, r, c = np.unravel_index(bad, base.shape)
-                    r0, _, c0, _ = fslot.get("box") or (0, 0, 0, 0)
-                    nodes = np.flatnonzero(pos == bad)
-                    where = f"state {graph.state_of(int(nodes[0]))!r}" if len(nodes) else f"field slot {(k, r, c)}"
-                    raise NonFiniteHeuristicError(
-                        f"model {self.name!r} returned {out[k, r - r0, c - c0] * self.inflation} for {where}"
-                    )
-                fslot[key] = table
-            return ArrayHeuristic(INDEXED, table=table, index=pos)
-        key = ("clipped", id(graph), self.inflation, float(eps))
+        pos = field_positions(domain, graph, base.shape)
+        key = ("clipped-field", self.inflation, float(eps))
         table = fslot.get(key)
         if table is None:
-            h_adm = domain.lower_bound_array(problem, problem.goal, direction="forward")
-            if h_adm is None:
-                return None
-            values = self.field(domain, problem)
-            table, bad = clipped_field_table(
-                values.ravel(), self.inflation, base.ravel(), pos, outside, h_adm.values(graph.coords), eps
-            )
+            out = self._pass(domain, problem, slot, fslot)
+            table, bad, whole = clipped_field(out, fslot.get("box"), base, self.inflation, eps)
+            slot["base-is-whole"] = whole
             if bad >= 0:
+                k, r, c = np.unravel_index(bad, base.shape)
+                r0, _, c0, _ = fslot.get("box") or (0, 0, 0, 0)
+                nodes = np.flatnonzero(pos == bad)
+                where = f"state {graph.state_of(int(nodes[0]))!r}" if len(nodes) else f"field slot {(k, r, c)}"
                 raise NonFiniteHeuristicError(
-                    f"model {self.name!r} returned {values.ravel()[pos[bad]] * self.inflation} for state "
-                    f"{graph.state_of(bad)!r}"
+                    f"model {self.name!r} returned {out[k, r - r0, c - c0] * self.inflation} for {where}"
                 )
             fslot[key] = table
-        return ArrayHeuristic(TABLE, table=table)
+        if not own and not slot.get("base-is-whole", False):
+            return None  # a float32 base is not exactly the float64 h_adm: the general path
+        return _per_graph(ArrayHeuristic(INDEXED, table=table, index=pos), graph, fslot, key)
 
     def with_inflation(self, factor: float) -> LearnedHeuristic:
         """The same model at another inflation factor, sharing this one's fields (no new forward pass
@@ -541,24 +531,37 @@ class LearnedHeuristic(Heuristic):
             or (self.precompute is None and nodes > self.field_limit and self.kind != "field")
         ):
             return None  # per-expansion batches in the Python engine
-        from learnheur.search.compiled import TABLE, ArrayHeuristic, field_positions
+        from learnheur.search.compiled import INDEXED, TABLE, ArrayHeuristic, field_positions
 
         self.check(domain)
         slot = self._field_slot(domain, problem)
+        if self.kind == "field":
+            # the inflated field in its own layout, its outside slot 0, read at each node's position
+            values = self.field(domain, problem)
+            pos = field_positions(domain, graph, values.shape)
+            key = ("indexed", self.inflation)
+            table = slot.get(key)
+            if table is None:
+                table = np.empty(values.size + 1)
+                np.multiply(values.ravel(), self.inflation, out=table[:-1])
+                table[-1] = 0.0  # states the field does not hold (an absorbing goal region)
+                bad = np.flatnonzero(~np.isfinite(table))
+                if len(bad):  # name a state that reads it (a slot no node holds: the slot)
+                    j = int(bad[0])
+                    nodes = np.flatnonzero(pos == j)
+                    where = (
+                        f"state {graph.state_of(int(nodes[0]))!r}"
+                        if len(nodes)
+                        else f"field slot {tuple(int(x) for x in np.unravel_index(j, values.shape))}"
+                    )
+                    raise NonFiniteHeuristicError(f"model {self.name!r} returned {table[j]} for {where}")
+                slot[key] = table
+            return _per_graph(ArrayHeuristic(INDEXED, table=table, index=pos), graph, slot, key)
         key = ("table", id(graph), self.inflation)
         field = slot.get(key)
         if field is None:
-            if self.kind == "field":
-                # Every node's position in the field, from the graph's coordinates once per graph.
-                values = self.field(domain, problem)
-                pos, outside = field_positions(domain, graph, values.shape)
-                field = values.ravel().take(pos) * self.inflation
-                if outside is not None:
-                    field[outside] = 0.0  # states the field does not hold (an absorbing goal region)
-                field = self._finite(field, graph.state_of)
-            else:
-                states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
-                field = self.predict(domain, problem, states)
+            states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
+            field = self.predict(domain, problem, states)
             slot[key] = field
         return ArrayHeuristic(TABLE, table=field)
 
@@ -569,7 +572,8 @@ class FieldBaseBound(Heuristic):
     ``base`` is the domain's :meth:`~learnheur.domain.Domain.base_fields` for the map and goal (for
     ``DoubleIntegrator-v0`` the obstacle-aware bound ``max(h_adm, T(d8, |v|))``, for grids ``h_adm``
     itself). It is made with the model's inputs, so it costs nothing beyond the forward pass the
-    field needs anyway; the states the field does not hold (an absorbing goal region) get ``h_adm``.
+    field needs anyway; the states the field does not hold (an absorbing goal region, cost-to-go 0)
+    get 0.
 
     Guarantee
     ---------
@@ -601,15 +605,13 @@ class FieldBaseBound(Heuristic):
             raise ValueError("a field's base bounds the cost to the goal: use it in forward search")
         self.learned.check(domain)
         base = self.learned.field_base(domain, problem)
-        lower = domain.lower_bound_to(problem, problem.goal)
 
         def values(states: Sequence[State]) -> list[float]:
             if len(states) == 0:
                 return []
             slot, r, c = (np.asarray(a) for a in domain.field_index(domain.states_to_array(states)))
             out = base[slot, r, c].astype(np.float64)
-            for i in np.flatnonzero(slot < 0).tolist():  # not in the field: h_adm
-                out[i] = lower(states[i])
+            out[slot < 0] = 0.0  # not in the field: goal states (``field_index``'s contract)
             return out.tolist()
 
         return with_scalar(values, lambda s: values([s])[0])
@@ -619,27 +621,16 @@ class FieldBaseBound(Heuristic):
         base itself, read at each node's position (``INDEXED``), where every node has a slot."""
         if direction != "forward":
             return None
-        from learnheur.search.compiled import INDEXED, TABLE, ArrayHeuristic, field_positions
+        from learnheur.search.compiled import INDEXED, ArrayHeuristic, field_positions
 
         self.learned.check(domain)
         slot = self.learned._slot(domain, problem)
         base = self.learned.field_base(domain, problem)
-        pos, outside = field_positions(domain, graph, base.shape)
-        if outside is None:
-            table = slot.get("base-field")
-            if table is None:
-                table = slot["base-field"] = base.astype(np.float64).ravel()
-            return ArrayHeuristic(INDEXED, table=table, index=pos)
-        key = ("base-table", id(graph))
-        table = slot.get(key)
-        if table is None:
-            lower = domain.lower_bound_array(problem, problem.goal, direction="forward")
-            if lower is None:
-                return None  # no array form of h_adm: the Python engine's batches
-            table = base.ravel().take(pos).astype(np.float64)
-            table[outside] = lower.values(graph.coords)[outside]
-            slot[key] = table
-        return ArrayHeuristic(TABLE, table=table)
+        pos = field_positions(domain, graph, base.shape)
+        table = slot.get("base-field")
+        if table is None:  # the base and the outside slot (goal states: 0)
+            table = slot["base-field"] = np.append(base.astype(np.float64).ravel(), 0.0)
+        return _per_graph(ArrayHeuristic(INDEXED, table=table, index=pos), graph, slot, "base-field")
 
     def __repr__(self) -> str:
         return f"FieldBaseBound({self.learned!r})"
@@ -680,6 +671,18 @@ class OracleHeuristic(Heuristic):
         if back.arrays is None:
             return None
         return ArrayHeuristic(TABLE, table=back.arrays["g"])
+
+
+def _per_graph(form, graph, cache: dict, key):
+    """``form`` (``INDEXED``) as the search on ``graph`` reads it: as it is for the CSR loops, which
+    read the field at each node's position; gathered once to one value per node (``TABLE``) and kept
+    in ``cache`` beside ``key``'s table for a grid's lattice loops, which read a table per node."""
+    if graph.lattice is None:
+        return form
+    made = cache.get(("per-node", key, id(graph)))
+    if made is None or made[0] is not form.table or made[1] is not form.index:
+        made = cache[("per-node", key, id(graph))] = (form.table, form.index, form.as_table())
+    return made[2]
 
 
 def _torch_layout(channels_last: bool):

@@ -52,22 +52,25 @@ def derived(graph, key: str, build):
     return value
 
 
-def field_positions(domain, graph, shape) -> tuple[np.ndarray, np.ndarray | None]:
-    """Each node's flat position in a ``(V, H, W)`` field of ``domain`` (``Domain.field_index`` of
-    its coordinates; 0 for a node the field does not hold), and the mask of those nodes (``None``
-    where there is none). Made once per graph: a table over the nodes is then one ``take`` per goal."""
+def flat_positions(slot, row, col, shape) -> np.ndarray:
+    """``(slot * H + row) * W + col`` for each state of a ``(V, H, W)`` field, ``V * H * W`` (the
+    outside slot) where ``slot < 0``: :meth:`Domain.field_positions`'s default, in one pass."""
+    slot, row, col = (np.asarray(a, dtype=np.int64) for a in (slot, row, col))
+    v, h, w = (int(x) for x in shape)
+    if _NUMBA:
+        return _flat_positions_numba(slot, row, col, h, w, v * h * w, np.empty(len(slot), np.int64))
+    return np.where(slot < 0, v * h * w, (slot * h + row) * w + col)
 
-    def build():
-        slot, r, c = (np.asarray(a, dtype=np.int64) for a in domain.field_index(graph.coords))
-        _, h, w = shape
-        outside = slot < 0
-        pos = (slot * h + r) * w + c
-        if outside.any():
-            pos[outside] = 0
-            return pos, outside
-        return pos, None
 
-    return derived(graph, f"_field_positions{tuple(shape)}", build)
+def field_positions(domain, graph, shape) -> np.ndarray:
+    """Each node's flat position in a ``(V, H, W)`` field of ``domain``
+    (:meth:`Domain.field_positions` of its coordinates), made once per graph and kept with it. A
+    node the field does not hold (an absorbing goal state, whose cost-to-go is 0 by ``field_index``'s
+    contract) gets ``V * H * W``, the *outside slot* one past the field: a table in the field's
+    layout with one more entry, 0, there (what :func:`clipped_field` makes) is read at these
+    positions for every node (``INDEXED``)."""
+    shape = tuple(int(x) for x in shape)
+    return derived(graph, f"_field_positions{shape}", lambda: domain.field_positions(graph.coords, shape))
 
 
 def max_of_takes(a: np.ndarray, ia: np.ndarray, b: np.ndarray, ib: np.ndarray) -> np.ndarray:
@@ -106,60 +109,40 @@ def landmark_bound(
     return out
 
 
-def clipped_field_table(field, factor, base, pos, outside, lower, eps) -> tuple[np.ndarray, int]:
-    """``clip(factor * field, lo, eps * lo)`` at every node, ``lo`` the base (``lower``, the ``h_adm``
-    table over the nodes, at the nodes in ``outside``), in one pass.
-
-    ``field`` and ``base`` are flat fields, read at each node's position ``pos`` (from
-    :func:`field_positions`; nodes in ``outside`` read 0 from the field). The same values as taking,
-    inflating and clipping array by array (tested), with one read of each array instead of about ten
-    passes over the nodes. For graphs with nodes outside the field; :func:`clipped_field` serves the
-    others. Returns ``(table, bad)``, ``bad`` the first node whose inflated field value is not finite
-    (``-1`` if none), for the caller to name.
-    """
-    n = len(pos)
-    out = np.empty(n, np.float64)
-    mask = np.zeros(n, np.bool_) if outside is None else outside
-    if _NUMBA:
-        bad = _clipped_field_numba(field, float(factor), base, pos, mask, lower, float(eps), out)
-        return out, int(bad)
-    val = field.take(pos) * factor
-    val[mask] = 0.0
-    lo = base.take(pos).astype(np.float64)
-    lo[mask] = np.asarray(lower, dtype=np.float64)[mask]
-    broken = ~np.isfinite(val)
-    bad = int(np.flatnonzero(broken)[0]) if broken.any() else -1
-    np.minimum(np.maximum(val, lo), eps * lo, out=out)
-    return out, bad
-
-
-def clipped_field(out, box, base, factor, eps) -> tuple[np.ndarray, int]:
+def clipped_field(out, box, base, factor, eps) -> tuple[np.ndarray, int, bool]:
     """A learned field clipped to its base in the field's own layout: ``clip(factor * f, b, eps * b)``
     at every ``(slot, row, column)``, flat float64, for an ``INDEXED`` heuristic.
 
     ``base`` is the ``(V, H, W)`` base; ``out`` the model's output, ``(V, H, W)`` or, with ``box =
     (r0, r1, c0, c1)``, over those rows and columns only, the field being the base outside them (so
-    there the value is ``clip(factor * b, b, eps * b)``). One pass over the field's cells, with no
-    full-map copy of the field and no gather at every node: 2.6 ms for the 1.6 million slots of a
-    256x256 ``DoubleIntegrator-v0`` map. Returns ``(table, bad)``, ``bad`` the flat position of the
-    first non-finite inflated value (``-1`` if none).
+    there the value is ``clip(factor * b, b, eps * b)``). The table has ``V * H * W + 1`` entries:
+    the last, the outside slot of :func:`field_positions`, is 0 (the states the field does not hold
+    are goal states). One pass over the field's cells, with no full-map copy of the field and no
+    gather at every node: 2.6 ms for the 1.6 million slots of a 256x256 ``DoubleIntegrator-v0`` map.
+    Returns ``(table, bad, whole)``: ``bad`` the flat position of the first non-finite inflated value
+    (``-1`` if none), ``whole`` whether every base value is a whole number below ``2**24`` (so that a
+    float32 base equals the float64 bound it was made from, where that bound is whole).
     """
     base = np.ascontiguousarray(base)
     v, h, w = base.shape
     r0, r1, c0, c1 = (0, h, 0, w) if box is None else (int(b) for b in box)
     if out.shape != (v, r1 - r0, c1 - c0):
         raise ValueError(f"the model's output has shape {out.shape}, not the box's {(v, r1 - r0, c1 - c0)}")
-    table = np.empty(v * h * w, np.float64)
+    table = np.empty(v * h * w + 1, np.float64)
+    table[-1] = 0.0  # the outside slot
     if _NUMBA:
-        bad = _clipped_box_numba(np.ascontiguousarray(out), r0, r1, c0, c1, base, float(factor), float(eps), table)
-        return table, int(bad)
+        bad, whole = _clipped_box_numba(
+            np.ascontiguousarray(out), r0, r1, c0, c1, base, float(factor), float(eps), table
+        )
+        return table, int(bad), bool(whole)
     val = base.astype(np.float64) * factor
     val[:, r0:r1, c0:c1] = out * np.float64(factor)
     lo = base.astype(np.float64)
     broken = ~np.isfinite(val)
     bad = int(np.flatnonzero(broken.ravel())[0]) if broken.any() else -1
-    np.minimum(np.maximum(val, lo), eps * lo, out=table.reshape(v, h, w))
-    return table, bad
+    np.minimum(np.maximum(val, lo), eps * lo, out=table[:-1].reshape(v, h, w))
+    whole = bool(np.array_equal(lo, np.rint(lo)) and np.abs(lo).max(initial=0) < 2**24)
+    return table, bad, whole
 
 
 if _NUMBA:  # pragma: no branch
@@ -196,33 +179,24 @@ if _NUMBA:  # pragma: no branch
             out[v] = best
 
     @numba.njit(cache=True, nogil=True)
-    def _clipped_field_numba(field, factor, base, pos, outside, lower, eps, out):  # pragma: no cover
-        bad = -1
-        for i in range(len(pos)):
-            if outside[i]:
-                v, lo = 0.0, lower[i]
-            else:
-                j = pos[i]
-                v = field[j] * factor
-                lo = np.float64(base[j])
-            if not np.isfinite(v):
-                if bad < 0:
-                    bad = i
-                v = 0.0
-            hi = eps * lo
-            out[i] = hi if v > hi else (lo if v < lo else v)
-        return bad
+    def _flat_positions_numba(slot, r, c, h, w, outside_slot, pos):  # pragma: no cover
+        for i in range(len(slot)):
+            pos[i] = outside_slot if slot[i] < 0 else (slot[i] * h + r[i]) * w + c[i]
+        return pos
 
     @numba.njit(cache=True, nogil=True)
     def _clipped_box_numba(out, r0, r1, c0, c1, base, factor, eps, table):  # pragma: no cover
         nv, h, w = base.shape
         bad = -1
+        whole = True
         i = 0
         for k in range(nv):
             for r in range(h):
                 inside_row = r0 <= r < r1
                 for c in range(w):
                     lo = np.float64(base[k, r, c])
+                    if whole and not (abs(lo) < 16777216.0 and lo == np.floor(lo)):
+                        whole = False
                     if inside_row and c0 <= c < c1:
                         v = np.float64(out[k, r - r0, c - c0]) * factor
                         if not np.isfinite(v):
@@ -234,7 +208,7 @@ if _NUMBA:  # pragma: no branch
                     hi = eps * lo
                     table[i] = hi if v > hi else (lo if v < lo else v)
                     i += 1
-        return bad
+        return bad, whole
 
 
 @dataclasses.dataclass

@@ -27,6 +27,7 @@ from learnheur.search.compiled import (
     _NUMBA,
     FOUND,
     HAND_OVER,
+    INDEXED,
     LANDMARK,
     NODE_LIMIT,
     OCTILE,
@@ -1055,6 +1056,8 @@ def run(graph, heuristic, root: int, target: int, *, weight, prolong, limit, reo
     ``buf`` packs ``reached | closed flags | final closing order | path`` (node ids), ``g`` is aligned
     with ``reached``; ``full=False``: the path alone (``n_reached = n_closed_order = 0``)."""
     lat = graph.lattice
+    if heuristic.kind == INDEXED:  # the loops read one value per node (callers may cache as_table)
+        heuristic = heuristic.as_table()
     kind = heuristic.kind
     tx, ty = (0.0, 0.0) if kind == ZERO else (float(heuristic.target[0]), float(heuristic.target[1]))
     k, weight = float(heuristic.k), float(weight)

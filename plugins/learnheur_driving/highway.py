@@ -194,8 +194,21 @@ try:  # pragma: no cover - exercised when numba is installed
                 )
         return slot, row, col
 
+    @numba.njit(cache=True, nogil=True)
+    def _field_positions_numba(st, V, h, w, outside_slot):
+        # Highway.field_positions in one pass over the states (the default's values; tested)
+        n = st.shape[0]
+        pos = np.empty(n, np.int64)
+        for i in range(n):
+            if st[i, 0] < 0:
+                pos[i] = outside_slot
+            else:
+                slot = np.int64(st[i, 2]) * V + np.int64(st[i, 3])
+                pos[i] = (slot * h + np.int64(st[i, 0])) * w + np.int64(st[i, 1])
+        return pos
+
 except ImportError:  # pragma: no cover
-    _edges_numba = _csr_numba = _reaches_numba = _field_index_numba = None
+    _edges_numba = _csr_numba = _reaches_numba = _field_index_numba = _field_positions_numba = None
 
 
 def region_ahead(goal_cells: np.ndarray, length: int, road: int) -> np.ndarray:
@@ -1038,6 +1051,15 @@ class Highway(Domain):
         goal = st[:, 0] < 0
         slot = np.where(goal, -1, st[:, 2] * (self.max_speed + 1) + st[:, 3])
         return slot, np.where(goal, 0, st[:, 0]), np.where(goal, 0, st[:, 1])
+
+    def field_positions(self, states: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+        """:meth:`Domain.field_positions` in one compiled pass over the states (a graph's 600,000
+        nodes: about 1 against 2.5 ms through :meth:`field_index`)."""
+        st = np.asarray(states)
+        if _field_positions_numba is None or st.ndim != 2 or st.shape[1] != 4 or st.dtype.kind not in "if":
+            return super().field_positions(states, shape)
+        v, h, w = (int(x) for x in shape)
+        return _field_positions_numba(np.ascontiguousarray(st), self.max_speed + 1, h, w, v * h * w)
 
     def states_to_array(self, states: Sequence[State]) -> np.ndarray:
         return np.asarray(states, dtype=np.int32).reshape(len(states), 4)

@@ -212,7 +212,7 @@ class ObstacleAwareBound(Heuristic):
         # max(h_adm, T) per (velocity slot, cell), read at each node's slot: no gather over the nodes
         table = domain.obstacle_bound_slots(problem)
         h, w = domain.size
-        pos, _ = field_positions(domain, graph, (len(table) // (h * w), h, w))
+        pos = field_positions(domain, graph, (len(table) // (h * w), h, w))
         return ArrayHeuristic(INDEXED, table=table, index=pos)
 
     def __repr__(self) -> str:
