@@ -185,7 +185,7 @@ def test_a_learned_fields_table_is_its_value_at_every_node():
     p = di.sample_problem(np.random.default_rng(3))
     graph = di.array_graph(p)
     states = [graph.state_of(v) for v in range(len(graph.indptr) - 1)]
-    np.testing.assert_array_equal(h.array_form(di, p, graph).table, h.predict(di, p, states))
+    np.testing.assert_array_equal(h.array_form(di, p, graph).values(graph.coords), h.predict(di, p, states))
 
 
 def test_encoder_gives_map_position_goal_and_velocity():
