@@ -22,8 +22,8 @@ MP = dict(size=32, connectivity=8, diagonal_cost=1.0, corner_cutting=True)
 def fixed_set(name: str):
     """The domain and problems ``check.json`` of model ``name`` was measured on."""
     check = json.loads((pretrained.path(name) / "check.json").read_text())
-    if check["kind"] in ("random", "double-integrator"):
-        kind = "GridWorld-v0" if check["kind"] == "random" else "DoubleIntegrator-v0"
+    if check["kind"] in ("random", "double-integrator", "highway"):
+        kind = {"random": "GridWorld-v0", "double-integrator": "DoubleIntegrator-v0"}.get(check["kind"], "Highway-v0")
         domain = learnheur.make(kind, **check.get("params", {}))
         problems = [domain.sample_problem(scenario_rng(check["seed"], i)) for i in range(check["problems"])]
     else:
@@ -54,6 +54,7 @@ def test_every_shipped_model_has_a_card_and_the_expected_names():
         "double-integrator-128",
         "double-integrator-30",
         "gridworld-4",
+        "highway-400",
         "mp-forest",
         "mp-gaps-and-forest",
         "mp-mazes",
