@@ -284,7 +284,8 @@ def _check_fields(
         goal = domain.states_to_array([p.goal])
         x = np.asarray(domain.encode_fields(ctx, goal))
         lb = np.asarray(domain.lower_bound_fields(ctx, goal))
-        slot, r, c = domain.field_index(domain.states_to_array(states))
+        array = domain.states_to_array(states)
+        slot, r, c = domain.field_index(array)
     except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
         fail("field encoder", f"problem {n}: the field hooks failed: {type(exc).__name__}: {exc}")
         return
@@ -297,23 +298,7 @@ def _check_fields(
                 "lower bound to the goal is not 0",
             )
             return
-    from learnheur.search.compiled import flat_positions
-
-    shape = (int(info["values_per_cell"]), *lb.shape[2:]) if lb.ndim == 4 else (0, 0, 0)
-    array = domain.states_to_array(states)
-    try:
-        pos = np.asarray(domain.field_positions(array, shape))
-    except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
-        fail("field encoder", f"problem {n}: field_positions failed: {type(exc).__name__}: {exc}")
-        return
-    want_pos = flat_positions(slot, r, c, shape)
-    if pos.shape != want_pos.shape or not np.array_equal(pos, want_pos):
-        i = int(np.flatnonzero(pos != want_pos)[0]) if pos.shape == want_pos.shape else 0
-        fail(
-            "field encoder",
-            f"problem {n}: field_positions gives {pos[i] if pos.shape == want_pos.shape else pos.shape} for "
-            f"{states[i]!r}, field_index's slot, row and column give {want_pos[i]} in a field of shape {shape}",
-        )
+    if lb.ndim == 4 and not _positions_agree(domain, array, slot, r, c, lb, info, states, n, fail):
         return
     states = [s for s, keep in zip(states, inside) if keep]
     slot, r, c = slot[inside], r[inside], c[inside]
@@ -342,6 +327,29 @@ def _check_fields(
         _check_d4(domain, ctx, goal, x, lb, n, fail)
     elif domain.specs.field_symmetry == "mirror":
         _check_mirror(domain, ctx, goal, x, lb, n, fail)
+
+
+def _positions_agree(domain, array, slot, r, c, lb, info, states, n: int, fail) -> bool:
+    """``field_positions`` (a domain's override, or the default) against ``field_index``'s slot,
+    row and column combined, for every state (goal states in the outside slot)."""
+    from learnheur.search.compiled import flat_positions
+
+    shape = (int(info["values_per_cell"]), *lb.shape[2:])
+    try:
+        pos = np.asarray(domain.field_positions(array, shape))
+    except Exception as exc:  # noqa: BLE001 - any failure here is a contract violation
+        fail("field encoder", f"problem {n}: field_positions failed: {type(exc).__name__}: {exc}")
+        return False
+    want_pos = flat_positions(slot, r, c, shape)
+    if pos.shape != want_pos.shape or not np.array_equal(pos, want_pos):
+        i = int(np.flatnonzero(pos != want_pos)[0]) if pos.shape == want_pos.shape else 0
+        fail(
+            "field encoder",
+            f"problem {n}: field_positions gives {pos[i] if pos.shape == want_pos.shape else pos.shape} for "
+            f"{states[i]!r}, field_index's slot, row and column give {want_pos[i]} in a field of shape {shape}",
+        )
+        return False
+    return True
 
 
 def _check_mirror(domain: Domain, ctx: dict, goal: np.ndarray, x, lb, n: int, fail) -> None:

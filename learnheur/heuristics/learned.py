@@ -241,10 +241,9 @@ class LearnedHeuristic(Heuristic):
             if bad >= 0:
                 k, r, c = np.unravel_index(bad, base.shape)
                 r0, _, c0, _ = fslot.get("box") or (0, 0, 0, 0)
-                nodes = np.flatnonzero(pos == bad)
-                where = f"state {graph.state_of(int(nodes[0]))!r}" if len(nodes) else f"field slot {(k, r, c)}"
                 raise NonFiniteHeuristicError(
-                    f"model {self.name!r} returned {out[k, r - r0, c - c0] * self.inflation} for {where}"
+                    f"model {self.name!r} returned {out[k, r - r0, c - c0] * self.inflation} for "
+                    f"{_reader(graph, pos, bad, base.shape)}"
                 )
             fslot[key] = table
         if not own and not slot.get("base-is-whole", False):
@@ -546,15 +545,11 @@ class LearnedHeuristic(Heuristic):
                 np.multiply(values.ravel(), self.inflation, out=table[:-1])
                 table[-1] = 0.0  # states the field does not hold (an absorbing goal region)
                 bad = np.flatnonzero(~np.isfinite(table))
-                if len(bad):  # name a state that reads it (a slot no node holds: the slot)
+                if len(bad):
                     j = int(bad[0])
-                    nodes = np.flatnonzero(pos == j)
-                    where = (
-                        f"state {graph.state_of(int(nodes[0]))!r}"
-                        if len(nodes)
-                        else f"field slot {tuple(int(x) for x in np.unravel_index(j, values.shape))}"
+                    raise NonFiniteHeuristicError(
+                        f"model {self.name!r} returned {table[j]} for {_reader(graph, pos, j, values.shape)}"
                     )
-                    raise NonFiniteHeuristicError(f"model {self.name!r} returned {table[j]} for {where}")
                 slot[key] = table
             return _per_graph(ArrayHeuristic(INDEXED, table=table, index=pos), graph, slot, key)
         key = ("table", id(graph), self.inflation)
@@ -618,7 +613,8 @@ class FieldBaseBound(Heuristic):
 
     def array_form(self, domain, problem, graph, *, direction="forward"):
         """The bound over every node of ``graph``, cached with the model's field for that goal: the
-        base itself, read at each node's position (``INDEXED``), where every node has a slot."""
+        base itself and an outside slot (0, for the goal states the field does not hold), read at each
+        node's position (``INDEXED``; gathered per node for a grid's lattice loops)."""
         if direction != "forward":
             return None
         from learnheur.search.compiled import INDEXED, ArrayHeuristic, field_positions
@@ -671,6 +667,15 @@ class OracleHeuristic(Heuristic):
         if back.arrays is None:
             return None
         return ArrayHeuristic(TABLE, table=back.arrays["g"])
+
+
+def _reader(graph, pos, j: int, shape) -> str:
+    """A state of ``graph`` that reads flat field position ``j`` (``pos``: the nodes' positions), or
+    the slot itself where no node does: what an error about that position names."""
+    nodes = np.flatnonzero(pos == j)
+    if len(nodes):
+        return f"state {graph.state_of(int(nodes[0]))!r}"
+    return f"field slot {tuple(int(x) for x in np.unravel_index(j, shape))}"
 
 
 def _per_graph(form, graph, cache: dict, key):

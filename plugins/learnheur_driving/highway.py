@@ -1054,7 +1054,7 @@ class Highway(Domain):
 
     def field_positions(self, states: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
         """:meth:`Domain.field_positions` in one compiled pass over the states (a graph's 600,000
-        nodes: about 1 against 2.5 ms through :meth:`field_index`)."""
+        nodes: 0.9-1.2 against 2.0-2.2 ms for the default through :meth:`field_index`)."""
         st = np.asarray(states)
         if _field_positions_numba is None or st.ndim != 2 or st.shape[1] != 4 or st.dtype.kind not in "if":
             return super().field_positions(states, shape)
