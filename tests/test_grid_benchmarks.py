@@ -126,3 +126,22 @@ def test_bench_landmarks_on_the_paper_setting_counts_every_per_map_cost(tmp_path
     assert rows["h_adm"]["expanded_ratio"] == 1.0 and rows["landmarks-4"]["cost_mean"] == 1.0
     learned = next(r for n, r in rows.items() if n.startswith("pretrained:"))
     assert 1.0 <= learned["cost_mean"] <= 2.0
+
+
+def test_bench_batch_loop_times_both_loops_on_the_same_answers(tmp_path):
+    import bench_batch_loop
+
+    import learnheur
+
+    m = "mapf/room-32-32-4.map"
+    bench_batch_loop.main(
+        ["--maps", m, "--weights", "1,1.5", "--repeat", "2", "--out", str(tmp_path), "--tag", "t"]
+    )
+    (row,) = json.loads((tmp_path / "batch_loop8-t.json").read_text())["rows"]
+    assert row["queries"] == 64 and row["w1_us_per_query"] > 0 and row["w1.5_us_per_query"] > 0
+    grid = learnheur.make("GridWorld-v0", connectivity=8)
+    problems = bench_batch_loop.problems_of(grid, m)
+    exact = sum(learnheur.astar(grid, p, engine="python").cost for p in problems)
+    assert row["w1_cost_sum"] == pytest.approx(exact, abs=1e-5)  # weight 1: every query optimal
+    assert exact <= row["w1.5_cost_sum"] <= 1.5 * exact
+    assert row["w1.5_expanded_sum"] < row["w1_expanded_sum"]

@@ -236,7 +236,23 @@ _KEEP_LOCK = threading.Lock()
 
 
 if _NUMBA:
+    from llvmlite import ir as _ir
+    from numba import types as _nt
+    from numba.core.extending import intrinsic as _intrinsic
+
     from learnheur.search.compiled import _before, _bucket_sort, _landmark_h
+
+    @_intrinsic
+    def _ctz(typingctx, x):
+        """The index of ``x``'s lowest set bit (``x`` a nonzero int64): one CPU instruction. The loops
+        visit a node's moves by their set bits, lowest first, which is the order of a loop over every
+        move that skips the cleared ones; on maze-like maps most bits are clear, and each skipped
+        move was a branch the CPU could not predict."""
+
+        def codegen(context, builder, signature, args):
+            return builder.cttz(args[0], _ir.Constant(_ir.IntType(1), 1))
+
+        return _nt.int64(_nt.int64), codegen
 
     #: The loops index their arrays with ``_u(i)``, an unsigned integer (``i`` is never negative
     #: there): numba then leaves out the wrap-around of negative indices (a shift, a mask and an add
@@ -474,9 +490,9 @@ if _NUMBA:
             r = k // width - 1
             cc = k % width - 1
             bits = np.int64(masks[_u(k)])
-            for m in range(nm):
-                if (bits >> m) & 1 == 0:
-                    continue
+            while bits != 0:
+                m = _ctz(bits)
+                bits &= bits - 1
                 v = k + moves[0, _u(m)]
                 g2 = gk + costs[_u(m)]
                 old = g[_u(v)]
@@ -613,7 +629,7 @@ if _NUMBA:
             r = k // width - 1
             c = k % width - 1
             bits = np.int64(masks[_u(k)])
-            for m in range(nm):
+            for m in range(nm):  # four moves: the set-bit loop gains nothing here
                 if (bits >> m) & 1 == 0:
                     continue
                 v = k + moves[0, _u(m)]
@@ -824,9 +840,9 @@ if _NUMBA:
             r = k // width - 1
             cc = k % width - 1
             bits = np.int64(masks[_u(k)])
-            for m in range(nm):
-                if (bits >> m) & 1 == 0:
-                    continue
+            while bits != 0:
+                m = _ctz(bits)
+                bits &= bits - 1
                 v = k + moves[0, _u(m)]
                 g2 = gk + costs[_u(m)]
                 old = g[_u(v)]
@@ -897,9 +913,6 @@ if _NUMBA:
         """Whether the float bucket loop runs a search the integer one does not: a closed-form
         heuristic (zero or a lattice metric) at weight 1."""
         return weight == 1.0 and (hkind == ZERO or hkind == OCTILE)  # noqa: SIM109 (numba)
-
-    from numba import types as _nt
-    from numba.core.extending import intrinsic as _intrinsic
 
     @_intrinsic
     def _pointer(typingctx, address, dtype):
