@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import learnheur
 import learnheur.data.fields as fields
@@ -193,3 +195,14 @@ def test_a_state_labelled_twice_keeps_its_later_label(case):
     slot, r, c = domain.field_index(data.state[i : i + 1])
     if slot[0] >= 0:
         assert target[data.sample_problem[i], slot[0], r[0], c[0]] == np.float32(data.cost_to_go[i] + 100.0)
+
+
+@given(
+    st.lists(st.lists(st.integers(0, 40), max_size=12), min_size=1, max_size=6),
+    st.sampled_from([41, 2000]),  # a count over the positions, and the sorting branch (few labels)
+)
+def test_labels_twice_finds_a_position_labelled_twice_within_a_problem(problems, size):
+    flat = np.array([x for p in problems for x in p], dtype=np.int32)
+    count = np.array([len(p) for p in problems])
+    expected = any(len(set(p)) < len(p) for p in problems)  # across problems a position may repeat
+    assert fields._labels_twice(flat, count, size) == expected

@@ -38,6 +38,25 @@ def _cat(parts: list[np.ndarray], dtype) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, dtype)
 
 
+def _labels_twice(flat: np.ndarray, count: np.ndarray, size: int) -> bool:
+    """Whether some problem labels one position twice (``flat`` grouped by problem, ``count[p]``
+    labels each, positions below ``size``). One count over the positions a problem (linear, where
+    sorting all the keys cost about a second a shard of 9 million labels); an explorer closes each
+    state once, so the answer is almost always no."""
+    lo = 0
+    for n in count.tolist():
+        mine = flat[lo : lo + n]
+        lo += n
+        if n < 2:
+            continue
+        if 16 * n < size:  # few labels on a large field: sorting them is cheaper than a count
+            if len(np.unique(mine)) < n:
+                return True
+        elif np.bincount(mine).max() > 1:
+            return True
+    return False
+
+
 def _lossless_f16(a: np.ndarray) -> bool:
     with np.errstate(over="ignore"):
         return bool(np.array_equal(a.astype(np.float16).astype(np.float32), a))
@@ -124,12 +143,14 @@ class FieldLabels:
             if len(p) and np.any(np.diff(p) < 0):  # group by problem, keeping each problem's order
                 order = np.argsort(p, kind="stable")
                 p, flat, value = p[order], flat[order], value[order]
-            key = p * (v * h * w) + flat
-            _, last = np.unique(key[::-1], return_index=True)
-            if len(last) < len(key):  # a state labelled twice: the later label wins, as in a dense field
+            count = np.bincount(p, minlength=part.num_problems)
+            if _labels_twice(flat, count, v * h * w):  # the later label wins, as in a dense field
+                key = p * (v * h * w) + flat
+                _, last = np.unique(key[::-1], return_index=True)
                 keep = np.sort(len(key) - 1 - last)
                 p, flat, value = p[keep], flat[keep], value[keep]
-            counts.append(np.bincount(p, minlength=part.num_problems))
+                count = np.bincount(p, minlength=part.num_problems)
+            counts.append(count)
             flats.append(flat)
             values.append(value)
         count = np.concatenate(counts) if counts else np.zeros(0, np.int64)
