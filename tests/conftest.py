@@ -1,8 +1,15 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import settings
 
 import learnheur
+
+# Property tests: no per-example deadline anywhere (a first example that compiles a kernel, or a
+# loaded CI machine, must not fail a correct test), and a failure prints the blob that replays it
+# (``@reproduce_failure``), so a rare counterexample seen once in CI can be run again here.
+settings.register_profile("learnheur", deadline=None, print_blob=True)
+settings.load_profile("learnheur")
 
 
 @pytest.fixture
