@@ -75,3 +75,21 @@ def test_di_movingai_adds_the_landmark_rows(tmp_path):
     assert rows["weighted landmarks on obstacle-aware (eps 2)"]["cost_max"] <= 2.0 + 1e-9
     assert len(m["landmarks"]) == 1 and m["landmarks"][0]["s"] >= 0
     assert "Landmark tables" in (out / "results.md").read_text()
+
+
+def test_di_choose_keeps_the_fewest_expansions_whose_cost_bound_fits(tmp_path):
+    import di_benchmark
+    import di_choose
+
+    out = tmp_path / "val"
+    args = ["--checkpoint", PRETRAINED, "--size", "20", "--problems", "3", "--seed", "5", "--no-oracle"]
+    assert di_benchmark.main([*args, "--factors", "1.5", "--out", str(out)]) == 0
+    rows = di_choose.factor_rows(json.loads((out / "results.json").read_text()))
+    assert {1.0, 1.5} <= {r["factor"] for r in rows} and all(r["cost_mean"] >= 1.0 - 1e-12 for r in rows)
+    # the rule itself, on made-up rows: x1.2 expands least but its bound breaks the budget
+    made = [
+        {"model": "m", "clip": "base", "factor": f, "expanded": e, "cost_bound": b}
+        for f, e, b in [(1.0, 0.5, 1.002), (1.1, 0.3, 1.008), (1.2, 0.1, 1.02)]
+    ]
+    assert di_choose.choose(made, 1.01)["m [base]"]["factor"] == 1.1
+    assert di_choose.choose(made, 1.001)["m [base]"] is None
