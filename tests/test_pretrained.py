@@ -52,6 +52,7 @@ def test_a_shipped_model_reproduces_its_recorded_expansions(name):
 def test_every_shipped_model_has_a_card_and_the_expected_names():
     assert pretrained.names() == [
         "double-integrator-128",
+        "double-integrator-128-corridors",
         "double-integrator-30",
         "gridworld-4",
         "highway-400",

@@ -91,6 +91,30 @@ def test_auto_takes_the_domains_hint():
         learnheur.domain.DomainSpecs(field_window=-3)
 
 
+def test_auto_takes_the_window_the_run_recorded(tmp_path):
+    import json
+    import shutil
+
+    from learnheur.models import CheckpointError
+
+    di = learnheur.make("DoubleIntegrator-v0", size=128, family="rooms", density=0.2)
+    p = _problem(di, (70, 70), (90, 100))
+    run = tmp_path / "run"
+    shutil.copytree(PRETRAINED, run)
+    record = json.loads((run / "heuristic.json").read_text())
+    for window, box in [(None, None), (0, (64, 96, 64, 112)), (32, (32, 128, 32, 128))]:
+        (run / "heuristic.json").write_text(json.dumps({**record, "window": window}))
+        assert LearnedHeuristic(run, inflation=1.0).window_box(di, p) == box
+        assert LearnedHeuristic(run, inflation=1.0, window=16).window_box(di, p) != box  # an argument wins
+    # the shipped corridor model was validated on the whole map, and records it
+    corridors = learnheur.pretrained.load("double-integrator-128-corridors")
+    assert corridors.window == "auto" and corridors.window_box(di, p) is None
+    for bad in (-1, "map", 2.5, True):
+        (run / "heuristic.json").write_text(json.dumps({**record, "window": bad}))
+        with pytest.raises(CheckpointError, match="window"):
+            LearnedHeuristic(run)
+
+
 def test_each_box_of_a_goal_is_cached_apart():
     di = learnheur.make("DoubleIntegrator-v0", size=96, family="random", density=0.2)
     a = _problem(di, (60, 60), (64, 66))

@@ -88,7 +88,8 @@ class LearnedHeuristic(Heuristic):
         one forward pass, still once per goal). Refused for per-state models and other domains.
 
     window
-        ``"auto"`` (the default): the domain's hint, ``specs.field_window`` (``DoubleIntegrator-v0``:
+        ``"auto"`` (the default): what the run recorded (``heuristic.json``'s ``"window"``, for a model
+        validated with one), else the domain's hint, ``specs.field_window`` (``DoubleIntegrator-v0``:
         32; grids: none). ``None``: a map-shaped model's forward pass covers the whole map. An integer
         ``m >= 0``: it covers only the box around the query's start and goal, grown by ``m`` cells on
         every side and outward to a multiple of 16 (so nearby queries share one pass); the field
@@ -165,6 +166,18 @@ class LearnedHeuristic(Heuristic):
         self._checked: set[Any] = set()
         self._token = object()  # this heuristic's key in a problem's cache
         self.forward_passes = 0  # batches run, for tests and reports
+        if "window" in recorded:
+            rec = recorded["window"]
+            if rec is not None and (isinstance(rec, bool) or not isinstance(rec, int) or rec < 0):
+                from learnheur.models.checkpoint import CheckpointError
+
+                raise CheckpointError(
+                    f"{self.checkpoint}: heuristic.json records window {rec!r}; it must be null (the "
+                    "whole map) or a margin of cells >= 0"
+                )
+        #: The margin ``window="auto"`` stands for where the run recorded one (``"domain"``: none
+        #: recorded, the domain's ``specs.field_window``).
+        self._recorded_window = recorded.get("window", "domain")
         if clip == "auto":
             clip = recorded.get("clip", "h_adm")
         if clip not in CLIPS:
@@ -343,7 +356,11 @@ class LearnedHeuristic(Heuristic):
         """The window's margin on ``domain`` (``None``: the whole map)."""
         if self.kind != "field":
             return None
-        return getattr(domain.specs, "field_window", None) if self.window == "auto" else self.window
+        if self.window != "auto":
+            return self.window
+        if self._recorded_window != "domain":
+            return self._recorded_window
+        return getattr(domain.specs, "field_window", None)
 
     def window_box(self, domain: Domain, problem: Problem) -> tuple[int, int, int, int] | None:
         """The box ``(r0, r1, c0, c1)`` (rows ``r0:r1``, columns ``c0:c1``) that the forward pass for

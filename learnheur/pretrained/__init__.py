@@ -4,22 +4,23 @@ Each model is a run folder inside this package (``model.pt``, its calibration an
 ``MODEL_CARD.md``: data, training command, measured results, where it helps and where it does not,
 licence).
 
-========================  ===================================================================
-name                      what it serves
-========================  ===================================================================
-``gridworld-4``           ``GridWorld-v0`` (4-connected, unit costs), trained on random 30x30 maps
-``double-integrator-30``  ``DoubleIntegrator-v0`` (``|v| <= 2``, ``|a| <= 1``), random 30x30 maps
-``double-integrator-128`` the same domain on larger maps: 128x128 rooms, bug traps, corridors and
-                          clutter (a narrow U-Net, clipped to its obstacle-aware base)
-``highway-400``           ``Highway-v0`` (3 lanes, speeds 0-8) on roads of 400 cells and 80 steps
-``mp-<class>``            the MP dataset's classes (``mazes``, ``forest``, ``single-bugtrap``,
-                          ``gaps-and-forest``): 8-connected, every move 1, corner cutting
-========================  ===================================================================
+===================================  ====================================================================
+name                                 what it serves
+===================================  ====================================================================
+``gridworld-4``                      ``GridWorld-v0`` (4-connected, unit costs), trained on random 30x30 maps
+``double-integrator-30``             ``DoubleIntegrator-v0`` (``|v| <= 2``, ``|a| <= 1``), random 30x30 maps
+``double-integrator-128``            the same domain on larger maps: 128x128 rooms, bug traps, corridors
+                                     and clutter (a narrow U-Net, clipped to its obstacle-aware base)
+``double-integrator-128-corridors``  the same on corridor maps alone, its pass over the whole map
+``highway-400``                      ``Highway-v0`` (3 lanes, speeds 0-8) on roads of 400 cells and 80 steps
+``mp-<class>``                       the MP dataset's classes (``mazes``, ``forest``, ``single-bugtrap``,
+                                     ``gaps-and-forest``): 8-connected, every move 1, corner cutting
+===================================  ====================================================================
 
 >>> from learnheur import pretrained
 >>> pretrained.names()  # doctest: +NORMALIZE_WHITESPACE
-['double-integrator-128', 'double-integrator-30', 'gridworld-4', 'highway-400', 'mp-forest',
- 'mp-gaps-and-forest', 'mp-mazes', 'mp-single-bugtrap']
+['double-integrator-128', 'double-integrator-128-corridors', 'double-integrator-30', 'gridworld-4',
+ 'highway-400', 'mp-forest', 'mp-gaps-and-forest', 'mp-mazes', 'mp-single-bugtrap']
 """
 
 from __future__ import annotations
