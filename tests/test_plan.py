@@ -48,11 +48,9 @@ def test_the_shipped_model_loads_with_its_recorded_calibration():
     h = pretrained.load("gridworld-4")
     assert h.symmetrize and h.inflation >= 1 and h.inflation_from_run
     assert "Licence" in pretrained.card("gridworld-4")
-    with pytest.raises(
-        ValueError,
-        match="no pretrained model 'nope'; learnheur ships double-integrator-128, double-integrator-30, gridworld-4",
-    ):
+    with pytest.raises(ValueError, match="no pretrained model 'nope'; learnheur ships ") as err:
         pretrained.load("nope")
+    assert str(err.value).endswith(", ".join(pretrained.names()))  # every choice, named
 
 
 @pytest.mark.parametrize("rel", MAPS)
