@@ -206,3 +206,12 @@ def test_labels_twice_finds_a_position_labelled_twice_within_a_problem(problems,
     count = np.array([len(p) for p in problems])
     expected = any(len(set(p)) < len(p) for p in problems)  # across problems a position may repeat
     assert fields._labels_twice(flat, count, size) == expected
+
+
+@given(st.lists(st.integers(0, 5), max_size=8), st.lists(st.integers(0, 4), min_size=6, max_size=6))
+def test_values_are_the_labels_gather_returns(rows, counts):
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    n = int(offsets[-1])
+    labels = FieldLabels((1, 3, 3), offsets, np.arange(n, dtype=np.int32) % 9, np.arange(n, dtype=np.float32))
+    got = labels.values(np.array(rows, dtype=np.int64))
+    assert got.dtype == np.float32 and np.array_equal(got, labels.gather(np.array(rows, dtype=np.int64))[2])

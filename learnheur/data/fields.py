@@ -170,8 +170,13 @@ class FieldLabels:
         return int((self.offsets[rows + 1] - self.offsets[rows]).sum())
 
     def values(self, rows: np.ndarray) -> np.ndarray:
-        """Every label of the given problems, one array."""
-        return self.gather(rows)[2]
+        """Every label of the given problems, one array: their slices of ``value`` joined (not through
+        :meth:`gather`, whose index arrays take four times the labels' own memory)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if len(rows) == 0:
+            return np.zeros(0, np.float32)
+        lo, hi = self.offsets[rows], self.offsets[rows + 1]
+        return np.concatenate([self.value[a:b] for a, b in zip(lo.tolist(), hi.tolist())])
 
     def gather(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The labels of the given problems as ``(batch row, flat position, value)`` arrays: a
