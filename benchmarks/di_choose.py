@@ -2,7 +2,8 @@
 
 The rule of ``docs/studies/double-integrator.md``: among a model's factors, those whose mean cost
 ratio to the optimum has its one-sided 90 % upper bound (mean + 1.28 standard errors over the
-problems) within ``--budget``; of those, the one with the fewest total expansions. Run it on
+problems, the library's :func:`~learnheur.experiments.calibrate.cost_ratio_bound`) within
+``--budget``; of those, the one with the fewest total expansions. Run it on
 validation results only (the test problems are evaluated once, with the factor chosen here).
 
 Usage::
@@ -22,12 +23,19 @@ from pathlib import Path
 
 import numpy as np
 
+from learnheur.experiments.calibrate import choose_factor, cost_ratio_bound
+
+#: The one-sided confidence of the cost bound (the study's 90 %).
+CONFIDENCE = 0.9
+
 _ROW = re.compile(r"^learned (?P<model>\S+) x(?P<factor>[0-9.]+), clip \[(?P<clip>[^\]]+)\]")
 
 
 def factor_rows(result: dict) -> list[dict]:
-    """One entry per learned row: model, factor, clip, expansions ratio, mean cost, its 90 % bound,
-    wall-clock ratios (all problems, and the long ones where the run reported them)."""
+    """One row per learned row, in :func:`~learnheur.experiments.calibrate.calibrate_inflation`'s
+    table keys (``factor``, ``expanded_total``, ``cost_ratio_mean``, ``cost_ratio_bound`` at 90 %) and
+    model, clip, expansions and wall-clock as ratios to ``h_adm`` (all problems, and the long ones
+    where the run reported them)."""
     pp = result["per_problem"]
     opt = np.asarray(pp["h_adm"]["cost"], dtype=float)
     h_exp = float(np.sum(pp["h_adm"]["expanded"]))
@@ -38,16 +46,16 @@ def factor_rows(result: dict) -> list[dict]:
         m = _ROW.match(name)
         if not m:
             continue
-        ratio = np.asarray(v["cost"], dtype=float) / opt
-        se = float(np.std(ratio, ddof=1) / np.sqrt(len(ratio))) if len(ratio) > 1 else 0.0
+        mean, _, bound = cost_ratio_bound((np.asarray(v["cost"], dtype=float) / opt).tolist(), CONFIDENCE)
         out.append(
             {
                 "model": m["model"],
                 "factor": float(m["factor"]),
                 "clip": m["clip"],
+                "expanded_total": int(np.sum(v["expanded"])),
                 "expanded": float(np.sum(v["expanded"])) / h_exp,
-                "cost_mean": float(ratio.mean()),
-                "cost_bound": float(ratio.mean()) + 1.28 * se,
+                "cost_ratio_mean": mean,
+                "cost_ratio_bound": bound,
                 "time": float(np.sum(v["time_s"])) / h_time,
                 "time_long": None if long_s.get(name) is None else long_s[name] / long_s["h_adm"],
             }
@@ -56,12 +64,12 @@ def factor_rows(result: dict) -> list[dict]:
 
 
 def choose(rows: list[dict], budget: float) -> dict[str, dict | None]:
-    """Per model (and clip): the row the rule chooses, or None where no factor keeps the bound."""
+    """Per model (and clip): the row :func:`~learnheur.experiments.calibrate.choose_factor` picks, or
+    None where no factor keeps the bound."""
     chosen: dict[str, dict | None] = {}
     for key in sorted({(r["model"], r["clip"]) for r in rows}):
-        mine = [r for r in rows if (r["model"], r["clip"]) == key]
-        ok = [r for r in mine if r["cost_bound"] <= budget]
-        chosen[f"{key[0]} [{key[1]}]"] = min(ok, key=lambda r: r["expanded"]) if ok else None
+        best, met = choose_factor([r for r in rows if (r["model"], r["clip"]) == key], budget)
+        chosen[f"{key[0]} [{key[1]}]"] = best if met else None
     return chosen
 
 
@@ -81,7 +89,7 @@ def main(argv=None) -> None:
             long = "" if r["time_long"] is None else f", long {r['time_long']:.3f}"
             print(
                 f"  {r['model']} x{r['factor']:g} [{r['clip']}]: expansions {r['expanded']:.3f}, cost "
-                f"{r['cost_mean']:.4f} (bound {r['cost_bound']:.4f}), wall {r['time']:.3f}{long}"
+                f"{r['cost_ratio_mean']:.4f} (bound {r['cost_ratio_bound']:.4f}), wall {r['time']:.3f}{long}"
             )
         for key, r in choose(rows, args.budget).items():
             print(f"  chosen for {key}: " + (f"x{r['factor']:g}" if r else "none within the budget"))

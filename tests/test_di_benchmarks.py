@@ -85,11 +85,20 @@ def test_di_choose_keeps_the_fewest_expansions_whose_cost_bound_fits(tmp_path):
     args = ["--checkpoint", PRETRAINED, "--size", "20", "--problems", "3", "--seed", "5", "--no-oracle"]
     assert di_benchmark.main([*args, "--factors", "1.5", "--out", str(out)]) == 0
     rows = di_choose.factor_rows(json.loads((out / "results.json").read_text()))
-    assert {1.0, 1.5} <= {r["factor"] for r in rows} and all(r["cost_mean"] >= 1.0 - 1e-12 for r in rows)
+    assert {1.0, 1.5} <= {r["factor"] for r in rows} and all(
+        r["cost_ratio_mean"] >= 1.0 - 1e-12 for r in rows
+    )
     # the rule itself, on made-up rows: x1.2 expands least but its bound breaks the budget
     made = [
-        {"model": "m", "clip": "base", "factor": f, "expanded": e, "cost_bound": b}
-        for f, e, b in [(1.0, 0.5, 1.002), (1.1, 0.3, 1.008), (1.2, 0.1, 1.02)]
+        {
+            "model": "m",
+            "clip": "base",
+            "factor": f,
+            "expanded_total": e,
+            "cost_ratio_mean": b,
+            "cost_ratio_bound": b,
+        }
+        for f, e, b in [(1.0, 500, 1.002), (1.1, 300, 1.008), (1.2, 100, 1.02)]
     ]
     assert di_choose.choose(made, 1.01)["m [base]"]["factor"] == 1.1
     assert di_choose.choose(made, 1.001)["m [base]"] is None

@@ -39,6 +39,8 @@ __all__ = [
     "DEFAULT_FACTORS",
     "calibrate_inflation",
     "calibration_path",
+    "choose_factor",
+    "cost_ratio_bound",
     "load_calibration",
     "save_calibration",
 ]
@@ -50,6 +52,36 @@ DEFAULT_CONFIDENCE: float | None = None
 #: Candidate factors tried by default.
 DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.75, 2.0)
 _TOL = 1e-9
+
+
+def cost_ratio_bound(ratios: Sequence[float], confidence: float | None) -> tuple[float, float, float]:
+    """``(mean, standard error, bound)`` of per-problem cost ratios; the bound is the one-sided upper
+    confidence bound ``mean + z * se`` at ``confidence`` (``None``: the mean itself)."""
+    mean = sum(ratios) / len(ratios)
+    se = stdev(ratios) / math.sqrt(len(ratios)) if len(ratios) > 1 else 0.0
+    z = NormalDist().inv_cdf(confidence) if confidence is not None else 0.0
+    return mean, se, mean + z * se
+
+
+def choose_factor(
+    table: Sequence[dict[str, Any]], target_cost: float, min_optimal: float | None = None
+) -> tuple[dict[str, Any], bool]:
+    """The rule of :func:`calibrate_inflation` over its table's rows (``factor``, ``expanded_total``,
+    ``cost_ratio_mean``, ``cost_ratio_bound`` and, with ``min_optimal``, ``optimal_fraction``): the row
+    with the fewest expansions among those whose cost bound is within ``target_cost`` (and whose
+    share of optimal paths is at least ``min_optimal``), and ``True``; where none is, the row of the
+    least mean cost, and ``False``."""
+    ok = [
+        row
+        for row in table
+        if row["cost_ratio_bound"] <= target_cost + _TOL
+        and (min_optimal is None or row["optimal_fraction"] >= min_optimal - _TOL)
+    ]
+    if ok:
+        return min(ok, key=lambda row: (row["expanded_total"], row["factor"])), True
+    return min(
+        table, key=lambda row: (row["cost_ratio_mean"], -row.get("optimal_fraction", 0.0), row["factor"])
+    ), False
 
 
 def calibrate_inflation(
@@ -120,7 +152,6 @@ def calibrate_inflation(
         isinstance(min_optimal, (int, float)) and not isinstance(min_optimal, bool) and 0 <= min_optimal <= 1
     ):
         raise ValueError(f"min_optimal must be a share in [0, 1], got {min_optimal!r}")
-    z = NormalDist().inv_cdf(confidence) if confidence is not None else 0.0
     if problems is None:
         if scenarios < 1:
             raise ValueError(f"scenarios must be >= 1, got {scenarios}")
@@ -150,8 +181,7 @@ def calibrate_inflation(
                 ratios.append(r.cost / o.cost if o.cost > 0 else 1.0)
                 n_opt += abs(r.cost - o.cost) <= _TOL * (1 + o.cost)
                 bar.update(1)
-            mean = sum(ratios) / len(ratios)
-            se = stdev(ratios) / math.sqrt(len(ratios)) if len(ratios) > 1 else 0.0
+            mean, se, bound = cost_ratio_bound(ratios, confidence)
             table.append(
                 {
                     "factor": f,
@@ -159,25 +189,16 @@ def calibrate_inflation(
                     "expanded_ratio_total": expanded / base,
                     "cost_ratio_mean": mean,
                     "cost_ratio_se": se,
-                    "cost_ratio_bound": mean + z * se,
+                    "cost_ratio_bound": bound,
                     "cost_ratio_max": max(ratios),
                     "optimal_fraction": n_opt / len(problems),
                     "weighted_astar": bool(never_below and f >= eps),
                 }
             )
-    ok = [
-        row
-        for row in table
-        if row["cost_ratio_bound"] <= target_cost + _TOL
-        and (min_optimal is None or row["optimal_fraction"] >= min_optimal - _TOL)
-    ]
-    if ok:
-        best = min(ok, key=lambda row: (row["expanded_total"], row["factor"]))
-    else:
-        best = min(table, key=lambda row: (row["cost_ratio_mean"], -row["optimal_fraction"], row["factor"]))
+    best, met = choose_factor(table, target_cost, min_optimal)
     return {
         "factor": best["factor"],
-        "met": bool(ok),
+        "met": met,
         "eps": float(eps),
         "target_cost": float(target_cost) if math.isfinite(target_cost) else None,  # None: no cost criterion
         "confidence": confidence,

@@ -558,9 +558,7 @@ class LearnedHeuristic(Heuristic):
             key = ("indexed", self.inflation)
             table = slot.get(key)
             if table is None:
-                table = np.empty(values.size + 1)
-                np.multiply(values.ravel(), self.inflation, out=table[:-1])
-                table[-1] = 0.0  # states the field does not hold (an absorbing goal region)
+                table = _with_outside_slot(values, self.inflation)
                 bad = np.flatnonzero(~np.isfinite(table))
                 if len(bad):
                     j = int(bad[0])
@@ -641,8 +639,8 @@ class FieldBaseBound(Heuristic):
         base = self.learned.field_base(domain, problem)
         pos = field_positions(domain, graph, base.shape)
         table = slot.get("base-field")
-        if table is None:  # the base and the outside slot (goal states: 0)
-            table = slot["base-field"] = np.append(base.astype(np.float64).ravel(), 0.0)
+        if table is None:
+            table = slot["base-field"] = _with_outside_slot(base, 1.0)
         return _per_graph(ArrayHeuristic(INDEXED, table=table, index=pos), graph, slot, "base-field")
 
     def __repr__(self) -> str:
@@ -684,6 +682,16 @@ class OracleHeuristic(Heuristic):
         if back.arrays is None:
             return None
         return ArrayHeuristic(TABLE, table=back.arrays["g"])
+
+
+def _with_outside_slot(field: np.ndarray, factor: float) -> np.ndarray:
+    """``factor * field`` flat in float64, with the outside slot appended: 0, the cost-to-go of the
+    states the field does not hold (an absorbing goal region), where :func:`field_positions` puts
+    them. What an ``INDEXED`` form reads."""
+    table = np.empty(field.size + 1)
+    np.multiply(field.ravel(), factor, out=table[:-1])
+    table[-1] = 0.0
+    return table
 
 
 def _reader(graph, pos, j: int, shape) -> str:
