@@ -29,16 +29,14 @@ import learnheur
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import write_rows  # noqa: E402
-from bench_search import DATA, REPO, SCEN, random_queries  # noqa: E402
+from bench_search import DATA, REPO, random_queries, scen_queries  # noqa: E402
 
 MAPS = ["mapf/random-32-32-20.map", "mapf/maze-32-32-2.map", "mapf/room-32-32-4.map", "dao/den312d.map"]
 
 
 def problems_of(grid, m):
     """32 of map ``m``'s ``.scen`` queries, evenly spaced, and 32 random connected ones."""
-    scen = grid.problems_from_scen(DATA / SCEN[m], DATA / m)
-    pick = np.linspace(0, len(scen) - 1, 32).round().astype(int)
-    problems = [scen[i] for i in pick]
+    problems, _ = scen_queries(grid, m, 32)
     return problems + random_queries(grid, problems[0], 32, seed=1)
 
 

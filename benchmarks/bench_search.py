@@ -149,6 +149,14 @@ def planners(grid, eight, occ):
     return out
 
 
+def scen_queries(grid, m, n):
+    """``n`` of map ``m``'s ``.scen`` queries, evenly spaced over the file, and their optimal lengths."""
+    problems = grid.problems_from_scen(DATA / SCEN[m], DATA / m)
+    reference = [q.optimal_length for q in load_movingai_scen(DATA / SCEN[m])]
+    pick = np.linspace(0, len(problems) - 1, n).round().astype(int)
+    return [problems[i] for i in pick], [reference[i] for i in pick]
+
+
 def random_queries(grid, base, n, seed):
     """``n`` random pairs of free cells in one connected component of ``base``'s map."""
     rng = np.random.default_rng(seed)
@@ -211,11 +219,7 @@ def main(argv=None):
     grid = learnheur.make("GridWorld-v0", connectivity=args.connectivity)
     rows = []
     for m in args.maps.split(",") if args.maps else MAPS:
-        scen_problems = grid.problems_from_scen(DATA / SCEN[m], DATA / m)
-        reference = [q.optimal_length for q in load_movingai_scen(DATA / SCEN[m])]
-        pick = np.linspace(0, len(scen_problems) - 1, args.queries).round().astype(int)
-        scen_problems = [scen_problems[i] for i in pick]
-        reference = [reference[i] for i in pick]
+        scen_problems, reference = scen_queries(grid, m, args.queries)
         base = scen_problems[0]
         occ = base.context["occupancy"]
         problems = scen_problems + random_queries(grid, base, args.queries, seed=len(rows))
