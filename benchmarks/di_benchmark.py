@@ -26,6 +26,7 @@ Writes ``results.json`` and ``results.md`` under ``--out``.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
@@ -43,6 +44,7 @@ from learnheur.heuristics import (
     OracleHeuristic,
     WeightedHeuristic,
 )
+from learnheur.heuristics.calibration import calibration_path
 from learnheur.search.compiled import field_positions
 from learnheur_kinodynamic.bounds import ObstacleAwareBound
 
@@ -54,12 +56,30 @@ class _Numbers(NamedTuple):
     time_heuristic_s: float
 
 
-def _learned(ck: str, factor: float, clip: str, eps: float, window: int | str | None = "auto"):
+def _learned(
+    ck: str,
+    factor: float,
+    clip: str,
+    eps: float,
+    window: int | str | None = "auto",
+    symmetrize: bool | None = None,
+):
     """The learned field at ``factor``, clipped to ``[h_adm, eps h_adm]`` or to ``[base, eps base]``
     (the obstacle-aware bound the field builds on, :class:`~learnheur.heuristics.FieldBaseBound`),
-    its forward pass over the whole map or over the query's ``window``."""
-    h = LearnedHeuristic(ck, inflation=factor, clip="h_adm", window=window)
+    its forward pass over the whole map or over the query's ``window``, averaged over the map's 8
+    symmetries where ``symmetrize`` (``None``: as the run recorded)."""
+    h = LearnedHeuristic(ck, inflation=factor, clip="h_adm", window=window, symmetrize=symmetrize)
     return BoundedHeuristic(h, eps, lower=h.base_bound() if clip == "base" else None)
+
+
+def _symmetrize_options(args) -> list[bool | None]:
+    """The learned rows' symmetrization: ``None`` (what each run recorded), on, off, or both."""
+    return {"recorded": [None], "on": [True], "off": [False], "both": [False, True]}[args.symmetrize]
+
+
+def _recorded_symmetrize(ck: str) -> bool:
+    """Whether ``LearnedHeuristic(ck)`` symmetrizes (what the run recorded)."""
+    return LearnedHeuristic(ck, inflation=1.0).symmetrize
 
 
 def heuristic_rows(args, eps: float):
@@ -71,29 +91,29 @@ def heuristic_rows(args, eps: float):
         ("obstacle-aware", lambda: ObstacleAwareBound()),
         (f"weighted obstacle-aware (eps {eps:g})", lambda: WeightedHeuristic(eps, ObstacleAwareBound())),
     ]
-    for ck in args.checkpoint:
-        name = Path(ck).name
-        for clip in args.clip:
-            # factor -> why: 1 (raw), those chosen on validation (--factors), and the one the run's
-            # calibration for this clip recorded (possibly on another size or family: the row says which)
-            why = {1.0: ""}
-            why.update({f: " (chosen on validation)" for f in args.factors if f != 1.0})
-            cal_file = Path(ck) / ("calibration.json" if clip == "h_adm" else "calibration-base.json")
-            if cal_file.exists():
-                cal = json.loads(cal_file.read_text())
-                p = cal["domain"]["params"]
-                where = f"{p['size'][0]}x{p['size'][1]} {p.get('family', 'random')} {p['density']:g}"
-                f = float(cal["factor"])
-                why[f] = (why.get(f, "") + f" (the run's choice on {where})").replace(") (", "; ")
-            for f, note in why.items():
-                for w in args.windows:
-                    where = {"auto": "", None: ", whole map"}.get(w, f", window {w}")
-                    rows.append(
-                        (
-                            f"learned {name} x{f:g}, clip [{clip}, eps {clip}]{where}{note}",
-                            lambda ck=ck, f=f, clip=clip, w=w: _learned(ck, f, clip, eps, w),
-                        )
+    for ck, clip, sym in itertools.product(args.checkpoint, args.clip, _symmetrize_options(args)):
+        name = Path(ck).name + {None: "", True: " symmetrized", False: " plain"}[sym]
+        # factor -> why: 1 (raw), those chosen on validation (--factors), and the one the run's
+        # calibration for this clip recorded (possibly on another size or family: the row says which)
+        why = {1.0: ""}
+        why.update({f: " (chosen on validation)" for f in args.factors if f != 1.0})
+        recorded = _recorded_symmetrize(ck) if sym is None else sym
+        cal_file = calibration_path(ck, symmetrize=recorded, clip=clip)
+        if cal_file.exists():
+            cal = json.loads(cal_file.read_text())
+            p = cal["domain"]["params"]
+            where = f"{p['size'][0]}x{p['size'][1]} {p.get('family', 'random')} {p['density']:g}"
+            f = float(cal["factor"])
+            why[f] = (why.get(f, "") + f" (the run's choice on {where})").replace(") (", "; ")
+        for f, note in why.items():
+            for w in args.windows:
+                where = {"auto": "", None: ", whole map"}.get(w, f", window {w}")
+                rows.append(
+                    (
+                        f"learned {name} x{f:g}, clip [{clip}, eps {clip}]{where}{note}",
+                        lambda ck=ck, f=f, clip=clip, w=w, sym=sym: _learned(ck, f, clip, eps, w, sym),
                     )
+                )
     if not args.no_oracle:
         rows.append(("oracle (exhaustive backward search)", lambda: BoundedHeuristic(OracleHeuristic(), eps)))
     return rows
@@ -116,6 +136,13 @@ def add_heuristic_args(ap: argparse.ArgumentParser) -> None:
         type=lambda t: [float(x) for x in t.split(",")],
         default=[],
         help="comma-separated inflation factors for the learned rows besides 1, chosen on validation",
+    )
+    ap.add_argument(
+        "--symmetrize",
+        choices=("recorded", "on", "off", "both"),
+        default="recorded",
+        help="learned rows: average the field over the map's 8 symmetries as the run recorded, "
+        "always, never, or both rows",
     )
     ap.add_argument(
         "--windows",

@@ -56,10 +56,13 @@ class DomainSpecs:
     field_symmetry
         ``"d4"``: the 8 rotations and reflections of the map commute with the domain: a transformed map
         with its transformed goal has the transformed :meth:`Domain.encode_fields`,
-        :meth:`Domain.lower_bound_fields` and cost-to-go field (every field slot keeps its meaning). A
-        4- or 8-connected grid is; a lattice whose slots are velocities is not (a rotation permutes
-        them). Map-shaped training may then augment with these transforms (``TrainConfig.augment``);
-        :func:`learnheur.testing.check_domain` checks the encoders' part of the claim. ``"mirror"``:
+        :meth:`Domain.lower_bound_fields` and cost-to-go field, each turned by
+        :meth:`Domain.turn_fields`. By default that turns the images and every field slot keeps its
+        meaning (a 4- or 8-connected grid); a lattice whose slots are velocities overrides it to
+        permute the slots as the turn moves the velocities (``DoubleIntegrator-v0``). Map-shaped
+        training may then augment with these transforms (``TrainConfig.augment``), and a learned
+        field may be averaged over them (``symmetrize``); :func:`learnheur.testing.check_domain`
+        checks the encoders' part of the claim. ``"mirror"``:
         one involution the domain defines in :meth:`Domain.mirror_fields` and
         :meth:`Domain.mirror_context` commutes with it (``Highway-v0``: the order of the lanes), and
         training may augment with it. ``None``: no claim.
@@ -409,6 +412,17 @@ class Domain(ABC):
         hooks' (:func:`~learnheur.testing.check_domain` checks it).
         """
         return self.encode_fields(context, goal), self.base_fields(context, goal)
+
+    def turn_fields(self, images, element: int, kind: str, *, inverse: bool = False):
+        """``specs.field_symmetry == "d4"``: images ``(..., C, H, W)`` (numpy or torch) of
+        :meth:`encode_fields` (``kind="input"``) or of a field (``kind="field"``: bounds, labels,
+        predictions) turned into those of the problem whose map and goal are turned by ``D4[element]``
+        (``inverse``: turned back).
+
+        The default turns the images (:func:`d4_transform`): every channel and slot keeps its
+        meaning. A domain whose field slots are directions (velocities) also permutes the slots
+        there, so that the turned field at a turned state is the field at the state."""
+        return d4_transform(images, element, inverse=inverse)
 
     def mirror_context(self, context: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``specs.field_symmetry == "mirror"``: the batched context (``(n, ...)`` arrays) of the

@@ -381,15 +381,19 @@ def _check_d4(
     """``field_symmetry="d4"``: the field encoders commute with the map's 8 rotations and reflections."""
     from learnheur.domain import D4, d4_transform
 
-    def turn(a: np.ndarray, e: int) -> np.ndarray:
-        return np.ascontiguousarray(d4_transform(np.asarray(a), e))
+    def turn(a: np.ndarray, e: int, kind: str = "image") -> np.ndarray:
+        a = np.asarray(a)
+        return np.ascontiguousarray(d4_transform(a, e) if kind == "image" else domain.turn_fields(a, e, kind))
 
     hw = x.shape[2:]
-    mark = np.zeros((1, *hw), dtype=np.float32)
-    mark[(0, *domain.field_index(goal)[1:])] = 1.0  # the goal's cell, turned with the map
+    mark = np.zeros_like(lb, dtype=np.float32)
+    slot = domain.field_index(goal)
+    mark[(0, *slot)] = 1.0  # the goal's state, turned with the map
     for e in range(1, len(D4)):
-        turned = turn(mark, e)
-        cell = np.unravel_index(int(np.argmax(turned)), turned.shape[1:])
+        turned = turn(mark, e, "field")
+        moved, *cell = np.unravel_index(int(np.argmax(turned)), turned.shape[1:])
+        if moved != int(slot[0][0]):
+            continue  # a goal whose own slot turns (a moving goal): no hook turns a state itself
         g = goal.copy()
         g[0, :2] = cell
         tctx = {k: turn(v, e) if np.ndim(v) >= 3 and np.shape(v)[-2:] == hw else v for k, v in ctx.items()}
@@ -401,7 +405,9 @@ def _check_d4(
             return
         k, mirror = D4[e]
         what = f"{k} quarter turn(s)" + (" and a mirror" if mirror else "")
-        if not np.allclose(tx, turn(x, e), atol=1e-6) or not np.allclose(tlb, turn(lb, e), atol=1e-5):
+        if not np.allclose(tx, turn(x, e, "input"), atol=1e-6) or not np.allclose(
+            tlb, turn(lb, e, "field"), atol=1e-5
+        ):
             fail(
                 "field symmetry",
                 f"problem {n}: specs.field_symmetry='d4', but encode_fields or lower_bound_fields of the "

@@ -284,7 +284,8 @@ def test_learning_pipeline_runs_unchanged(tmp_path, capsys):
         == 0
     )
     rows = json.loads((tmp_path / "e" / "results.json").read_text())["rows"]
-    learned = [r for r in rows if r["heuristic"].startswith("rx")]  # the run, inflated as it recorded
+    # the run as it recorded: averaged over the 8 turns (DoubleIntegrator-v0 is symmetric), inflated
+    learned = [r for r in rows if r["heuristic"].startswith("r-d4x")]
     assert [r["eps"] for r in learned] == [1.0, 2.0]
     assert all(r["cost_ratio_max"] <= r["eps"] + 1e-9 for r in rows)
     # a DI checkpoint asked to serve the grid world is refused, naming what differs, in one line
@@ -350,3 +351,78 @@ def test_random_states_are_at_rest_and_connected_is_exact_between_them(seed, den
     diagonal = empty.with_endpoints((0, 0, 0, 0), (1, 1, 0, 0))  # cells meeting at a corner only
     assert not di.connected(empty, diagonal.start, diagonal.goal)
     assert not best_first(di, diagonal, ZeroHeuristic()).found
+
+
+def _exact_field(di, p) -> np.ndarray:
+    """The least time to ``p.goal`` from every (velocity slot, row, col), ``inf`` where unreachable:
+    exhaustive backward search."""
+    exact = best_first(di, p, ZeroHeuristic(), direction="backward", prolong=math.inf)
+    field = np.full((di._nv**2, *p.context["occupancy"].shape), np.inf)
+    states = [exact.states[k] for k in exact.g]
+    slot, r, c = di.field_index(di.states_to_array(states))
+    field[slot, r, c] = [exact.g[k] for k in exact.g]
+    return field
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    density=st.floats(0.0, 0.3),
+    max_speed=st.integers(1, 3),
+    max_accel=st.integers(1, 2),
+    effort=st.sampled_from([0.0, 0.5]),
+    element=st.integers(1, 7),
+)
+def test_turning_the_map_turns_the_exact_cost_to_go(seed, density, max_speed, max_accel, effort, element):
+    """``field_symmetry="d4"``: the exact field of the turned problem is ``turn_fields`` of the exact
+    field, velocities permuted with the cells; and the inverse turn gives the field back (numpy and
+    torch)."""
+    import torch
+
+    from learnheur.domain import d4_transform
+
+    di = DoubleIntegrator(
+        size=7, density=density, max_speed=max_speed, max_accel=max_accel, effort_weight=effort
+    )
+    p = di.sample_problem(np.random.default_rng(seed))
+    field = _exact_field(di, p)
+
+    def cell(rc):
+        mark = np.zeros(p.context["occupancy"].shape)
+        mark[rc] = 1
+        return tuple(int(v) for v in np.unravel_index(np.argmax(d4_transform(mark, element)), mark.shape))
+
+    occ = np.ascontiguousarray(d4_transform(p.context["occupancy"], element))
+    q = di.problem(occ, (*cell(p.start[:2]), 0, 0), (*cell(p.goal[:2]), 0, 0))
+    turned = di.turn_fields(field[None], element, "field")[0]
+    np.testing.assert_array_equal(_exact_field(di, q), turned)
+    np.testing.assert_array_equal(di.turn_fields(turned[None], element, "field", inverse=True)[0], field)
+    t = torch.from_numpy(np.where(np.isfinite(field), field, -1.0))[None]
+    back = di.turn_fields(di.turn_fields(t, element, "field"), element, "field", inverse=True)
+    assert torch.equal(back, t)
+    np.testing.assert_array_equal(
+        di.turn_fields(t, element, "field").numpy()[0], np.where(np.isfinite(turned), turned, -1.0)
+    )
+
+
+def test_a_symmetrized_field_is_exactly_equivariant():
+    """``LearnedHeuristic(symmetrize=True)`` on the 4-D lattice: the mean over the 8 turns, each
+    turned back with its velocity slots, so the field of a turned map is the turned field."""
+    pytest.importorskip("torch")
+    from learnheur import pretrained
+    from learnheur.domain import D4, d4_transform
+    from learnheur.heuristics import LearnedHeuristic
+
+    di = learnheur.make("DoubleIntegrator-v0")
+    p = di.sample_problem(np.random.default_rng(3))
+    h = LearnedHeuristic(pretrained.path("double-integrator-30"), inflation=1, symmetrize=True, window=None)
+    field = h.field(di, p)
+    plain = LearnedHeuristic(pretrained.path("double-integrator-30"), inflation=1, window=None).field(di, p)
+    assert field.shape == plain.shape == (25, 30, 30) and not np.allclose(field, plain)
+    for e in range(1, len(D4)):
+        mark = np.zeros((30, 30))
+        mark[p.goal[:2]] = 1
+        goal = tuple(int(v) for v in np.unravel_index(np.argmax(d4_transform(mark, e)), mark.shape))
+        turned = np.ascontiguousarray(d4_transform(p.context["occupancy"], e))
+        got = h.field(di, di.problem(turned, (*goal, 0, 0), (*goal, 0, 0)))
+        np.testing.assert_allclose(got, di.turn_fields(field, e, "field"), rtol=1e-5, atol=1e-5)

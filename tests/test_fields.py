@@ -148,7 +148,7 @@ def test_the_loss_read_at_the_labels_is_the_dense_loss_under_every_symmetry(case
     their mask too (the dense form), for each element of the domain's symmetry group."""
     import torch
 
-    from learnheur.domain import D4, d4_transform
+    from learnheur.domain import D4
     from learnheur.models.losses import asymmetric_loss
     from learnheur.models.training import _FieldTask
     from learnheur.models.zoo import build_model
@@ -166,7 +166,8 @@ def test_the_loss_read_at_the_labels_is_the_dense_loss_under_every_symmetry(case
             x = domain.mirror_fields(x, "input")
             base, target, mask = (domain.mirror_fields(v, "field") for v in (base, target, mask))
         elif element:
-            x, base, target, mask = (d4_transform(v, element) for v in (x, base, target, mask))
+            x = domain.turn_fields(x, element, "input")
+            base, target, mask = (domain.turn_fields(v, element, "field") for v in (base, target, mask))
         with torch.no_grad():
             dense = asymmetric_loss(model(x, base)[mask] / task.scale, target[mask] / task.scale, -2.5)
             got = task.loss(

@@ -28,7 +28,7 @@ def test_auto_preset_picks_the_measured_configuration_per_domain():
     di = learnheur.make("DoubleIntegrator-v0")
     cfg = TrainConfig().resolved(di)
     assert cfg.model == "field-unet" and cfg.calibrate
-    assert not cfg.augment and not cfg.symmetrize  # a rotation would permute its velocity slots
+    assert cfg.augment and cfg.symmetrize  # its velocity slots turn with the map (turn_fields)
     assert cfg.model_params == {}  # see_base was measured and did not help
     # the per-model batch rule lives in the library, not the CLI
     assert TrainConfig(model="paper-cnn").resolved(grid).batch_size == 1024

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from learnheur._cache import CACHED_GOALS, LRU, per_goal
-from learnheur.domain import D4, Domain, Problem, State, d4_transform, require_d4
+from learnheur.domain import D4, Domain, Problem, State, require_d4
 from learnheur.heuristics.base import (
     AdmissibleHeuristic,
     BatchFn,
@@ -82,10 +82,12 @@ class LearnedHeuristic(Heuristic):
         ``Problem.with_endpoints``, e.g. every query of a ``.scen`` file); older goals are dropped
         and recomputed if queried again. Each costs a few map-sized arrays (about 6 MB on 512x512).
     symmetrize
-        ``None`` (the default): what the run recorded. Map-shaped models on a domain with ``specs.field_symmetry == "d4"`` (a 4- or 8-connected
-        grid): the field is the mean of the model's fields for the 8 rotations and reflections of the
-        map, each turned back (test-time augmentation: 8 maps in one batch, so about 8x the compute of
-        one forward pass, still once per goal). Refused for per-state models and other domains.
+        ``None`` (the default): what the run recorded. Map-shaped models on a domain with
+        ``specs.field_symmetry == "d4"`` (a 4- or 8-connected grid, ``DoubleIntegrator-v0``): the
+        field is the mean of the model's fields for the 8 rotations and reflections of the map, each
+        turned back by :meth:`~learnheur.domain.Domain.turn_fields` (test-time augmentation: 8 maps
+        in one batch, so about 8x the compute of one forward pass, still once per goal). Refused for
+        per-state models and other domains.
 
     window
         ``"auto"`` (the default): what the run recorded (``heuristic.json``'s ``"window"``, for a model
@@ -441,11 +443,12 @@ class LearnedHeuristic(Heuristic):
             groups = [[e for e in range(len(D4)) if D4[e][0] % 2 == q] for q in (0, 1)]
         total = None
         for group in groups:
-            xs = torch.cat([d4_transform(x, e) for e in group]).to(self.device)
-            hs = torch.cat([d4_transform(h, e) for e in group]).to(self.device)
+            turn = domain.turn_fields
+            xs = torch.cat([turn(x, e, "input") for e in group]).to(self.device)
+            hs = torch.cat([turn(h, e, "field") for e in group]).to(self.device)
             out = self._run(xs, hs).double().cpu().contiguous()
             self.forward_passes += 1
-            back = sum(d4_transform(out[i : i + 1], e, inverse=True) for i, e in enumerate(group))
+            back = sum(turn(out[i : i + 1], e, "field", inverse=True) for i, e in enumerate(group))
             total = back if total is None else total + back
         return (total[0] / len(D4)).numpy()
 

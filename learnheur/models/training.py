@@ -30,7 +30,7 @@ from learnheur._io import atomic_write, read_json, write_json_atomic
 from learnheur._progress import Progress
 from learnheur.data.dataset import Dataset, load_dataset, load_manifest
 from learnheur.data.fields import FieldInputs, FieldLabels, load_field_data
-from learnheur.domain import D4, Domain, d4_transform
+from learnheur.domain import D4, Domain
 from learnheur.heuristics.calibration import HEURISTIC_FILE
 from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
 from learnheur.models.losses import asymmetric_loss
@@ -361,12 +361,13 @@ class _FieldTask:
         if mirror:
             x, base = self.domain.mirror_fields(x, "input"), self.domain.mirror_fields(base, "field")
         elif element:
-            x, base = d4_transform(x, element), d4_transform(base, element)
+            turn = self.domain.turn_fields
+            x, base = turn(x, element, "input"), turn(base, element, "field")
         pred = model(x.to(dev, memory_format=memory_format), base.to(dev))
         if mirror:
             pred = self.domain.mirror_fields(pred, "field")  # its own inverse
         elif element:
-            pred = d4_transform(pred, element, inverse=True)
+            pred = self.domain.turn_fields(pred, element, "field", inverse=True)
         which, pos, y = (torch.from_numpy(v).to(dev) for v in self.labels.gather(rows))
         got = pred.reshape(len(rows), -1)[which, pos]
         return asymmetric_loss(got / scale, y / scale, a)

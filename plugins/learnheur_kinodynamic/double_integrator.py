@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from learnheur.domain import Domain, DomainSpecs, Problem, Transition
+from learnheur.domain import D4, Domain, DomainSpecs, Problem, Transition, d4_transform
 
 __all__ = ["DoubleIntegrator", "min_time_table", "swept_offsets"]
 
@@ -155,8 +155,15 @@ class DoubleIntegrator(Domain):
     # field_window: on 256x256 rooms and bug traps (validation problems) a pass over the start-goal
     # box grown by 32 cells expands as many states as the whole map's at 0.64x the time
     # (docs/studies/double-integrator.md)
+    # field_symmetry: the dynamics, the swept-cell rule, the costs and h_adm are all unchanged by the
+    # square's rotations and reflections when velocities turn with the map (turn_fields)
     specs = DomainSpecs(
-        reversible=False, consistent_lower_bound=True, map_shaped=True, state_dim=4, field_window=32
+        reversible=False,
+        consistent_lower_bound=True,
+        map_shaped=True,
+        state_dim=4,
+        field_window=32,
+        field_symmetry="d4",
     )
 
     def __init__(
@@ -193,6 +200,11 @@ class DoubleIntegrator(Domain):
         self._action_cost = [1.0 + self.effort_weight * (ar * ar + ac * ac) for ar, ac in self._accels]
         self._offsets = {v: swept_offsets(*v) for v in self._velocities}
         self._nv = 2 * vm + 1
+        # per element of D4, the source slot of each slot of a turned field: the slot indices laid out
+        # by (v_row, v_col) as field_index numbers them, turned as an image (a velocity turns as a
+        # pixel of an odd square image turns about its centre)
+        grid = np.arange(self._nv * self._nv).reshape(self._nv, self._nv)
+        self._turned_slots = [np.ascontiguousarray(d4_transform(grid, e)).ravel() for e in range(len(D4))]
         reach = max(self.size) - 1
         self._table = min_time_table(vm, am, reach)
         self._big = reach + vm * (vm + 1)
@@ -609,6 +621,23 @@ class DoubleIntegrator(Domain):
             "max_accel": self.max_accel,
         }
 
+    def turn_fields(self, images, element: int, kind: str, *, inverse: bool = False):
+        """The images of the map turned by ``D4[element]``: a turn moves a velocity as it moves a
+        displacement, so a field's velocity slots (``kind="field"``) are permuted with its cells. The
+        input channels are per-cell scalars (distances, masks) and turn as images.
+
+        The claim behind ``field_symmetry="d4"``: the accelerations (the square ``|a|_inf <= a_max``),
+        the speed limit (``|v|_inf``), the swept cells of a step, its cost and ``h_adm`` (one 1-D table
+        for both axes) are all unchanged by the square's symmetries, and problems start and end at
+        rest, so the least time from a turned state on the turned map is the least time from the state
+        (tested against exhaustive backward search)."""
+        if kind == "input":
+            return d4_transform(images, element, inverse=inverse)
+        src = self._turned_slots[element]  # for each slot of the turned field, the slot it comes from
+        if inverse:
+            return d4_transform(_take_slots(images, np.argsort(src)), element, inverse=True)
+        return _take_slots(d4_transform(images, element), src)
+
     def lower_bound_fields(self, context, goal) -> np.ndarray:
         """``h_adm`` to each row's goal from every (cell, velocity), ``(n, V, H, W)``, V = velocities."""
         return self._bound_images(context, goal, np.asarray(self._velocities, dtype=np.int64))
@@ -761,6 +790,15 @@ class DoubleIntegrator(Domain):
             np.broadcast_to(np.asarray(problem.goal), (n, 4)),
             self.states_to_array(states) if n else np.zeros((0, 4), np.int32),
         )
+
+
+def _take_slots(images, order: np.ndarray):
+    """``images[..., order, :, :]`` for a numpy array or a torch tensor (kept on its device)."""
+    if isinstance(images, np.ndarray):
+        return images[..., order, :, :]
+    import torch
+
+    return images.index_select(images.dim() - 3, torch.as_tensor(order, device=images.device))
 
 
 def _flood4(blocked: list, lab: list, start: tuple[int, int], n: int, target=None) -> bool:
