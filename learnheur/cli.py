@@ -189,7 +189,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_generate)
 
     p = sub.add_parser("train", help="train a cost-to-go model on a dataset (needs torch)")
-    p.add_argument("--data", required=True, help="training dataset folder (from 'generate')")
+    p.add_argument(
+        "--data",
+        required=True,
+        action="append",
+        help="training dataset folder (from 'generate'); repeat it to train one map-shaped model on "
+        "several (one domain and encoder; map sizes, densities and families may differ)",
+    )
     p.add_argument(
         "--data-test", help="test dataset folder; default: hold out --test-fraction of the scenarios"
     )
@@ -487,7 +493,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         init=args.init,
     )
     summary = train(
-        args.data,
+        args.data[0] if len(args.data) == 1 else args.data,
         args.out,
         config,
         data_test=args.data_test,

@@ -20,6 +20,7 @@ import io
 import math
 import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,13 @@ from learnheur.data.dataset import Dataset, load_dataset, load_manifest
 from learnheur.data.fields import FieldInputs, FieldLabels, load_field_data
 from learnheur.domain import D4, Domain
 from learnheur.heuristics.calibration import HEURISTIC_FILE
-from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
+from learnheur.models.checkpoint import (
+    CheckpointError,
+    base_metadata,
+    check_compatible,
+    load_checkpoint,
+    save_checkpoint,
+)
 from learnheur.models.losses import asymmetric_loss
 from learnheur.models.zoo import MODEL_KINDS, build_model
 from learnheur.registry import make
@@ -391,6 +398,73 @@ class _FieldTask:
         return torch.cat(preds), torch.cat(ys)
 
 
+class _FieldMix:
+    """Map-shaped training on several datasets at once (several map sizes or families), each part a
+    :class:`_FieldTask` of its own domain.
+
+    A step draws one part, then a batch of that part's problems alone (one map size a batch). A part
+    of ``c`` cells a map draws ``batch_size * c0 / c`` maps (``c0``: the first part's cells; at least
+    one), so every step holds about as many cells, and a part is drawn with probability proportional
+    to its problems over its batch size, so every problem is drawn about equally often, as in one
+    dataset."""
+
+    kind = "field"
+
+    def __init__(self, parts: list[_FieldTask]):
+        self.parts = parts
+        self.problems = sum(t.problems for t in parts)
+        self.samples = sum(t.samples for t in parts)
+        self.y = np.concatenate([t.y for t in parts])
+        self.scale = float(max(np.mean(self.y), 1e-6)) if len(self.y) else 1.0
+        self.cells = [int(np.prod(t.inputs.x.shape[-2:])) for t in parts]
+
+    def __len__(self) -> int:
+        return self.samples
+
+    def batch_sizes(self, batch_size: int) -> list[int]:
+        """Maps a batch of each part: as many cells as ``batch_size`` maps of the first part's size."""
+        return [max(1, round(batch_size * self.cells[0] / c)) for c in self.cells]
+
+    def target_metadata(self, scale: float) -> dict[str, Any]:
+        return self.parts[0].target_metadata(scale)
+
+    def draw(self, rng: np.random.Generator, batch_size: int):
+        sizes = self.batch_sizes(batch_size)
+        weight = np.array([t.problems / b for t, b in zip(self.parts, sizes)], dtype=np.float64)
+        i = int(rng.choice(len(self.parts), p=weight / weight.sum()))
+        return i, self.parts[i].draw(rng, sizes[i])
+
+    def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
+        i, inner = batch
+        return self.parts[i].loss(model, inner, scale, a, dev, memory_format)
+
+    def test_set(self, seed: int, limit: int):
+        """Each part's fixed subset, ``limit`` shared in proportion to the parts' problems, and every
+        label of them in the order :meth:`predict` gives them."""
+        tests = [t.test_set(seed, max(1, round(limit * t.problems / self.problems))) for t in self.parts]
+        return tests, torch.cat([y for _, y in tests])
+
+    def predict(self, model, test, scale, dev, memory_format) -> tuple[torch.Tensor, torch.Tensor]:
+        out = [t.predict(model, part, scale, dev, memory_format) for t, part in zip(self.parts, test[0])]
+        return torch.cat([p for p, _ in out]), torch.cat([y for _, y in out])
+
+
+def _mix_domains(paths: list, domain_params: dict | None) -> list[Domain]:
+    """The domain of each dataset of a mixture: one domain id and one field encoder (what a checkpoint
+    must share with a domain to serve it), the map size, density and family free."""
+    domains = []
+    for path in paths:
+        m = load_manifest(path)["domain"]
+        domains.append(make(m["id"], **{**m["params"], **(domain_params or {})}))
+    first = base_metadata(domains[0], kind="field")
+    for path, d in zip(paths[1:], domains[1:]):
+        try:
+            check_compatible(first, d, where=str(paths[0]))
+        except CheckpointError as exc:
+            raise ValueError(f"{path} cannot train with {paths[0]} in one run: {exc}") from None
+    return domains
+
+
 def _split_rows(num_problems: int, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
     """Training and held-out problem rows (sorted): a split by scenario, never by sample."""
     if fraction == 0:
@@ -421,13 +495,16 @@ def _dataset_ident(data: Dataset) -> dict[str, Any]:
     }
 
 
-def _where_free(ident: dict[str, Any] | None) -> dict[str, Any] | None:
-    """A dataset's identity without its path: a moved dataset is the same dataset."""
+def _where_free(ident: dict[str, Any] | list | None) -> dict[str, Any] | list | None:
+    """A dataset's identity (or a mixture's list of them) without its path: a moved dataset is the
+    same dataset."""
+    if isinstance(ident, list):
+        return [_where_free(i) for i in ident]
     return None if ident is None else {k: v for k, v in ident.items() if k != "path"}
 
 
 def train(
-    data: str | os.PathLike,
+    data: str | os.PathLike | Sequence[str | os.PathLike],
     out: str | os.PathLike,
     config: TrainConfig | None = None,
     *,
@@ -441,7 +518,12 @@ def train(
 
     The split into training and test data is by scenario, never by sample: with ``data_test`` the
     whole of ``data`` trains and ``data_test`` tests; otherwise ``config.test_fraction`` of the
-    scenarios of ``data`` is held out. A run folder that already holds a checkpoint of the same
+    scenarios of ``data`` is held out.
+
+    ``data`` may list several dataset folders (map-shaped models only): one domain and one field
+    encoder, with map sizes, densities and families free (several scales and families in one run,
+    see :class:`_FieldMix` for how batches are drawn). Each is split alike; the first one's domain is
+    the run's (its calibration problems are drawn from it). A run folder that already holds a checkpoint of the same
     configuration resumes from it; one of another configuration is refused.
 
     Returns the run summary (also written to ``out/summary.json``).
@@ -453,8 +535,14 @@ def train(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
+    paths = [data] if isinstance(data, (str, os.PathLike)) else list(data)
+    if not paths:
+        raise ValueError("train needs at least one dataset folder")
+    data = paths[0]
     manifest = load_manifest(data)
     domain = make(manifest["domain"]["id"], **{**manifest["domain"]["params"], **(config.domain_params or {})})
+    if len(paths) > 1 and data_test is not None:
+        raise ValueError("data_test serves one training dataset; several are split alike instead")
     if data_test is not None and load_manifest(data_test)["domain"] != manifest["domain"]:
         raise ValueError(f"{data_test} holds data of another domain than {data}")
     init_ckpt = None
@@ -481,7 +569,21 @@ def train(
                 f"augment needs a domain that claims a field symmetry (specs.field_symmetry 'd4' or "
                 f"'mirror'); {domain.id} claims none"
             )
-    if kind == "field":
+    if len(paths) > 1 and kind != "field":
+        raise ValueError(f"several datasets train map-shaped models only; {config.model} is a per-state model")
+    idents = None
+    if len(paths) > 1:
+        trs, tes, idents = [], [], []
+        for path, dom in zip(paths, _mix_domains(paths, config.domain_params)):
+            part, p_inputs, p_labels = load_field_data(path, dom, exact_only=config.exact_only)
+            train_rows, test_rows = _split_rows(part.num_problems, config.test_fraction, config.seed)
+            trs.append(_FieldTask(dom, p_inputs, p_labels, train_rows, augment=config.augment))
+            if test_rows is not None:
+                tes.append(_FieldTask(dom, p_inputs, p_labels, test_rows))
+            idents.append(_dataset_ident(part))
+        full, test_data = None, None
+        tr, te = _FieldMix(trs), (_FieldMix(tes) if tes else None)
+    elif kind == "field":
         # problems, inputs and compact labels, read shard by shard (never every sample row at once)
         full, inputs, labels = load_field_data(data, domain, exact_only=config.exact_only)
         if data_test is not None:
@@ -514,7 +616,7 @@ def train(
         "model": {"name": config.model, "kind": kind, "params": model_params},
         "target": tr.target_metadata(scale),
         "training": dataclasses.asdict(config),
-        "dataset": _dataset_ident(full),
+        "dataset": idents if idents is not None else _dataset_ident(full),
         "dataset_test": _dataset_ident(test_data) if data_test is not None else None,
         "split": {
             "train_problems": int(tr.problems),
