@@ -72,7 +72,7 @@ def test_the_mixed_loss_is_its_parts_loss_and_the_test_set_covers_every_part(dat
         for i, part in enumerate(mix.parts):
             batch = (np.array([0, 1]), 0)
             assert float(mix.loss(model, (i, batch), mix.scale, -2.5, dev, fmt)) == float(
-                part.loss(model, batch, mix.scale, -2.5, dev, fmt)
+                part.loss(model, batch, part.scale, -2.5, dev, fmt)  # in its own scale
             )
         test = mix.test_set(0, 12)
         pred, y = mix.predict(model, test, mix.scale, dev, fmt)

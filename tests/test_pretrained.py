@@ -55,6 +55,7 @@ def test_every_shipped_model_has_a_card_and_the_expected_names():
         "double-integrator-128-corridors",
         "double-integrator-30",
         "gridworld-4",
+        "gridworld-4-mixed",
         "highway-400",
         "mp-forest",
         "mp-gaps-and-forest",
@@ -71,3 +72,17 @@ def test_an_mp_model_refuses_the_4_connected_grid():
     p = grid.sample_problem(scenario_rng(1, 0))
     with pytest.raises(CheckpointError, match="connectivity"):
         learnheur.astar(grid, p, pretrained.load("mp-mazes"), eps=2)
+
+
+def test_every_command_and_the_heuristic_take_a_shipped_models_name(tmp_path):
+    """``pretrained:NAME`` names the shipped run folder wherever a checkpoint is read."""
+    from learnheur.cli import main
+    from learnheur.heuristics import LearnedHeuristic
+    from learnheur.models.checkpoint import CheckpointError
+
+    h = LearnedHeuristic("pretrained:gridworld-4")
+    assert h.checkpoint == str(pretrained.path("gridworld-4")) and h.inflation == 1.3 and h.symmetrize
+    args = ["evaluate", "--checkpoint", "pretrained:gridworld-4", "--scenarios", "2", "--no-oracle", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "e")]) == 0
+    with pytest.raises(CheckpointError, match="no pretrained model 'nope'; learnheur ships .*gridworld-4"):
+        LearnedHeuristic("pretrained:nope")

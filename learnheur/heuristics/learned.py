@@ -50,7 +50,8 @@ class LearnedHeuristic(Heuristic):
     Parameters
     ----------
     checkpoint
-        A run folder or checkpoint file from ``learnheur train``.
+        A run folder or checkpoint file from ``learnheur train``, or ``"pretrained:NAME"`` (a model
+        shipped with learnheur, with what its training recorded; see :mod:`learnheur.pretrained`).
     precompute
         ``True``: evaluate every state of the problem (a map's free cells) in batches of ``batch_size``
         once, and answer the search from that field (the compiled engine reads it directly).
@@ -125,6 +126,7 @@ class LearnedHeuristic(Heuristic):
         clip: str = "auto",
         window: int | str | None = "auto",
     ):
+        from learnheur.models.checkpoint import checkpoint_path
         from learnheur.models.training import load_model
 
         if window not in (None, "auto") and (
@@ -140,8 +142,8 @@ class LearnedHeuristic(Heuristic):
         #: ``"auto"`` (the domain's ``specs.field_window``), ``None`` (the whole map) or the margin
         #: (cells) around start and goal that a forward pass covers.
         self.window = window
-        self.checkpoint = str(checkpoint)
-        self.model, self.metadata = load_model(checkpoint, device=device)
+        self.checkpoint = str(checkpoint_path(checkpoint))  # "pretrained:NAME": the shipped run folder
+        self.model, self.metadata = load_model(self.checkpoint, device=device)
         self.device = next(self.model.parameters()).device
         self.scale = float(self.metadata["target"]["scale"])
         #: "state" (one forward pass per batch of states) or "field" (one per context and goal).

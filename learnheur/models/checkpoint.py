@@ -58,11 +58,26 @@ def save_checkpoint(path: str | os.PathLike, metadata: dict[str, Any], state: di
         fh.write(hashlib.sha256(data).hexdigest() + "\n")
 
 
+def checkpoint_path(ref: str | os.PathLike) -> Path:
+    """The path a checkpoint reference names: ``"pretrained:NAME"`` is the run folder of a model
+    shipped with learnheur (:func:`learnheur.pretrained.path`; a :class:`CheckpointError` naming the
+    shipped ones if there is no such model), anything else a path as given."""
+    if isinstance(ref, str) and ref.startswith("pretrained:"):
+        from learnheur import pretrained
+
+        try:
+            return pretrained.path(ref.split(":", 1)[1])
+        except ValueError as exc:
+            raise CheckpointError(f"{ref}: {exc}") from None
+    return Path(ref)
+
+
 def load_checkpoint(
     path: str | os.PathLike, *, domain: Domain | None = None, map_location: str = "cpu"
 ) -> dict[str, Any]:
-    """Load a checkpoint file, or ``model.pt`` of a training run folder; check it against ``domain``."""
-    path = Path(path)
+    """Load a checkpoint file, ``model.pt`` of a training run folder, or a shipped model
+    (``"pretrained:NAME"``); check it against ``domain``."""
+    path = checkpoint_path(path)
     if path.is_dir():
         path = path / "model.pt"
     if not path.is_file():

@@ -435,8 +435,11 @@ class _FieldMix:
         return i, self.parts[i].draw(rng, sizes[i])
 
     def loss(self, model, batch, scale, a, dev, memory_format) -> torch.Tensor:
+        """The drawn part's loss with its errors in that part's own scale (its mean label), not the
+        run's: a dataset of long paths, whose errors are long too, does not drown one of short
+        paths. (The run's training loss of a mixture is therefore not in cost units.)"""
         i, inner = batch
-        return self.parts[i].loss(model, inner, scale, a, dev, memory_format)
+        return self.parts[i].loss(model, inner, self.parts[i].scale, a, dev, memory_format)
 
     def test_set(self, seed: int, limit: int):
         """Each part's fixed subset, ``limit`` shared in proportion to the parts' problems, and every
@@ -547,7 +550,7 @@ def train(
         raise ValueError(f"{data_test} holds data of another domain than {data}")
     init_ckpt = None
     if config.init is not None:  # fine-tuning: the init's model unless one is named
-        init_ckpt = load_checkpoint(_init_path(config.init), map_location="cpu")
+        init_ckpt = load_checkpoint(config.init, map_location="cpu")
         if config.model is None:
             config = dataclasses.replace(config, model=init_ckpt["metadata"]["model"]["name"])
     config = config.resolved(domain)
@@ -868,14 +871,6 @@ def _calibrate_run(domain: Domain, out: Path, config: TrainConfig, *, device: st
 
 def _chosen_row(record: dict) -> dict:
     return next(row for row in record["table"] if row["factor"] == record["factor"])
-
-
-def _init_path(init: str) -> Path:
-    if init.startswith("pretrained:"):
-        from learnheur import pretrained
-
-        return pretrained.path(init.split(":", 1)[1])
-    return Path(init)
 
 
 def _init_weights(ckpt: dict[str, Any], model: str, domain: Domain, kind: str):

@@ -8,6 +8,8 @@ licence).
 name                                 what it serves
 ===================================  ====================================================================
 ``gridworld-4``                      ``GridWorld-v0`` (4-connected, unit costs), trained on random 30x30 maps
+``gridworld-4-mixed``                the same, fine-tuned on random 30x30 and procedural 64x64 and 128x128
+                                     maps of every family in one run
 ``double-integrator-30``             ``DoubleIntegrator-v0`` (``|v| <= 2``, ``|a| <= 1``), random 30x30 maps
 ``double-integrator-128``            the same domain on larger maps: 128x128 rooms, bug traps, corridors
                                      and clutter (a narrow U-Net, clipped to its obstacle-aware base)
@@ -20,7 +22,7 @@ name                                 what it serves
 >>> from learnheur import pretrained
 >>> pretrained.names()  # doctest: +NORMALIZE_WHITESPACE
 ['double-integrator-128', 'double-integrator-128-corridors', 'double-integrator-30', 'gridworld-4',
- 'highway-400', 'mp-forest', 'mp-gaps-and-forest', 'mp-mazes', 'mp-single-bugtrap']
+ 'gridworld-4-mixed', 'highway-400', 'mp-forest', 'mp-gaps-and-forest', 'mp-mazes', 'mp-single-bugtrap']
 """
 
 from __future__ import annotations
