@@ -72,6 +72,11 @@ class DomainSpecs:
         :class:`~learnheur.heuristics.LearnedHeuristic` (``window="auto"``, its default) runs the
         model on that box grown by this margin (the field is the admissible base outside it). A hint
         chosen by measurement; no guarantee depends on it.
+    field_augment
+        Where the domain claims a ``field_symmetry``: whether the ``"auto"`` training preset uses it,
+        turning each batch (``TrainConfig.augment``) and averaging the field over the turns at
+        inference (``symmetrize``, ``"d4"`` only). Explicit options win either way. A hint chosen by
+        measurement (``DoubleIntegrator-v0``: off, see its ``specs``); no guarantee depends on it.
     """
 
     reversible: bool = False
@@ -80,6 +85,7 @@ class DomainSpecs:
     state_dim: int = 1
     field_symmetry: str | None = None
     field_window: int | None = None
+    field_augment: bool = True
 
     def __post_init__(self) -> None:
         w = self.field_window

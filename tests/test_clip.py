@@ -140,8 +140,7 @@ def test_training_calibrates_both_clips_and_records_the_better(tmp_path):
     train += ["--eval-every", "2", "--calibration-scenarios", "5", "--quiet"]
     assert main([*train, "--out", str(tmp_path / "r")]) == 0
     record = json.loads((tmp_path / "r" / "heuristic.json").read_text())
-    sym = record["symmetrize"]  # DoubleIntegrator-v0 is symmetric: its runs calibrate the 8-turn mean
-    cals = {c: load_calibration(tmp_path / "r", symmetrize=sym, clip=c) for c in ("h_adm", "base")}
+    cals = {c: load_calibration(tmp_path / "r", clip=c) for c in ("h_adm", "base")}
     assert record["clip"] in cals and record["factor"] == cals[record["clip"]]["factor"]
     chosen = {c: next(r for r in cal["table"] if r["factor"] == cal["factor"]) for c, cal in cals.items()}
     other = "base" if record["clip"] == "h_adm" else "h_adm"
@@ -154,7 +153,7 @@ def test_training_calibrates_both_clips_and_records_the_better(tmp_path):
     # an explicit clip trains the same and calibrates that one only
     assert main([*train, "--clip", "h_adm", "--out", str(tmp_path / "r2")]) == 0
     assert json.loads((tmp_path / "r2" / "heuristic.json").read_text())["clip"] == "h_adm"
-    assert not (tmp_path / "r2" / "calibration-d4-base.json").exists()
+    assert not (tmp_path / "r2" / "calibration-base.json").exists()
 
 
 def test_batch_norm_folds_into_the_convolutions_at_inference():

@@ -284,8 +284,7 @@ def test_learning_pipeline_runs_unchanged(tmp_path, capsys):
         == 0
     )
     rows = json.loads((tmp_path / "e" / "results.json").read_text())["rows"]
-    # the run as it recorded: averaged over the 8 turns (DoubleIntegrator-v0 is symmetric), inflated
-    learned = [r for r in rows if r["heuristic"].startswith("r-d4x")]
+    learned = [r for r in rows if r["heuristic"].startswith("rx")]  # the run, inflated as it recorded
     assert [r["eps"] for r in learned] == [1.0, 2.0]
     assert all(r["cost_ratio_max"] <= r["eps"] + 1e-9 for r in rows)
     # a DI checkpoint asked to serve the grid world is refused, naming what differs, in one line

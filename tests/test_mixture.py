@@ -9,16 +9,13 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from test_field_model import TINY  # noqa: E402  (the tiny map-shaped run, no preset choices)
+
 import learnheur  # noqa: E402
 from learnheur.data.generation import generate  # noqa: E402
 from learnheur.explore import BackwardPHS  # noqa: E402
 from learnheur.models.checkpoint import CheckpointError  # noqa: E402
 from learnheur.models.training import TrainConfig, _FieldMix, _FieldTask, train  # noqa: E402
-
-TINY = dict(
-    model="field-cnn", steps=6, batch_size=4, eval_every=3, checkpoint_every=2, lr_schedule="constant"
-)
-TINY.update(augment=False, calibrate=False, symmetrize=False, model_params={})
 
 
 @pytest.fixture(scope="module")

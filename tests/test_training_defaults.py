@@ -28,7 +28,11 @@ def test_auto_preset_picks_the_measured_configuration_per_domain():
     di = learnheur.make("DoubleIntegrator-v0")
     cfg = TrainConfig().resolved(di)
     assert cfg.model == "field-unet" and cfg.calibrate
-    assert cfg.augment and cfg.symmetrize  # its velocity slots turn with the map (turn_fields)
+    # it claims the symmetry (its velocity slots turn with the map), but the preset leaves it off
+    # (specs.field_augment, measured); asked for, it is on
+    assert not cfg.augment and not cfg.symmetrize
+    cfg = TrainConfig(augment=True, symmetrize=True).resolved(di)
+    assert cfg.augment and cfg.symmetrize
     assert cfg.model_params == {}  # see_base was measured and did not help
     # the per-model batch rule lives in the library, not the CLI
     assert TrainConfig(model="paper-cnn").resolved(grid).batch_size == 1024

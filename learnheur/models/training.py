@@ -145,8 +145,9 @@ class TrainConfig:
                 model = "field-unet"
         kind = MODEL_KINDS.get(model, "state")
         table = _KIND_DEFAULTS[kind]
-        d4 = domain.specs.field_symmetry == "d4" and kind == "field"
-        symmetric = domain.specs.field_symmetry is not None and kind == "field"
+        used = domain.specs.field_augment and kind == "field"  # the domain's measured hint
+        d4 = domain.specs.field_symmetry == "d4" and used
+        symmetric = domain.specs.field_symmetry is not None and used
         auto = self.preset == "auto"
         params = {} if self.model_params is None else self.model_params
         pick = lambda value, default: default if value is None else value  # noqa: E731

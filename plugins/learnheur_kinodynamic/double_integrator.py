@@ -156,7 +156,11 @@ class DoubleIntegrator(Domain):
     # box grown by 32 cells expands as many states as the whole map's at 0.64x the time
     # (docs/studies/double-integrator.md)
     # field_symmetry: the dynamics, the swept-cell rule, the costs and h_adm are all unchanged by the
-    # square's rotations and reflections when velocities turn with the map (turn_fields)
+    # square's rotations and reflections when velocities turn with the map (turn_fields).
+    # field_augment=False: the auto preset does not use it. Measured: augmentation with the 8-turn
+    # mean helped the default U-Net fine-tuned at 64x64, but augmentation made the narrow 128x128
+    # model worse on 256x256 validation (rooms 0.252 against 0.222, bug traps 0.350 against 0.242);
+    # --augment / --symmetrize opt in (docs/studies/double-integrator.md)
     specs = DomainSpecs(
         reversible=False,
         consistent_lower_bound=True,
@@ -164,6 +168,7 @@ class DoubleIntegrator(Domain):
         state_dim=4,
         field_window=32,
         field_symmetry="d4",
+        field_augment=False,
     )
 
     def __init__(
