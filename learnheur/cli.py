@@ -587,7 +587,9 @@ def _inflation(text: str) -> float | str:
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from learnheur.experiments.calibrate import DEFAULT_FACTORS, calibrate_inflation, save_calibration
+    from learnheur.heuristics.calibration import refuse_shipped
 
+    refuse_shipped(args.checkpoint)  # before the searches, not after
     domain = make_domain(args, args.checkpoint)  # calibrate_inflation checks the checkpoint against it
     factors = DEFAULT_FACTORS if args.factors is None else _ratio_list(args.factors, "--factors", positive=True)
     res = calibrate_inflation(

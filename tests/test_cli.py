@@ -145,6 +145,8 @@ def _one_line(res, message):
     "args, message",
     [
         (["calibrate", "--checkpoint", "{root}/nowhere"], "no such checkpoint"),
+        (["calibrate", "--checkpoint", "pretrained:gridworld-4"], "shipped with learnheur and read-only"),
+        (["evaluate", "--checkpoint", "pretrained:nope", "--out", "{root}/e"], "no pretrained model 'nope'"),
         (["calibrate", "--checkpoint", "{root}/r", "--eps", "0.5"], "eps must be a finite number >= 1"),
         (
             ["calibrate", "--checkpoint", "{root}/r", "--factors", "1,x"],

@@ -43,9 +43,21 @@ def calibration_path(checkpoint: str | os.PathLike, *, symmetrize: bool = False,
     return path.with_name(f"{path.stem}.{name}")
 
 
+def refuse_shipped(checkpoint: str | os.PathLike) -> None:
+    """A :class:`CalibrationError` for a shipped model's name: its calibration is part of the package."""
+    if isinstance(checkpoint, str) and checkpoint.startswith("pretrained:"):
+        name = checkpoint.split(":", 1)[1]
+        raise CalibrationError(
+            f"{checkpoint} is shipped with learnheur and read-only: copy its folder "
+            f"(learnheur.pretrained.path({name!r})) and calibrate the copy"
+        )
+
+
 def save_calibration(checkpoint: str | os.PathLike, result: dict[str, Any]) -> Path:
     """Write ``result`` (from :func:`calibrate_inflation`) beside ``checkpoint``, atomically, bound to
-    the checkpoint's SHA-256. Returns the file written."""
+    the checkpoint's SHA-256. Returns the file written. A shipped model (``"pretrained:NAME"``) is
+    read-only: calibrate a copy of its folder instead."""
+    refuse_shipped(checkpoint)
     model = _model_file(checkpoint)
     if not model.is_file():
         raise CalibrationError(f"{model}: no such checkpoint")
