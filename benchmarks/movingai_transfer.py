@@ -51,9 +51,7 @@ MAPS = ["mapf/empty-32-32.map", *SEARCH_MAPS]
 
 
 def load(spec: str) -> LearnedHeuristic:
-    if spec.startswith("pretrained:"):
-        return learnheur.pretrained.load(spec.split(":", 1)[1])
-    return LearnedHeuristic(spec)
+    return LearnedHeuristic(spec)  # a run folder, or "pretrained:NAME" (named so)
 
 
 def exact_costs(occ, problems):

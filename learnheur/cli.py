@@ -493,7 +493,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         init=args.init,
     )
     summary = train(
-        args.data[0] if len(args.data) == 1 else args.data,
+        args.data,
         args.out,
         config,
         data_test=args.data_test,

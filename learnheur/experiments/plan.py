@@ -52,10 +52,10 @@ def resolve_heuristic(spec: str, *, device: str = "cpu", eps: float = 2.0) -> He
         return DifferentialHeuristic(int(k))
     if spec == "oracle":
         return OracleHeuristic()
-    if spec.startswith("pretrained:"):
-        from learnheur import pretrained
+    from learnheur import pretrained
 
-        return pretrained.load(spec.split(":", 1)[1], device=device)
+    if pretrained.name_of(spec) is not None:
+        return pretrained.load(pretrained.name_of(spec), device=device)
     if not Path(spec).exists():
         raise ValueError(
             f"heuristic {spec!r} is neither h_adm, weighted, landmarks[:K], oracle, pretrained:NAME nor an "

@@ -45,8 +45,10 @@ def calibration_path(checkpoint: str | os.PathLike, *, symmetrize: bool = False,
 
 def refuse_shipped(checkpoint: str | os.PathLike) -> None:
     """A :class:`CalibrationError` for a shipped model's name: its calibration is part of the package."""
-    if isinstance(checkpoint, str) and checkpoint.startswith("pretrained:"):
-        name = checkpoint.split(":", 1)[1]
+    from learnheur import pretrained
+
+    name = pretrained.name_of(checkpoint)
+    if name is not None:
         raise CalibrationError(
             f"{checkpoint} is shipped with learnheur and read-only: copy its folder "
             f"(learnheur.pretrained.path({name!r})) and calibrate the copy"

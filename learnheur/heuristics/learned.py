@@ -159,6 +159,10 @@ class LearnedHeuristic(Heuristic):
         self.precompute = precompute
         self.field_limit = int(field_limit)
         self.batch_size = int(batch_size)
+        from learnheur import pretrained
+
+        if name is None and pretrained.name_of(checkpoint) is not None:
+            name = str(checkpoint)  # "pretrained:NAME", as it was asked for
         self.name = name or os.path.basename(os.path.normpath(self.checkpoint))
         recorded = _run_record(self.checkpoint)
         if symmetrize is None:

@@ -62,14 +62,15 @@ def checkpoint_path(ref: str | os.PathLike) -> Path:
     """The path a checkpoint reference names: ``"pretrained:NAME"`` is the run folder of a model
     shipped with learnheur (:func:`learnheur.pretrained.path`; a :class:`CheckpointError` naming the
     shipped ones if there is no such model), anything else a path as given."""
-    if isinstance(ref, str) and ref.startswith("pretrained:"):
-        from learnheur import pretrained
+    from learnheur import pretrained
 
-        try:
-            return pretrained.path(ref.split(":", 1)[1])
-        except ValueError as exc:
-            raise CheckpointError(f"{ref}: {exc}") from None
-    return Path(ref)
+    name = pretrained.name_of(ref)
+    if name is None:
+        return Path(ref)
+    try:
+        return pretrained.path(name)
+    except ValueError as exc:
+        raise CheckpointError(f"{ref}: {exc}") from None
 
 
 def load_checkpoint(
@@ -123,6 +124,17 @@ def _verify_checksum(path: Path) -> None:
 
 def check_compatible(metadata: dict[str, Any], domain: Domain, *, where: str = "checkpoint") -> None:
     """Raise :class:`CheckpointError` saying what differs if ``metadata`` was made for another setting."""
+    diffs = setting_diffs(metadata, domain, where=where)
+    if diffs:
+        raise CheckpointError(
+            f"{where} was trained for another setting: " + "; ".join(diffs) + " (checkpoint vs domain)"
+        )
+
+
+def setting_diffs(metadata: dict[str, Any], domain: Domain, *, where: str = "checkpoint") -> list[str]:
+    """What differs between the setting ``metadata`` records (:func:`base_metadata`: domain id and
+    encoder) and ``domain``'s, one ``"what A vs B"`` a difference; a :class:`CheckpointError` if
+    ``domain`` has no encoder of that kind."""
     diffs = []
     if metadata["domain"]["id"] != domain.id:
         diffs.append(f"domain {metadata['domain']['id']!r} vs {domain.id!r}")
@@ -138,10 +150,7 @@ def check_compatible(metadata: dict[str, Any], domain: Domain, *, where: str = "
         if saved.get(key) != enc.get(key):
             label = "map size / input shape" if key == "shape" else f"encoder {key}"
             diffs.append(f"{label} {saved.get(key)!r} vs {enc.get(key)!r}")
-    if diffs:
-        raise CheckpointError(
-            f"{where} was trained for another setting: " + "; ".join(diffs) + " (checkpoint vs domain)"
-        )
+    return diffs
 
 
 def base_metadata(domain: Domain, *, kind: str = "state") -> dict[str, Any]:

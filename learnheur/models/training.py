@@ -33,7 +33,13 @@ from learnheur.data.dataset import Dataset, load_dataset, load_manifest
 from learnheur.data.fields import FieldInputs, FieldLabels, load_field_data
 from learnheur.domain import D4, Domain
 from learnheur.heuristics.calibration import HEURISTIC_FILE
-from learnheur.models.checkpoint import CheckpointError, base_metadata, load_checkpoint, save_checkpoint
+from learnheur.models.checkpoint import (
+    CheckpointError,
+    base_metadata,
+    load_checkpoint,
+    save_checkpoint,
+    setting_diffs,
+)
 from learnheur.models.losses import asymmetric_loss
 from learnheur.models.zoo import MODEL_KINDS, build_model
 from learnheur.registry import make
@@ -454,22 +460,15 @@ def _mix_domains(paths: list, domain_params: dict | None) -> list[Domain]:
     for path in paths:
         m = load_manifest(path)["domain"]
         domains.append(make(m["id"], **{**m["params"], **(domain_params or {})}))
-    def setting(d: Domain) -> dict[str, Any]:
-        try:
-            return {"domain": d.id, **{f"encoder {k}": v for k, v in d.field_encoder_info().items()}}
-        except NotImplementedError:
-            return {"domain": d.id, "field encoder": None}
-
-    first = setting(domains[0])
+    first = base_metadata(domains[0], kind="field")
     for path, d in zip(paths[1:], domains[1:]):
-        other = setting(d)
-        diffs = [f"{k} {first.get(k)!r} vs {other.get(k)!r}" for k in first.keys() | other.keys()
-                 if first.get(k) != other.get(k)]
+        try:
+            diffs = setting_diffs(first, d, where=str(path))
+        except CheckpointError as exc:
+            raise ValueError(f"{path} cannot train with {paths[0]} in one run: {exc}") from None
         if diffs:
-            raise ValueError(
-                f"{path} cannot train with {paths[0]} in one run: " + "; ".join(sorted(diffs))
-                + f" ({paths[0]} vs {path})"
-            )
+            what = "; ".join(diffs)
+            raise ValueError(f"{path} cannot train with {paths[0]} in one run: {what} ({paths[0]} vs {path})")
     return domains
 
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-__all__ = ["card", "load", "names", "path"]
+__all__ = ["card", "load", "name_of", "names", "path"]
 
 _HERE = Path(__file__).resolve().parent
 
@@ -38,6 +38,13 @@ _HERE = Path(__file__).resolve().parent
 def names() -> list[str]:
     """The shipped models' names."""
     return sorted(p.name for p in _HERE.iterdir() if (p / "model.pt").is_file())
+
+
+def name_of(ref: Any) -> str | None:
+    """``NAME`` of a checkpoint reference ``"pretrained:NAME"`` (a shipped model), else ``None``."""
+    if isinstance(ref, str) and ref.startswith("pretrained:"):
+        return ref.split(":", 1)[1]
+    return None
 
 
 def path(name: str) -> Path:
@@ -59,5 +66,5 @@ def load(name: str, **kwargs: Any):
     It carries no guarantee alone: plan with ``learnheur.astar(..., eps=2)``."""
     from learnheur.heuristics.learned import LearnedHeuristic
 
-    kwargs.setdefault("name", f"pretrained:{name}")
-    return LearnedHeuristic(path(name), **kwargs)
+    path(name)  # an unknown name is refused here, naming the shipped ones
+    return LearnedHeuristic(f"pretrained:{name}", **kwargs)

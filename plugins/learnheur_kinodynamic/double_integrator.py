@@ -210,6 +210,7 @@ class DoubleIntegrator(Domain):
         # pixel of an odd square image turns about its centre)
         grid = np.arange(self._nv * self._nv).reshape(self._nv, self._nv)
         self._turned_slots = [np.ascontiguousarray(d4_transform(grid, e)).ravel() for e in range(len(D4))]
+        self._unturned_slots = [np.argsort(src) for src in self._turned_slots]  # the inverse permutations
         reach = max(self.size) - 1
         self._table = min_time_table(vm, am, reach)
         self._big = reach + vm * (vm + 1)
@@ -638,10 +639,10 @@ class DoubleIntegrator(Domain):
         (tested against exhaustive backward search)."""
         if kind == "input":
             return d4_transform(images, element, inverse=inverse)
-        src = self._turned_slots[element]  # for each slot of the turned field, the slot it comes from
         if inverse:
-            return d4_transform(_take_slots(images, np.argsort(src)), element, inverse=True)
-        return _take_slots(d4_transform(images, element), src)
+            return d4_transform(_take_slots(images, self._unturned_slots[element]), element, inverse=True)
+        # for each slot of the turned field, the slot it comes from
+        return _take_slots(d4_transform(images, element), self._turned_slots[element])
 
     def lower_bound_fields(self, context, goal) -> np.ndarray:
         """``h_adm`` to each row's goal from every (cell, velocity), ``(n, V, H, W)``, V = velocities."""
