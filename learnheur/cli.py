@@ -255,6 +255,13 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: on for domains whose fields are symmetric, e.g. GridWorld-v0)",
     )
     p.add_argument(
+        "--precision",
+        choices=("fp32", "bf16"),
+        default="fp32",
+        help="arithmetic of the training step's forward pass: bf16 autocasts convolutions to bfloat16 "
+        "(faster on CPUs with AVX512-BF16 and on GPUs; weights, loss and inference stay float32)",
+    )
+    p.add_argument(
         "--calibrate",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -359,6 +366,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--confidence",
         type=float,
         help="hold the upper confidence bound of the mean cost (e.g. 0.9), not the mean, to the target",
+    )
+    p.add_argument(
+        "--predict",
+        type=int,
+        metavar="M",
+        help="with --confidence: hold the upper prediction bound of the mean cost over M fresh problems "
+        "(the size of the test set the budget will be judged on) to the target",
     )
     p.add_argument(
         "--min-optimal",
@@ -484,6 +498,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         model_params=dict(args.model_param) if args.model_param else None,
         domain_params=dict(args.domain_param) if args.domain_param else None,
         augment=args.augment,
+        precision=args.precision,
         calibrate=args.calibrate,
         calibration_scenarios=args.calibration_scenarios,
         calibration_seed=args.calibration_seed,
@@ -601,6 +616,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         scenarios=args.scenarios,
         seed=args.seed,
         confidence=args.confidence,
+        predict=args.predict,
         min_optimal=args.min_optimal,
         symmetrize=bool(args.symmetrize),
         clip=args.clip,
@@ -608,7 +624,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     path = save_calibration(args.checkpoint, res)
-    bound = f" {'bound ' + format(args.confidence, 'g'):>11}" if args.confidence else ""
+    label = ("pred " if args.predict else "bound ") + format(args.confidence or 0, "g")
+    bound = f" {label:>11}" if args.confidence else ""
     print(f"{'factor':>8} {'expanded vs h_adm':>18} {'cost/opt mean':>14}{bound} {'max':>7} {'optimal':>8}")
     for r in res["table"]:
         mark = " <-" if r["factor"] == res["factor"] else ""

@@ -153,6 +153,11 @@ def _one_line(res, message):
             "--factors takes comma-separated numbers",
         ),
         (["calibrate", "--checkpoint", "{root}/r", "--factors", "1,0"], "every --factors value must be a finite number > 0"),
+        (["calibrate", "--checkpoint", "{root}/r", "--predict", "100"], "predict needs a confidence"),
+        (
+            ["calibrate", "--checkpoint", "{root}/r", "--confidence", "0.9", "--predict", "0"],
+            "predict must be a number of problems >= 1",
+        ),
         (
             ["calibrate", "--checkpoint", "{root}/r", "--domain", "DoubleIntegrator-v0"],
             "trained for another setting",

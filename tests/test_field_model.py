@@ -104,6 +104,26 @@ def test_cosine_schedule_resumes_exactly(dataset, tmp_path):
         TrainConfig(lr_schedule="linear").validate()
 
 
+def test_bf16_training_learns_like_fp32_and_keeps_float32_weights(dataset, tmp_path):
+    """``precision="bf16"`` autocasts the step's forward pass: the run learns (its test loss ends
+    near the float32 run's, far below the constant baseline's), resumes exactly, and what it saves
+    is float32, so that inference and calibration are unchanged."""
+    base = dict(TINY, model="field-unet", steps=40, eval_every=40)
+    fp32 = train(dataset, tmp_path / "fp32", TrainConfig(**base), progress=False)
+    cfg = TrainConfig(**base, precision="bf16")
+    wa, wb, bf16 = _weights_straight_and_resumed(dataset, tmp_path, cfg, stop_at=17)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert all(v.dtype in (torch.float32, torch.int64) for v in wa.values())
+    assert bf16["config"]["precision"] == "bf16" and fp32["config"]["precision"] == "fp32"
+    lo, hi = sorted((fp32["final"]["test_loss"], bf16["final"]["test_loss"]))
+    assert hi < 1.5 * lo
+    assert hi < 0.5 * bf16["constant_baseline"]["test_loss"]
+    w32 = torch.load(tmp_path / "fp32" / "model.pt", weights_only=True)["model"]
+    assert any(not torch.equal(wa[k], w32[k]) for k in wa)  # the autocast took part: other rounding
+    with pytest.raises(ValueError, match="precision must be one of fp32, bf16"):
+        TrainConfig(precision="fp16").validate()
+
+
 def test_the_test_loss_is_measured_on_a_fixed_subset_of_held_out_problems(dataset, tmp_path):
     """``eval_problems`` caps the held-out maps of the curve; the weights do not depend on it."""
     cfg = dict(TINY, test_fraction=0.34)  # 12 scenarios: 5 held out

@@ -54,13 +54,29 @@ DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.75, 2.0)
 _TOL = 1e-9
 
 
-def cost_ratio_bound(ratios: Sequence[float], confidence: float | None) -> tuple[float, float, float]:
+def cost_ratio_bound(
+    ratios: Sequence[float], confidence: float | None, predict: int | None = None
+) -> tuple[float, float, float]:
     """``(mean, standard error, bound)`` of per-problem cost ratios; the bound is the one-sided upper
-    confidence bound ``mean + z * se`` at ``confidence`` (``None``: the mean itself)."""
-    mean = sum(ratios) / len(ratios)
-    se = stdev(ratios) / math.sqrt(len(ratios)) if len(ratios) > 1 else 0.0
+    confidence bound ``mean + z * se`` at ``confidence`` (``None``: the mean itself).
+
+    ``predict`` (a number of problems ``m``): the one-sided upper *prediction* bound of the mean over
+    ``m`` fresh problems instead, ``mean + z * s * sqrt(1/n + 1/m)`` (``s`` the ratios' standard
+    deviation, ``n`` their number). A budget judged on a finite test set has that set's sampling
+    noise on top of the held-out set's: with ``n = 200``, ``m = 100`` the margin is 1.7x the
+    confidence bound's. ``se`` is reported as the held-out mean's standard error either way.
+
+    Both bounds are normal approximations. Cost ratios are skewed (most paths optimal, a tail of
+    longer ones), and there they cover less than their level: in a simulation of such ratios
+    (``tests/test_calibration_bounds.py``) a test mean exceeded the 90 % prediction bound 14 % of the
+    time, and the 90 % confidence bound 25 %."""
+    n = len(ratios)
+    mean = sum(ratios) / n
+    sd = stdev(ratios) if n > 1 else 0.0
+    se = sd / math.sqrt(n)
     z = NormalDist().inv_cdf(confidence) if confidence is not None else 0.0
-    return mean, se, mean + z * se
+    spread = se if predict is None else sd * math.sqrt(1.0 / n + 1.0 / predict)
+    return mean, se, mean + z * spread
 
 
 def choose_factor(
@@ -95,6 +111,7 @@ def calibrate_inflation(
     seed: int = 2000,
     problems: Sequence[Problem] | None = None,
     confidence: float | None = DEFAULT_CONFIDENCE,
+    predict: int | None = None,
     min_optimal: float | None = None,
     symmetrize: bool = False,
     clip: str = "h_adm",
@@ -113,6 +130,11 @@ def calibrate_inflation(
     ``confidence`` (e.g. 0.9): compare the one-sided upper confidence bound of the mean cost,
     ``mean + z * standard error`` (normal approximation over the scenarios), with ``target_cost``
     instead of the mean itself: a smaller, safer factor when the held-out set is small or noisy.
+
+    ``predict`` (with ``confidence``; a number of problems ``m``): compare the upper *prediction* bound
+    of the mean cost over ``m`` fresh problems instead (:func:`cost_ratio_bound`): the factor to
+    choose when the budget will be judged on a test set of ``m`` problems, whose own sampling noise
+    the confidence bound leaves out.
 
     ``min_optimal`` (e.g. 0.95): a factor qualifies only if it also returns an optimal path (cost equal
     to A*'s on ``h_adm``) on at least this share of the problems: Neural A*'s *Opt* metric, held on
@@ -148,6 +170,11 @@ def calibrate_inflation(
         raise ValueError(f"every factor must be a finite number > 0, got {list(factors)}")
     if confidence is not None and not (isinstance(confidence, (int, float)) and 0.5 <= confidence < 1):
         raise ValueError(f"confidence must be in [0.5, 1), got {confidence!r}")
+    if predict is not None:
+        if confidence is None:
+            raise ValueError("predict needs a confidence: the prediction bound is taken at that level")
+        if isinstance(predict, bool) or not isinstance(predict, int) or predict < 1:
+            raise ValueError(f"predict must be a number of problems >= 1, got {predict!r}")
     if min_optimal is not None and not (
         isinstance(min_optimal, (int, float)) and not isinstance(min_optimal, bool) and 0 <= min_optimal <= 1
     ):
@@ -181,7 +208,7 @@ def calibrate_inflation(
                 ratios.append(r.cost / o.cost if o.cost > 0 else 1.0)
                 n_opt += abs(r.cost - o.cost) <= _TOL * (1 + o.cost)
                 bar.update(1)
-            mean, se, bound = cost_ratio_bound(ratios, confidence)
+            mean, se, bound = cost_ratio_bound(ratios, confidence, predict)
             table.append(
                 {
                     "factor": f,
@@ -202,6 +229,7 @@ def calibrate_inflation(
         "eps": float(eps),
         "target_cost": float(target_cost) if math.isfinite(target_cost) else None,  # None: no cost criterion
         "confidence": confidence,
+        "predict": predict,
         "min_optimal": min_optimal,
         "symmetrize": bool(symmetrize),
         "clip": clip,

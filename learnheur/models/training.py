@@ -61,6 +61,10 @@ _KIND_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 
+#: Forward-pass arithmetics a training run may use (:attr:`TrainConfig.precision`).
+PRECISIONS = ("fp32", "bf16")
+
+
 @dataclasses.dataclass
 class TrainConfig:
     """Training configuration. Fields left at ``None`` take the ``preset``'s choice for the domain
@@ -134,6 +138,12 @@ class TrainConfig:
     #: be ``model`` (``None`` takes the init's) and its encoder this domain's (name, version and
     #: channels; the map size may differ: map-shaped models are fully convolutional).
     init: str | None = None
+    #: Arithmetic of the training step's forward pass: ``"fp32"``, or ``"bf16"`` (``torch.autocast``
+    #: to bfloat16: convolutions in bfloat16, the weights, the optimizer and the loss in float32).
+    #: On a CPU with AVX512-BF16 a 64x64 double-integrator U-Net step took 0.80x the time (measured,
+    #: ``benchmarks/results/training-precision.md``); on CUDA it is the usual mixed precision. The
+    #: test loss and every later use of the model (inference, calibration) are in float32.
+    precision: str = "fp32"
 
     def resolved(self, domain: Domain) -> TrainConfig:
         """This configuration with every ``None`` replaced by the preset's choice for ``domain``."""
@@ -182,6 +192,8 @@ class TrainConfig:
             raise ValueError(f"clip must be 'h_adm', 'base' or None (choose), got {self.clip!r}")
         if not (math.isfinite(self.calibration_eps) and self.calibration_eps >= 1):
             raise ValueError(f"calibration_eps must be a finite number >= 1, got {self.calibration_eps}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.preset not in PRESETS:
             raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
         if self.lr_schedule not in (None, "constant", "cosine"):
@@ -281,7 +293,7 @@ class _StateTask:
     def loss(self, model, idx, scale, a, dev, memory_format) -> torch.Tensor:
         xb = torch.from_numpy(self.inputs(idx)).to(dev, memory_format=memory_format)
         yb = torch.from_numpy(self.y[idx] / scale).to(dev)
-        return asymmetric_loss(model(xb), yb, a)
+        return asymmetric_loss(model(xb).float(), yb, a)  # float32 loss under bf16 autocast
 
     def test_set(self, seed: int, limit: int):
         pick = np.sort(np.random.default_rng([seed, 104729]).permutation(len(self))[:limit])
@@ -371,7 +383,7 @@ class _FieldTask:
         elif element:
             turn = self.domain.turn_fields
             x, base = turn(x, element, "input"), turn(base, element, "field")
-        pred = model(x.to(dev, memory_format=memory_format), base.to(dev))
+        pred = model(x.to(dev, memory_format=memory_format), base.to(dev)).float()  # float32 under autocast
         if mirror:
             pred = self.domain.mirror_fields(pred, "field")  # its own inverse
         elif element:
@@ -738,7 +750,8 @@ def train(
                     for group in opt.param_groups:
                         group["lr"] = config.lr * 0.5 * (1.0 + math.cos(math.pi * step / config.steps))
                 opt.zero_grad(set_to_none=True)
-                loss = tr.loss(model, batch, scale, config.loss_a, dev, memory_format)
+                with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=config.precision == "bf16"):
+                    loss = tr.loss(model, batch, scale, config.loss_a, dev, memory_format)
                 if not torch.isfinite(loss):
                     raise FloatingPointError(f"training loss became {loss.item()} at step {step}; lower --lr")
                 loss.backward()
