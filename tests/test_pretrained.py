@@ -54,6 +54,7 @@ def test_every_shipped_model_has_a_card_and_the_expected_names():
         "double-integrator-128",
         "double-integrator-128-corridors",
         "double-integrator-30",
+        "double-integrator-64",
         "gridworld-4",
         "gridworld-4-mixed",
         "highway-400",

@@ -11,6 +11,8 @@ name                                 what it serves
 ``gridworld-4-mixed``                the same, fine-tuned on random 30x30 and procedural 64x64 and 128x128
                                      maps of every family in one run
 ``double-integrator-30``             ``DoubleIntegrator-v0`` (``|v| <= 2``, ``|a| <= 1``), random 30x30 maps
+``double-integrator-64``             the same domain on random 64x64 maps at 30 % clutter (its field the
+                                     mean over the map's 8 symmetries)
 ``double-integrator-128``            the same domain on larger maps: 128x128 rooms, bug traps, corridors
                                      and clutter (a narrow U-Net, clipped to its obstacle-aware base)
 ``double-integrator-128-corridors``  the same on corridor maps alone, its pass over the whole map
@@ -21,8 +23,9 @@ name                                 what it serves
 
 >>> from learnheur import pretrained
 >>> pretrained.names()  # doctest: +NORMALIZE_WHITESPACE
-['double-integrator-128', 'double-integrator-128-corridors', 'double-integrator-30', 'gridworld-4',
- 'gridworld-4-mixed', 'highway-400', 'mp-forest', 'mp-gaps-and-forest', 'mp-mazes', 'mp-single-bugtrap']
+['double-integrator-128', 'double-integrator-128-corridors', 'double-integrator-30',
+ 'double-integrator-64', 'gridworld-4', 'gridworld-4-mixed', 'highway-400', 'mp-forest',
+ 'mp-gaps-and-forest', 'mp-mazes', 'mp-single-bugtrap']
 """
 
 from __future__ import annotations
