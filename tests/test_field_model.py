@@ -122,6 +122,8 @@ def test_bf16_training_learns_like_fp32_and_keeps_float32_weights(dataset, tmp_p
     assert any(not torch.equal(wa[k], w32[k]) for k in wa)  # the autocast took part: other rounding
     with pytest.raises(ValueError, match="precision must be one of fp32, bf16"):
         TrainConfig(precision="fp16").validate()
+    with pytest.raises(ValueError, match="precision='bf16' runs on a CPU or a CUDA GPU, not on device 'meta"):
+        train(dataset, tmp_path / "meta", cfg, device="meta", progress=False)
 
 
 def test_the_test_loss_is_measured_on_a_fixed_subset_of_held_out_problems(dataset, tmp_path):

@@ -550,6 +550,8 @@ def train(
     config = config or TrainConfig()
     config.validate()
     dev = resolve_device(device)
+    if config.precision == "bf16" and dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"precision='bf16' runs on a CPU or a CUDA GPU, not on device {dev.type!r}")
     torch.set_num_threads(threads or os.cpu_count() or 1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
