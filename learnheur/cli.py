@@ -276,6 +276,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--calibration-eps", type=float, default=2.0, help="the eps to calibrate at")
     p.add_argument(
+        "--calibration-confidence",
+        type=float,
+        help="hold the upper confidence bound of the mean cost (e.g. 0.9) to 1.01, as calibrate --confidence",
+    )
+    p.add_argument(
+        "--calibration-predict",
+        type=int,
+        metavar="M",
+        help="with --calibration-confidence: the prediction bound over M fresh problems, as calibrate --predict",
+    )
+    p.add_argument(
         "--clip",
         choices=("h_adm", "base"),
         help="the clip to calibrate and record: [h_adm, eps h_adm] or [base, eps base] (the bound a "
@@ -503,6 +514,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         calibration_scenarios=args.calibration_scenarios,
         calibration_seed=args.calibration_seed,
         calibration_eps=args.calibration_eps,
+        calibration_confidence=args.calibration_confidence,
+        calibration_predict=args.calibration_predict,
         clip=args.clip,
         symmetrize=args.symmetrize,
         init=args.init,

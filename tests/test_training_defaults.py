@@ -4,6 +4,7 @@ applied by ``LearnedHeuristic(run)``, and the eps bound by default."""
 from __future__ import annotations
 
 import json
+from statistics import NormalDist
 
 import numpy as np
 import pytest
@@ -58,6 +59,9 @@ def test_explicit_options_win_over_the_preset():
         ({"steps": 0}, "steps must be >= 1"),
         ({"lr_schedule": "linear"}, "lr_schedule"),
         ({"calibration_eps": 0.5}, "calibration_eps"),
+        ({"calibration_confidence": 1.0}, "calibration_confidence must be in"),
+        ({"calibration_predict": 100}, "calibration_predict must be a number of problems >= 1, with a"),
+        ({"calibration_confidence": 0.9, "calibration_predict": 0}, "calibration_predict must be"),
     ],
 )
 def test_bad_configurations_name_the_option(kwargs, message):
@@ -97,6 +101,31 @@ def test_a_default_run_calibrates_on_validation_scenarios_and_records_it(default
     assert np.allclose(h.field(grid, p), LearnedHeuristic(run, inflation=1).field(grid, p))
     res = learnheur.astar(grid, p, h, eps=2.0)
     assert res.cost <= 2.0 * learnheur.astar(grid, p).cost
+
+
+def test_a_run_calibrates_with_the_bound_it_is_given(default_run, tmp_path):
+    """``calibration_confidence`` and ``calibration_predict`` reach the run's calibration: the same
+    problems and expansions as the default run's, each factor held to the prediction bound."""
+    root, _ = default_run
+    cfg = TrainConfig(
+        steps=4,
+        batch_size=4,
+        eval_every=2,
+        calibration_scenarios=6,
+        calibration_confidence=0.9,
+        calibration_predict=100,
+    )
+    train(root / "data", tmp_path / "run", cfg, progress=False)
+    mean_only = json.loads((root / "run" / "calibration-d4.json").read_text())
+    cal = json.loads((tmp_path / "run" / "calibration-d4.json").read_text())
+    assert cal["confidence"] == 0.9 and cal["predict"] == 100 and mean_only["confidence"] is None
+    for a, b in zip(mean_only["table"], cal["table"]):
+        assert a["expanded_total"] == b["expanded_total"] and a["cost_ratio_mean"] == b["cost_ratio_mean"]
+        ratios_sd = b["cost_ratio_se"] * 6**0.5
+        want = b["cost_ratio_mean"] + NormalDist().inv_cdf(0.9) * ratios_sd * (1 / 6 + 1 / 100) ** 0.5
+        assert b["cost_ratio_bound"] == pytest.approx(want)
+    chosen = next(r for r in cal["table"] if r["factor"] == cal["factor"])
+    assert not cal["met"] or chosen["cost_ratio_bound"] <= 1.01 + 1e-9
 
 
 def test_the_cli_trains_with_no_flags_and_evaluate_reads_the_domain_from_the_run(

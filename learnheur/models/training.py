@@ -124,6 +124,12 @@ class TrainConfig:
     calibration_scenarios: int = 100
     calibration_seed: int = 2000
     calibration_eps: float = 2.0
+    #: The cost criterion of that calibration, as in :func:`~learnheur.experiments.calibrate.calibrate_inflation`:
+    #: ``None`` holds the mean cost to 1.01 x optimal; a level (e.g. 0.9) holds its upper confidence
+    #: bound, and with ``calibration_predict`` (a number of problems) the upper prediction bound of
+    #: the mean over that many fresh problems.
+    calibration_confidence: float | None = None
+    calibration_predict: int | None = None
     #: What the calibrated heuristic clips the field to (recorded in the run, see
     #: :class:`~learnheur.heuristics.LearnedHeuristic`): ``"h_adm"``, ``"base"`` (the bound the
     #: field builds on), or ``None``: for a map-shaped model whose domain's base is not ``h_adm``
@@ -190,6 +196,15 @@ class TrainConfig:
             raise ValueError(f"lr must be > 0, got {self.lr}")
         if self.clip is not None and self.clip not in ("h_adm", "base"):
             raise ValueError(f"clip must be 'h_adm', 'base' or None (choose), got {self.clip!r}")
+        if self.calibration_confidence is not None and not 0.5 <= self.calibration_confidence < 1:
+            raise ValueError(f"calibration_confidence must be in [0.5, 1), got {self.calibration_confidence}")
+        if self.calibration_predict is not None and (
+            self.calibration_confidence is None or self.calibration_predict < 1
+        ):
+            raise ValueError(
+                "calibration_predict must be a number of problems >= 1, with a calibration_confidence; "
+                f"got {self.calibration_predict} at confidence {self.calibration_confidence}"
+            )
         if not (math.isfinite(self.calibration_eps) and self.calibration_eps >= 1):
             raise ValueError(f"calibration_eps must be a finite number >= 1, got {self.calibration_eps}")
         if self.precision not in PRECISIONS:
@@ -866,6 +881,8 @@ def _calibrate_run(domain: Domain, out: Path, config: TrainConfig, *, device: st
             eps=config.calibration_eps,
             scenarios=config.calibration_scenarios,
             seed=config.calibration_seed,
+            confidence=config.calibration_confidence,
+            predict=config.calibration_predict,
             symmetrize=bool(config.symmetrize),
             clip=clip,
             device=device,
