@@ -146,8 +146,9 @@ class TrainConfig:
     init: str | None = None
     #: Arithmetic of the training step's forward pass: ``"fp32"``, or ``"bf16"`` (``torch.autocast``
     #: to bfloat16: convolutions in bfloat16, the weights, the optimizer and the loss in float32).
-    #: On a CPU with AVX512-BF16 a 64x64 double-integrator U-Net step took 0.80x the time (measured,
-    #: ``benchmarks/results/training-precision.md``); on CUDA it is the usual mixed precision. The
+    #: On this project's CPU (AVX512-BF16) a 64x64 double-integrator U-Net step took 0.80-0.82x the
+    #: time in two runs and 1.10x in a third (``benchmarks/results/training-precision.md``: a small,
+    #: unsteady gain on a shared machine); on CUDA it is the usual mixed precision. The
     #: test loss and every later use of the model (inference, calibration) are in float32.
     precision: str = "fp32"
 
