@@ -287,6 +287,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --calibration-confidence: the prediction bound over M fresh problems, as calibrate --predict",
     )
     p.add_argument(
+        "--calibration-bound",
+        choices=("normal", "bootstrap-t"),
+        default="normal",
+        help="how that bound is taken, as calibrate --bound",
+    )
+    p.add_argument(
         "--clip",
         choices=("h_adm", "base"),
         help="the clip to calibrate and record: [h_adm, eps h_adm] or [base, eps base] (the bound a "
@@ -384,6 +390,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="with --confidence: hold the upper prediction bound of the mean cost over M fresh problems "
         "(the size of the test set the budget will be judged on) to the target",
+    )
+    p.add_argument(
+        "--bound",
+        choices=("normal", "bootstrap-t"),
+        default="normal",
+        help="how --confidence's bound is taken: the normal approximation, or the studentized bootstrap "
+        "(keeps its level on skewed cost ratios)",
     )
     p.add_argument(
         "--min-optimal",
@@ -516,6 +529,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         calibration_eps=args.calibration_eps,
         calibration_confidence=args.calibration_confidence,
         calibration_predict=args.calibration_predict,
+        calibration_bound=args.calibration_bound,
         clip=args.clip,
         symmetrize=args.symmetrize,
         init=args.init,
@@ -630,6 +644,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         seed=args.seed,
         confidence=args.confidence,
         predict=args.predict,
+        bound_method=args.bound,
         min_optimal=args.min_optimal,
         symmetrize=bool(args.symmetrize),
         clip=args.clip,

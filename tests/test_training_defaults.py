@@ -4,7 +4,6 @@ applied by ``LearnedHeuristic(run)``, and the eps bound by default."""
 from __future__ import annotations
 
 import json
-from statistics import NormalDist
 
 import numpy as np
 import pytest
@@ -14,6 +13,8 @@ torch = pytest.importorskip("torch")
 import learnheur  # noqa: E402
 from learnheur.cli import main  # noqa: E402
 from learnheur.data import generate  # noqa: E402
+from learnheur.data.generation import scenario_rng  # noqa: E402
+from learnheur.experiments.calibrate import cost_ratio_bound  # noqa: E402
 from learnheur.explore import BackwardPHS  # noqa: E402
 from learnheur.heuristics import LearnedHeuristic  # noqa: E402
 from learnheur.models import TrainConfig, train  # noqa: E402
@@ -62,6 +63,7 @@ def test_explicit_options_win_over_the_preset():
         ({"calibration_confidence": 1.0}, "calibration_confidence must be in"),
         ({"calibration_predict": 100}, "calibration_predict must be a number of problems >= 1, with a"),
         ({"calibration_confidence": 0.9, "calibration_predict": 0}, "calibration_predict must be"),
+        ({"calibration_bound": "t"}, "calibration_bound must be 'normal' or 'bootstrap-t'"),
     ],
 )
 def test_bad_configurations_name_the_option(kwargs, message):
@@ -104,8 +106,9 @@ def test_a_default_run_calibrates_on_validation_scenarios_and_records_it(default
 
 
 def test_a_run_calibrates_with_the_bound_it_is_given(default_run, tmp_path):
-    """``calibration_confidence`` and ``calibration_predict`` reach the run's calibration: the same
-    problems and expansions as the default run's, each factor held to the prediction bound."""
+    """``calibration_confidence``, ``calibration_predict`` and ``calibration_bound`` reach the run's
+    calibration: the same problems and expansions as the default run's, each factor held to the
+    bootstrap's prediction bound of its own ratios."""
     root, _ = default_run
     cfg = TrainConfig(
         steps=4,
@@ -114,16 +117,21 @@ def test_a_run_calibrates_with_the_bound_it_is_given(default_run, tmp_path):
         calibration_scenarios=6,
         calibration_confidence=0.9,
         calibration_predict=100,
+        calibration_bound="bootstrap-t",
     )
     train(root / "data", tmp_path / "run", cfg, progress=False)
     mean_only = json.loads((root / "run" / "calibration-d4.json").read_text())
     cal = json.loads((tmp_path / "run" / "calibration-d4.json").read_text())
     assert cal["confidence"] == 0.9 and cal["predict"] == 100 and mean_only["confidence"] is None
+    assert cal["bound_method"] == "bootstrap-t"
+    grid = learnheur.make("GridWorld-v0")
+    problems = [grid.sample_problem(scenario_rng(2000, i)) for i in range(6)]
+    h = LearnedHeuristic(tmp_path / "run", inflation=1.0, symmetrize=True)
+    ratios = [learnheur.astar(grid, p, h, eps=2.0).cost / learnheur.astar(grid, p).cost for p in problems]
     for a, b in zip(mean_only["table"], cal["table"]):
         assert a["expanded_total"] == b["expanded_total"] and a["cost_ratio_mean"] == b["cost_ratio_mean"]
-        ratios_sd = b["cost_ratio_se"] * 6**0.5
-        want = b["cost_ratio_mean"] + NormalDist().inv_cdf(0.9) * ratios_sd * (1 / 6 + 1 / 100) ** 0.5
-        assert b["cost_ratio_bound"] == pytest.approx(want)
+    want = cost_ratio_bound(ratios, 0.9, 100, "bootstrap-t")
+    assert cal["table"][0]["factor"] == 1.0 and cal["table"][0]["cost_ratio_bound"] == pytest.approx(want[2])
     chosen = next(r for r in cal["table"] if r["factor"] == cal["factor"])
     assert not cal["met"] or chosen["cost_ratio_bound"] <= 1.01 + 1e-9
 

@@ -36,6 +36,7 @@ from learnheur.search.astar import astar
 
 __all__ = [
     "CalibrationError",
+    "BOUND_METHODS",
     "DEFAULT_FACTORS",
     "calibrate_inflation",
     "calibration_path",
@@ -54,8 +55,14 @@ DEFAULT_FACTORS = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.75, 2.0)
 _TOL = 1e-9
 
 
+#: How :func:`cost_ratio_bound` takes its bound: ``"normal"`` (the normal approximation) or
+#: ``"bootstrap-t"`` (the studentized bootstrap, which keeps its level on skewed ratios).
+BOUND_METHODS = ("normal", "bootstrap-t")
+_BOOTSTRAP_RESAMPLES = 4000
+
+
 def cost_ratio_bound(
-    ratios: Sequence[float], confidence: float | None, predict: int | None = None
+    ratios: Sequence[float], confidence: float | None, predict: int | None = None, method: str = "normal"
 ) -> tuple[float, float, float]:
     """``(mean, standard error, bound)`` of per-problem cost ratios; the bound is the one-sided upper
     confidence bound ``mean + z * se`` at ``confidence`` (``None``: the mean itself).
@@ -66,17 +73,52 @@ def cost_ratio_bound(
     noise on top of the held-out set's: with ``n = 200``, ``m = 100`` the margin is 1.7x the
     confidence bound's. ``se`` is reported as the held-out mean's standard error either way.
 
-    Both bounds are normal approximations. Cost ratios are skewed (most paths optimal, a tail of
-    longer ones), and there they cover less than their level: in a simulation of such ratios
-    (``tests/test_calibration_bounds.py``) a test mean exceeded the 90 % prediction bound 14 % of the
-    time, and the 90 % confidence bound 25 %."""
+    ``method="normal"`` takes ``z`` from the normal distribution. Cost ratios are skewed (most paths
+    optimal, a tail of longer ones), and there the normal bounds cover less than their level: in a
+    simulation of such ratios (``tests/test_calibration_bounds.py``) a 100-problem test mean exceeded
+    the 90 % prediction bound of 200 held-out ratios 14 % of the time, and the 90 % confidence bound
+    25 %. ``method="bootstrap-t"`` takes the quantile from the studentized bootstrap instead
+    (4,000 resamples of the ratios from a fixed seed, so the bound is a function of the ratios):
+    the statistic ``(mean* - mean) / (s~* / sqrt(n))`` for the confidence bound, and
+    ``(mean of m* - mean of n*) / (s~* sqrt(1/n + 1/m))`` for the prediction bound, ``s~*`` the
+    resample's deviation regularised as ``sqrt(s*^2 + s^2 / n)`` so that a resample of optimal paths
+    alone stays finite. It tracks the skew and keeps its level in the same simulation (10 % at 90 %);
+    where the tail is a handful of paths it is conservative: one longer path (x1.1) among 200 gives a
+    95 % prediction bound of 1.0146, the normal one 1.0019. Ratios that are all equal bound
+    themselves."""
+    if method not in BOUND_METHODS:
+        raise ValueError(f"method must be one of {', '.join(BOUND_METHODS)}, got {method!r}")
     n = len(ratios)
     mean = sum(ratios) / n
     sd = stdev(ratios) if n > 1 else 0.0
     se = sd / math.sqrt(n)
-    z = NormalDist().inv_cdf(confidence) if confidence is not None else 0.0
+    if confidence is None or sd == 0.0:
+        return mean, se, mean
     spread = se if predict is None else sd * math.sqrt(1.0 / n + 1.0 / predict)
-    return mean, se, mean + z * spread
+    if method == "normal":
+        return mean, se, mean + NormalDist().inv_cdf(confidence) * spread
+    return mean, se, mean + _bootstrap_t_quantile(ratios, confidence, predict) * spread
+
+
+def _bootstrap_t_quantile(ratios: Sequence[float], confidence: float, predict: int | None) -> float:
+    """The studentized bootstrap's multiplier of :func:`cost_ratio_bound`'s spread."""
+    import numpy as np
+
+    x = np.asarray(ratios, dtype=np.float64)
+    n, mean, var = len(x), float(x.mean()), float(x.var(ddof=1))
+    rng = np.random.default_rng(0)
+    stats = []
+    for lo in range(0, _BOOTSTRAP_RESAMPLES, 500):  # chunks: a resample matrix of at most 500 rows
+        v = x[rng.integers(0, n, (min(500, _BOOTSTRAP_RESAMPLES - lo), n))]
+        scale = np.sqrt(v.var(axis=1, ddof=1) + var / n)
+        if predict is None:
+            stats.append((v.mean(axis=1) - mean) / (scale / math.sqrt(n)))
+        else:
+            f = x[rng.integers(0, n, (len(v), predict))]
+            stats.append((f.mean(axis=1) - v.mean(axis=1)) / (scale * math.sqrt(1.0 / n + 1.0 / predict)))
+    t = np.concatenate(stats)
+    # an upper bound on the mean is mean - q(1 - c) * se; a prediction bound mean + q(c) * spread
+    return float(-np.quantile(t, 1.0 - confidence)) if predict is None else float(np.quantile(t, confidence))
 
 
 def choose_factor(
@@ -112,6 +154,7 @@ def calibrate_inflation(
     problems: Sequence[Problem] | None = None,
     confidence: float | None = DEFAULT_CONFIDENCE,
     predict: int | None = None,
+    bound_method: str = "normal",
     min_optimal: float | None = None,
     symmetrize: bool = False,
     clip: str = "h_adm",
@@ -135,6 +178,9 @@ def calibrate_inflation(
     of the mean cost over ``m`` fresh problems instead (:func:`cost_ratio_bound`): the factor to
     choose when the budget will be judged on a test set of ``m`` problems, whose own sampling noise
     the confidence bound leaves out.
+
+    ``bound_method``: ``"normal"`` or ``"bootstrap-t"``, how either bound is taken
+    (:func:`cost_ratio_bound`; the bootstrap keeps its level on skewed cost ratios).
 
     ``min_optimal`` (e.g. 0.95): a factor qualifies only if it also returns an optimal path (cost equal
     to A*'s on ``h_adm``) on at least this share of the problems: Neural A*'s *Opt* metric, held on
@@ -175,6 +221,8 @@ def calibrate_inflation(
             raise ValueError("predict needs a confidence: the prediction bound is taken at that level")
         if isinstance(predict, bool) or not isinstance(predict, int) or predict < 1:
             raise ValueError(f"predict must be a number of problems >= 1, got {predict!r}")
+    if bound_method not in BOUND_METHODS:
+        raise ValueError(f"bound_method must be one of {', '.join(BOUND_METHODS)}, got {bound_method!r}")
     if min_optimal is not None and not (
         isinstance(min_optimal, (int, float)) and not isinstance(min_optimal, bool) and 0 <= min_optimal <= 1
     ):
@@ -208,7 +256,7 @@ def calibrate_inflation(
                 ratios.append(r.cost / o.cost if o.cost > 0 else 1.0)
                 n_opt += abs(r.cost - o.cost) <= _TOL * (1 + o.cost)
                 bar.update(1)
-            mean, se, bound = cost_ratio_bound(ratios, confidence, predict)
+            mean, se, bound = cost_ratio_bound(ratios, confidence, predict, bound_method)
             table.append(
                 {
                     "factor": f,
@@ -230,6 +278,7 @@ def calibrate_inflation(
         "target_cost": float(target_cost) if math.isfinite(target_cost) else None,  # None: no cost criterion
         "confidence": confidence,
         "predict": predict,
+        "bound_method": bound_method,
         "min_optimal": min_optimal,
         "symmetrize": bool(symmetrize),
         "clip": clip,

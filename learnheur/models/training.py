@@ -130,6 +130,8 @@ class TrainConfig:
     #: the mean over that many fresh problems.
     calibration_confidence: float | None = None
     calibration_predict: int | None = None
+    #: How that bound is taken: ``"normal"`` or ``"bootstrap-t"`` (:func:`~learnheur.experiments.calibrate.cost_ratio_bound`).
+    calibration_bound: str = "normal"
     #: What the calibrated heuristic clips the field to (recorded in the run, see
     #: :class:`~learnheur.heuristics.LearnedHeuristic`): ``"h_adm"``, ``"base"`` (the bound the
     #: field builds on), or ``None``: for a map-shaped model whose domain's base is not ``h_adm``
@@ -205,6 +207,10 @@ class TrainConfig:
             raise ValueError(
                 "calibration_predict must be a number of problems >= 1, with a calibration_confidence; "
                 f"got {self.calibration_predict} at confidence {self.calibration_confidence}"
+            )
+        if self.calibration_bound not in ("normal", "bootstrap-t"):
+            raise ValueError(
+                f"calibration_bound must be 'normal' or 'bootstrap-t', got {self.calibration_bound!r}"
             )
         if not (math.isfinite(self.calibration_eps) and self.calibration_eps >= 1):
             raise ValueError(f"calibration_eps must be a finite number >= 1, got {self.calibration_eps}")
@@ -884,6 +890,7 @@ def _calibrate_run(domain: Domain, out: Path, config: TrainConfig, *, device: st
             seed=config.calibration_seed,
             confidence=config.calibration_confidence,
             predict=config.calibration_predict,
+            bound_method=config.calibration_bound,
             symmetrize=bool(config.symmetrize),
             clip=clip,
             device=device,
