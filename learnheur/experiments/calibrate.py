@@ -97,15 +97,18 @@ def cost_ratio_bound(
     spread = se if predict is None else sd * math.sqrt(1.0 / n + 1.0 / predict)
     if method == "normal":
         return mean, se, mean + NormalDist().inv_cdf(confidence) * spread
-    return mean, se, mean + _bootstrap_t_quantile(ratios, confidence, predict) * spread
+    return mean, se, mean + _bootstrap_t_quantile(ratios, mean, sd, confidence, predict) * spread
 
 
-def _bootstrap_t_quantile(ratios: Sequence[float], confidence: float, predict: int | None) -> float:
-    """The studentized bootstrap's multiplier of :func:`cost_ratio_bound`'s spread."""
+def _bootstrap_t_quantile(
+    ratios: Sequence[float], mean: float, sd: float, confidence: float, predict: int | None
+) -> float:
+    """The studentized bootstrap's multiplier of :func:`cost_ratio_bound`'s spread (``mean`` and
+    ``sd``: the ratios' own, as the caller computed them)."""
     import numpy as np
 
     x = np.asarray(ratios, dtype=np.float64)
-    n, mean, var = len(x), float(x.mean()), float(x.var(ddof=1))
+    n, var = len(x), sd * sd
     rng = np.random.default_rng(0)
     stats = []
     for lo in range(0, _BOOTSTRAP_RESAMPLES, 500):  # chunks: a resample matrix of at most 500 rows

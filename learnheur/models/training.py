@@ -208,9 +208,11 @@ class TrainConfig:
                 "calibration_predict must be a number of problems >= 1, with a calibration_confidence; "
                 f"got {self.calibration_predict} at confidence {self.calibration_confidence}"
             )
-        if self.calibration_bound not in ("normal", "bootstrap-t"):
+        from learnheur.experiments.calibrate import BOUND_METHODS
+
+        if self.calibration_bound not in BOUND_METHODS:
             raise ValueError(
-                f"calibration_bound must be 'normal' or 'bootstrap-t', got {self.calibration_bound!r}"
+                f"calibration_bound must be {' or '.join(map(repr, BOUND_METHODS))}, got {self.calibration_bound!r}"
             )
         if not (math.isfinite(self.calibration_eps) and self.calibration_eps >= 1):
             raise ValueError(f"calibration_eps must be a finite number >= 1, got {self.calibration_eps}")
